@@ -1,0 +1,1 @@
+"""Robot description, configuration, launch-free runner, bag recorder, analysis CLI."""

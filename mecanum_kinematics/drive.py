@@ -1,0 +1,182 @@
+"""The drive logic behind the ``mecanum_drive`` node: twist commands -> limited wheel commands.
+
+Pure: no rclpy. The node feeds it commands and clock readings; it answers with what the wheels
+must do now. A command that is not finite or is absurdly large is refused and counts as no
+command at all, so the wheels never see a non-finite value; with no valid command for
+``cmd_timeout_s`` the wheels are commanded to zero.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.params import ParamSpec, ParamValue
+
+FloatArray = NDArray[np.float64]
+
+XL430_MAX_WHEEL_SPEED_RAD_S = 265 * 0.229 * 2.0 * math.pi / 60.0
+"""The XL430-W250-T's Velocity Limit (register 44, default 265 units of 0.229 rpm), rad/s."""
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """Limits and time-out of the drive.
+
+    Attributes:
+        geometry: Wheel radius and spacing.
+        max_wheel_speed_rad_s: Largest |wheel speed| sent to a wheel.
+        max_linear_speed_m_s: Largest |(vx, vy)|.
+        max_angular_speed_rad_s: Largest |wz|.
+        cmd_timeout_s: With no valid command for this long the wheels are commanded to zero.
+        max_abs_component: A command component above this (in SI units) is refused as absurd.
+    """
+
+    geometry: MecanumGeometry
+    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
+    max_linear_speed_m_s: float = 0.22
+    max_angular_speed_rad_s: float = 2.84
+    cmd_timeout_s: float = 0.5
+    max_abs_component: float = 1e3
+
+
+class CommandVerdict(enum.Enum):
+    """What happened to a twist command."""
+
+    ACCEPTED = "accepted"
+    REJECTED_NON_FINITE = "not finite"
+    REJECTED_ABSURD = "absurdly large"
+
+
+@dataclass(frozen=True)
+class WheelCommand:
+    """Wheel speeds to send now.
+
+    Attributes:
+        wheel_speeds_rad_s: FL, FR, RL, RR, rad/s, always finite and within the limits.
+        stamp_s: Time of the state this command answers (the command's stamp), s.
+        timed_out: True when these are zeros because the commands stopped.
+    """
+
+    wheel_speeds_rad_s: FloatArray
+    stamp_s: float
+    timed_out: bool
+
+
+class DriveCore:
+    """Holds the last valid command and turns it into wheel speeds."""
+
+    def __init__(self, config: DriveConfig) -> None:
+        self.config = config
+        self._wheels = np.zeros(4)
+        self._received_s: float | None = None
+        self._stamp_s = 0.0
+        self.rejected_count = 0
+
+    def on_twist(
+        self, twist: ArrayLike, *, now_s: float, stamp_s: float | None = None
+    ) -> CommandVerdict:
+        """Take a new body twist command.
+
+        Args:
+            twist: ``(vx, vy, wz)`` in m/s, m/s, rad/s.
+            now_s: Receiving clock time, s (starts the time-out).
+            stamp_s: Time of the state the command answers, if the command carried one.
+
+        Returns:
+            Whether the command was taken; a refused command leaves the previous one in force
+            until its time-out.
+        """
+        t = np.asarray(twist, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(t)):
+            self.rejected_count += 1
+            return CommandVerdict.REJECTED_NON_FINITE
+        if np.max(np.abs(t)) > self.config.max_abs_component:
+            self.rejected_count += 1
+            return CommandVerdict.REJECTED_ABSURD
+        c = self.config
+        limited = c.geometry.limit_twist(
+            t,
+            max_wheel_speed=c.max_wheel_speed_rad_s,
+            max_linear_speed=c.max_linear_speed_m_s,
+            max_angular_speed=c.max_angular_speed_rad_s,
+        )
+        wheels = c.geometry.wheel_speeds_from_twist(limited)
+        # Rounding in the scale can leave a wheel a few ulps over the limit; the scale has already
+        # kept the direction, so this clip only removes those ulps.
+        self._wheels = np.clip(wheels, -c.max_wheel_speed_rad_s, c.max_wheel_speed_rad_s)
+        self._received_s = now_s
+        self._stamp_s = now_s if stamp_s is None else stamp_s
+        return CommandVerdict.ACCEPTED
+
+    def command(self, now_s: float) -> WheelCommand:
+        """The wheel command in force at ``now_s``: the last valid one, or zeros after a time-out.
+
+        A clock that went backwards (a simulation reset) also gives zeros.
+        """
+        received = self._received_s
+        if received is None or not (0.0 <= now_s - received <= self.config.cmd_timeout_s):
+            return WheelCommand(np.zeros(4), now_s, timed_out=True)
+        return WheelCommand(self._wheels.copy(), self._stamp_s, timed_out=False)
+
+
+# The mecanum_drive node's parameters; the node declares exactly these (see ros_params).
+JOINT_NAMES_DEFAULT = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
+
+DRIVE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("wheel_radius", 0.04, "wheel rolling radius, m", 1e-3, 1.0),
+    ParamSpec("lx", 0.10, "half wheelbase (centre to front axle), m", 0.0, 5.0),
+    ParamSpec("ly", 0.12, "half track (centre to wheel contact), m", 0.0, 5.0),
+    ParamSpec(
+        "max_wheel_speed",
+        XL430_MAX_WHEEL_SPEED_RAD_S,
+        "largest |wheel speed| commanded, rad/s (default: XL430 velocity limit 265 x 0.229 rpm)",
+        1e-3,
+        1e3,
+    ),
+    ParamSpec("max_linear_speed", 0.22, "largest |(vx, vy)| commanded, m/s", 1e-4, 100.0),
+    ParamSpec("max_angular_speed", 2.84, "largest |wz| commanded, rad/s", 1e-4, 100.0),
+    ParamSpec(
+        "cmd_timeout", 0.5, "zero the wheels after this long without a command, s", 1e-3, 60.0
+    ),
+    ParamSpec(
+        "command_rate",
+        50.0,
+        "rate of repeating the wheel command, Hz (0: publish only on a new command)",
+        0.0,
+        1000.0,
+    ),
+    ParamSpec("use_stamped_cmd_vel", False, "subscribe geometry_msgs/TwistStamped, not Twist"),
+    ParamSpec("publish_tf", True, "broadcast odom -> base_link when tf2_ros is available"),
+    ParamSpec("odom_frame_id", "odom", "frame of the odometry pose"),
+    ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
+    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
+)
+
+
+def drive_config_from_params(values: Mapping[str, ParamValue]) -> DriveConfig:
+    """Build the drive's config from validated parameter values (see :data:`DRIVE_PARAMS`).
+
+    Raises:
+        GeometryError: The geometry values do not describe a robot (e.g. lx + ly = 0).
+    """
+
+    def number(name: str) -> float:
+        value = values[name]
+        assert isinstance(value, (int, float))  # guaranteed by validate_value
+        return float(value)
+
+    geometry = MecanumGeometry(number("wheel_radius"), number("lx"), number("ly"))
+    return DriveConfig(
+        geometry=geometry,
+        max_wheel_speed_rad_s=number("max_wheel_speed"),
+        max_linear_speed_m_s=number("max_linear_speed"),
+        max_angular_speed_rad_s=number("max_angular_speed"),
+        cmd_timeout_s=number("cmd_timeout"),
+    )

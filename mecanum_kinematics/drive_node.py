@@ -1,0 +1,145 @@
+"""``mecanum_drive``: /cmd_vel -> /wheel_commands, and /joint_states -> /odom (+ TF).
+
+A thin adapter: the logic lives in :mod:`mecanum_kinematics.drive` and
+:mod:`mecanum_kinematics.odometry`.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import TransformStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from mecanum_kinematics.drive import (
+    DRIVE_PARAMS,
+    CommandVerdict,
+    DriveCore,
+    drive_config_from_params,
+)
+from mecanum_kinematics.odometry import OdometryUpdate, WheelOdometry
+from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_params import declare_parameters
+
+try:  # tf2_ros comes with a full ROS 2 install, not with the PyPI wheels
+    from tf2_ros import TransformBroadcaster
+except ImportError as _tf_import_error:
+    TransformBroadcaster = None
+    _TF_MISSING = str(_tf_import_error)
+
+
+class MecanumDriveNode(Node):
+    """Wheel commands from twists, wheel odometry from joint states."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("mecanum_drive", **node_kwargs)
+        p = declare_parameters(self, DRIVE_PARAMS)
+        self._core = DriveCore(drive_config_from_params(p))
+        self._odometry = WheelOdometry(
+            self._core.config.geometry, max_wheel_speed=self._core.config.max_wheel_speed_rad_s
+        )
+        self._joint_names = [str(n) for n in p["wheel_joint_names"]]  # type: ignore[union-attr]
+        self._odom_frame = str(p["odom_frame_id"])
+        self._base_frame = str(p["base_frame_id"])
+        self._stamped = bool(p["use_stamped_cmd_vel"])
+        qos = QoSProfile(depth=10)
+        self._wheel_pub = self.create_publisher(JointState, "/wheel_commands", qos)
+        self._odom_pub = self.create_publisher(Odometry, "/odom", qos)
+        cmd_type = TwistStamped if self._stamped else Twist
+        self.create_subscription(cmd_type, "/cmd_vel", self._on_cmd_vel, qos)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_states, qos)
+        self.create_service(Trigger, "~/reset_odometry", self._on_reset)
+        rate = float(p["command_rate"])  # type: ignore[arg-type]
+        if rate > 0.0:
+            self.create_timer(1.0 / rate, self._publish_wheels)
+        self._tf = None
+        if bool(p["publish_tf"]):
+            if TransformBroadcaster is None:
+                self.get_logger().info(
+                    f"TF odom -> base_link is off: tf2_ros missing ({_TF_MISSING})"
+                )
+            else:
+                self._tf = TransformBroadcaster(self)
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_cmd_vel(self, msg: Twist | TwistStamped) -> None:
+        twist = msg.twist if isinstance(msg, TwistStamped) else msg
+        stamp = stamp_to_seconds(msg.header.stamp) if isinstance(msg, TwistStamped) else None
+        values = (twist.linear.x, twist.linear.y, twist.angular.z)
+        verdict = self._core.on_twist(values, now_s=self._now_s(), stamp_s=stamp or None)
+        if verdict is not CommandVerdict.ACCEPTED:
+            self.get_logger().warning(
+                f"refused /cmd_vel {values}: {verdict.value} ({self._core.rejected_count} so far)",
+                throttle_duration_sec=1.0,
+            )
+            return
+        self._publish_wheels()
+
+    def _publish_wheels(self) -> None:
+        command = self._core.command(self._now_s())
+        msg = JointState()
+        msg.header.stamp = seconds_to_stamp(command.stamp_s)
+        msg.name = self._joint_names
+        msg.velocity = [float(v) for v in command.wheel_speeds_rad_s]
+        self._wheel_pub.publish(msg)
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            index = [msg.name.index(n) for n in self._joint_names]
+            positions = np.array([msg.position[i] for i in index])
+        except (ValueError, IndexError):
+            self.get_logger().warning(
+                f"/joint_states lacks positions for {self._joint_names}", throttle_duration_sec=5.0
+            )
+            return
+        stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()
+        result = self._odometry.update(positions, stamp)
+        if result not in (OdometryUpdate.UPDATED, OdometryUpdate.INITIALIZED):
+            self.get_logger().warning(
+                f"odometry sample skipped: {result.value}", throttle_duration_sec=1.0
+            )
+        odom = fill_odometry(
+            Odometry(),
+            stamp=msg.header.stamp
+            if stamp_to_seconds(msg.header.stamp)
+            else seconds_to_stamp(stamp),
+            frame_id=self._odom_frame,
+            child_frame_id=self._base_frame,
+            pose_xyyaw=self._odometry.pose.as_array(),
+            twist_body=self._odometry.twist,
+            pose_covariance=self._odometry.pose_covariance,
+            twist_covariance=self._odometry.twist_covariance,
+        )
+        self._odom_pub.publish(odom)
+        if self._tf is not None:
+            t = TransformStamped()
+            t.header = odom.header
+            t.child_frame_id = self._base_frame
+            t.transform.translation.x = odom.pose.pose.position.x
+            t.transform.translation.y = odom.pose.pose.position.y
+            t.transform.rotation = odom.pose.pose.orientation
+            self._tf.sendTransform(t)
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._odometry.reset()
+        response.success = True
+        response.message = "odometry reset to (0, 0, 0)"
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``mecanum_drive``."""
+    return spin_node(MecanumDriveNode, args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

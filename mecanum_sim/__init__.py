@@ -1,0 +1,1 @@
+"""MuJoCo simulation of a Mecanum robot with passive rollers, built from the URDF."""

@@ -1,0 +1,1 @@
+"""Trajectories (pose, velocity, acceleration at t), the tracking controller, error metrics."""

@@ -1,0 +1,15 @@
+"""Shared test set-up: every pytest process gets a ROS graph of its own.
+
+Several test runs (and a demo) may share a machine; DDS would join them into one graph. A random
+``ROS_DOMAIN_ID`` per process and localhost-only discovery keep each run's nodes to itself.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
