@@ -75,7 +75,8 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout) -> int:
         return 1
     g = geometry
     print(
-        f"wheel radius {g.wheel_radius:.4f} m, lx {g.lx:.4f} m, ly {g.ly:.4f} m, L = {g.l_sum:.4f} m",
+        f"wheel radius {g.wheel_radius:.4f} m, lx {g.lx:.4f} m, ly {g.ly:.4f} m, "
+        f"L = {g.l_sum:.4f} m",
         file=out,
     )
     print(

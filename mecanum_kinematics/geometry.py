@@ -159,7 +159,7 @@ class MecanumGeometry:
         wheel_peak = np.max(np.abs(self.wheel_speeds_from_twist(t)), axis=-1)
         linear = np.hypot(t[..., 0], t[..., 1])
         angular = np.abs(t[..., 2])
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", over="ignore"):
             scale = np.minimum.reduce(
                 [
                     np.ones_like(linear),

@@ -1,0 +1,134 @@
+"""DriveCore: limits, refusals of bad commands, and the command time-out."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mecanum_kinematics import MecanumGeometry, ParameterError
+from mecanum_kinematics.drive import (
+    DRIVE_PARAMS,
+    XL430_MAX_WHEEL_SPEED_RAD_S,
+    CommandVerdict,
+    DriveConfig,
+    DriveCore,
+    drive_config_from_params,
+)
+from mecanum_kinematics.params import validate_all
+
+G = MecanumGeometry(0.04, 0.10, 0.12)
+
+
+def core() -> DriveCore:
+    return DriveCore(DriveConfig(geometry=G))
+
+
+def test_default_wheel_limit_is_the_xl430_velocity_limit() -> None:
+    assert pytest.approx(265 * 0.229 * 2 * math.pi / 60) == XL430_MAX_WHEEL_SPEED_RAD_S
+    assert pytest.approx(6.355, abs=1e-3) == XL430_MAX_WHEEL_SPEED_RAD_S
+
+
+def test_command_inside_limits_passes_through() -> None:
+    c = core()
+    assert c.on_twist([0.1, -0.05, 0.3], now_s=1.0) is CommandVerdict.ACCEPTED
+    cmd = c.command(1.1)
+    np.testing.assert_allclose(cmd.wheel_speeds_rad_s, G.wheel_speeds_from_twist([0.1, -0.05, 0.3]))
+    assert not cmd.timed_out
+    assert cmd.stamp_s == 1.0
+
+
+def test_stamp_of_the_command_is_kept() -> None:
+    c = core()
+    c.on_twist([0.1, 0.0, 0.0], now_s=5.0, stamp_s=4.98)
+    assert c.command(5.01).stamp_s == 4.98
+
+
+def test_time_out_gives_zeros() -> None:
+    c = core()
+    c.on_twist([0.2, 0.0, 0.0], now_s=1.0)
+    assert not c.command(1.5).timed_out
+    late = c.command(1.5001)
+    assert late.timed_out
+    np.testing.assert_array_equal(late.wheel_speeds_rad_s, np.zeros(4))
+
+
+def test_no_command_yet_and_clock_going_back_give_zeros() -> None:
+    c = core()
+    assert c.command(0.0).timed_out
+    c.on_twist([0.2, 0.0, 0.0], now_s=10.0)
+    assert c.command(3.0).timed_out  # simulation reset: the clock jumped back
+
+
+@pytest.mark.parametrize(
+    ("twist", "verdict"),
+    [
+        ([math.nan, 0.0, 0.0], CommandVerdict.REJECTED_NON_FINITE),
+        ([0.0, math.inf, 0.0], CommandVerdict.REJECTED_NON_FINITE),
+        ([0.0, 0.0, -math.inf], CommandVerdict.REJECTED_NON_FINITE),
+        ([1e308, 0.0, 0.0], CommandVerdict.REJECTED_ABSURD),
+        ([0.0, 0.0, 1001.0], CommandVerdict.REJECTED_ABSURD),
+    ],
+)
+def test_bad_commands_are_refused_and_count_as_no_command(
+    twist: list[float], verdict: CommandVerdict
+) -> None:
+    c = core()
+    assert c.on_twist(twist, now_s=0.0) is verdict
+    assert c.rejected_count == 1
+    assert c.command(0.01).timed_out
+    # A refused command does not replace a good one, and does not extend its time-out.
+    c.on_twist([0.1, 0.0, 0.0], now_s=1.0)
+    c.on_twist(twist, now_s=1.4)
+    assert not c.command(1.45).timed_out
+    assert c.command(1.6).timed_out
+
+
+component = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(min_value=-1e3, max_value=1e3),
+    st.floats(min_value=-1e-300, max_value=1e-300),
+)
+
+
+@settings(max_examples=1000)
+@given(vx=component, vy=component, wz=component)
+def test_wheels_always_finite_and_within_limits(vx: float, vy: float, wz: float) -> None:
+    c = core()
+    c.on_twist([vx, vy, wz], now_s=0.0)
+    w = c.command(0.0).wheel_speeds_rad_s
+    assert np.all(np.isfinite(w))
+    assert np.max(np.abs(w)) <= XL430_MAX_WHEEL_SPEED_RAD_S
+    twist = G.twist_from_wheel_speeds(w)
+    assert math.hypot(twist[0], twist[1]) <= 0.22 * (1 + 1e-9)
+    assert abs(twist[2]) <= 2.84 * (1 + 1e-9)
+
+
+def test_config_from_parameter_table() -> None:
+    values = validate_all(DRIVE_PARAMS, {"wheel_radius": 0.05, "cmd_timeout": 1})
+    config = drive_config_from_params(values)
+    assert config.geometry == MecanumGeometry(0.05, 0.10, 0.12)
+    assert config.cmd_timeout_s == 1.0
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "fragment"),
+    [
+        ("wheel_radius", 0.0, "below the minimum"),
+        ("wheel_radius", "big", "expected a number"),
+        ("cmd_timeout", math.nan, "finite"),
+        ("command_rate", 5000.0, "above the maximum"),
+        ("publish_tf", 1, "true or false"),
+        ("wheel_joint_names", ["a", "b"], "expected 4 items"),
+        ("no_such_parameter", 1.0, "unknown parameter"),
+    ],
+)
+def test_bad_parameters_name_the_parameter_and_the_range(
+    name: str, value: object, fragment: str
+) -> None:
+    with pytest.raises(ParameterError, match=fragment) as info:
+        validate_all(DRIVE_PARAMS, {name: value})
+    assert name in str(info.value)
