@@ -77,7 +77,10 @@ def test_encoder_jump_is_skipped_and_integration_goes_on() -> None:
     drive(odom, (0.1, 0.0, 0.0), 1.0, 50.0)
     before = odom.pose
     q = odom._last_positions.copy()
-    assert odom.update(q + np.array([0.0, 500.0, 0.0, 0.0]), 1.02) is OdometryUpdate.SKIPPED_POSITION_JUMP
+    assert (
+        odom.update(q + np.array([0.0, 500.0, 0.0, 0.0]), 1.02)
+        is OdometryUpdate.SKIPPED_POSITION_JUMP
+    )
     assert odom.pose == before
     # The jumped reading is the new baseline: normal motion from there integrates again.
     w = G.wheel_speeds_from_twist((0.1, 0.0, 0.0))
