@@ -1,0 +1,280 @@
+"""The OpenCR's control table (device ID 200): the contract between ``mecanum_hw`` and the firmware.
+
+All values are little-endian. Each cycle the Pi writes one block (heartbeat + four goal wheel
+velocities, :data:`GOAL_BLOCK_ADDRESS`, :data:`GOAL_BLOCK_SIZE` bytes) and reads one block
+(everything it polls, :data:`POLL_BLOCK_ADDRESS`, :data:`POLL_BLOCK_SIZE` bytes), decoded here
+with one :mod:`struct` call into a :class:`BoardState` in SI units. Wheel values are in the wheel
+frame (+ = the wheel rolls the robot forward), order FL, FR, RL, RR; the firmware applies the
+servo mounting directions (``wheel_direction_mask``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_hw.errors import ProtocolError
+
+FloatArray = NDArray[np.float64]
+
+DEVICE_ID = 200
+MODEL_NUMBER = 0x4D43
+"""What the OpenCR firmware answers to PING and at address 0 ("MC": Mecanum Controller)."""
+FIRMWARE_VERSION = 1
+
+
+class Access(enum.Enum):
+    """Who may write a field."""
+
+    READ = "R"
+    READ_WRITE = "RW"
+
+
+@dataclass(frozen=True)
+class Field:
+    """One control-table entry.
+
+    Attributes:
+        name: Field name (the firmware's README and header use the same).
+        address: First byte.
+        size: Total size in bytes (all elements of an array field).
+        access: Read-only or read-write.
+        fmt: :mod:`struct` code of one element (``"<"`` implied).
+        count: Number of elements (4 for per-wheel arrays).
+        unit: Unit and notes.
+        min_value: Smallest value the device accepts for a write, or None.
+        max_value: Largest value the device accepts for a write, or None.
+        default: Value after power-up, or None.
+    """
+
+    name: str
+    address: int
+    size: int
+    access: Access
+    fmt: str
+    count: int = 1
+    unit: str = ""
+    min_value: int | None = None
+    max_value: int | None = None
+    default: int | None = None
+
+    @property
+    def end(self) -> int:
+        """One past the last byte."""
+        return self.address + self.size
+
+
+_R, _RW = Access.READ, Access.READ_WRITE
+
+FIELDS: tuple[Field, ...] = (
+    Field("model_number", 0, 2, _R, "H", unit="0x4D43", default=MODEL_NUMBER),
+    Field("firmware_version", 2, 1, _R, "B", default=FIRMWARE_VERSION),
+    Field("id", 3, 1, _R, "B", default=DEVICE_ID),
+    Field("cmd_timeout_ms", 8, 2, _RW, "H", unit="ms", min_value=20, max_value=10000, default=500),
+    Field(
+        "low_battery_mv", 10, 2, _RW, "H", unit="mV", min_value=6000, max_value=13000, default=10500
+    ),
+    Field("wheel_direction_mask", 12, 1, _RW, "B", unit="bit i: wheel i reversed", default=0x0A),
+    Field("torque_enable", 13, 1, _RW, "B", unit="0/1", min_value=0, max_value=1),
+    Field("heartbeat", 16, 4, _RW, "I", unit="counter"),
+    Field("goal_velocity", 20, 16, _RW, "i", 4, unit="mrad/s"),
+    Field("millis", 64, 4, _R, "I", unit="ms"),
+    Field("heartbeat_echo", 68, 4, _R, "I"),
+    Field("board_status", 72, 2, _R, "H", unit="bits, see BoardStatus"),
+    Field("battery_mv", 74, 2, _R, "H", unit="mV"),
+    Field("hw_error_status", 76, 4, _R, "B", 4, unit="servo Hardware Error Status"),
+    Field("present_velocity", 80, 16, _R, "i", 4, unit="mrad/s"),
+    Field("present_position", 96, 16, _R, "i", 4, unit="mrad"),
+    Field("present_load", 112, 8, _R, "h", 4, unit="0.1 % of stall torque"),
+    Field("gyro", 120, 12, _R, "f", 3, unit="rad/s"),
+    Field("accel", 132, 12, _R, "f", 3, unit="m/s^2"),
+    Field("orientation", 144, 16, _R, "f", 4, unit="quaternion w x y z"),
+    Field("bad_frame_count", 160, 4, _R, "I"),
+    Field("timeout_count", 164, 4, _R, "I"),
+)
+
+FIELD = {f.name: f for f in FIELDS}
+"""Fields by name."""
+
+GOAL_BLOCK_ADDRESS = FIELD["heartbeat"].address
+GOAL_BLOCK_SIZE = FIELD["goal_velocity"].end - GOAL_BLOCK_ADDRESS
+POLL_BLOCK_ADDRESS = FIELD["millis"].address
+POLL_BLOCK_SIZE = FIELD["timeout_count"].end - POLL_BLOCK_ADDRESS
+
+
+def _block_struct(first: str, last: str) -> struct.Struct:
+    names = [f.name for f in FIELDS]
+    fields = FIELDS[names.index(first) : names.index(last) + 1]
+    return struct.Struct("<" + "".join(f"{f.count}{f.fmt}" for f in fields))
+
+
+GOAL_STRUCT = _block_struct("heartbeat", "goal_velocity")
+POLL_STRUCT = _block_struct("millis", "timeout_count")
+if GOAL_STRUCT.size != GOAL_BLOCK_SIZE or POLL_STRUCT.size != POLL_BLOCK_SIZE:  # pragma: no cover
+    raise AssertionError("the block structs do not cover the blocks: the table has a gap")
+
+_INT32_MAX = 2**31 - 1
+
+
+class BoardStatus(enum.IntFlag):
+    """Bits of ``board_status`` (address 72)."""
+
+    TORQUE_ENABLED = 1 << 0
+    CMD_TIMEOUT = 1 << 1
+    """No goal within cmd_timeout_ms: the wheels are stopped."""
+    LOW_BATTERY = 1 << 2
+    """Battery below low_battery_mv (sustained): wheels stopped, torque off."""
+    SERVO_HW_ERROR = 1 << 3
+    SERVO_COMM_ERROR = 1 << 4
+    IMU_ERROR = 1 << 5
+
+
+@dataclass(frozen=True)
+class BoardState:
+    """Everything the Pi polls each cycle, in SI units.
+
+    Attributes:
+        millis_ms: Board uptime, ms (wraps at 2**32).
+        heartbeat_echo: The last heartbeat the board received.
+        status: Board status bits.
+        battery_v: Battery voltage, V.
+        hw_error_status: Each servo's Hardware Error Status byte, FL FR RL RR.
+        wheel_velocity_rad_s: Shape (4,): wheel angular velocities, rad/s, wheel frame.
+        wheel_position_rad: Shape (4,): wheel angles, rad, continuous, wheel frame.
+        wheel_load: Shape (4,): load as a fraction of stall torque (-1..1).
+        gyro_rad_s: Shape (3,): angular velocity, rad/s, IMU frame.
+        accel_m_s2: Shape (3,): linear acceleration, m/s^2, IMU frame.
+        orientation_wxyz: Shape (4,): orientation quaternion w, x, y, z.
+        bad_frame_count: Frames the board has rejected since boot.
+        timeout_count: Command time-outs the board has seen since boot.
+    """
+
+    millis_ms: int
+    heartbeat_echo: int
+    status: BoardStatus
+    battery_v: float
+    hw_error_status: tuple[int, int, int, int]
+    wheel_velocity_rad_s: FloatArray
+    wheel_position_rad: FloatArray
+    wheel_load: FloatArray
+    gyro_rad_s: FloatArray
+    accel_m_s2: FloatArray
+    orientation_wxyz: FloatArray
+    bad_frame_count: int
+    timeout_count: int
+
+
+def _frozen(values: Sequence[float], scale: float = 1.0) -> FloatArray:
+    array = np.asarray(values, dtype=np.float64) * scale
+    array.flags.writeable = False
+    return array
+
+
+def decode_poll_block(data: bytes) -> BoardState:
+    """Decode the :data:`POLL_BLOCK_SIZE` bytes read from :data:`POLL_BLOCK_ADDRESS`.
+
+    Raises:
+        ProtocolError: ``data`` has the wrong size.
+    """
+    if len(data) != POLL_BLOCK_SIZE:
+        msg = f"poll block is {POLL_BLOCK_SIZE} bytes, got {len(data)}"
+        raise ProtocolError(msg)
+    v = POLL_STRUCT.unpack(data)
+    return BoardState(
+        millis_ms=v[0],
+        heartbeat_echo=v[1],
+        status=BoardStatus(v[2]),
+        battery_v=v[3] * 1e-3,
+        hw_error_status=(v[4], v[5], v[6], v[7]),
+        wheel_velocity_rad_s=_frozen(v[8:12], 1e-3),
+        wheel_position_rad=_frozen(v[12:16], 1e-3),
+        wheel_load=_frozen(v[16:20], 1e-3),
+        gyro_rad_s=_frozen(v[20:23]),
+        accel_m_s2=_frozen(v[23:26]),
+        orientation_wxyz=_frozen(v[26:30]),
+        bad_frame_count=v[30],
+        timeout_count=v[31],
+    )
+
+
+def _int32(values: ArrayLike, scale: float, name: str) -> list[int]:
+    array = np.asarray(values, dtype=np.float64).reshape(-1)
+    if not np.all(np.isfinite(array)):
+        raise ProtocolError(f"{name} must be finite, got {array.tolist()}")
+    scaled = np.clip(np.rint(array * scale), -_INT32_MAX, _INT32_MAX)
+    return [int(x) for x in scaled]
+
+
+def encode_poll_block(state: BoardState) -> bytes:
+    """The bytes a device holds at 64..167 for ``state`` (the inverse of :func:`decode_poll_block`).
+
+    Used by device emulators and tests; values are rounded to the table's units.
+    """
+    return POLL_STRUCT.pack(
+        state.millis_ms & 0xFFFFFFFF,
+        state.heartbeat_echo & 0xFFFFFFFF,
+        int(state.status),
+        round(state.battery_v * 1e3),
+        *state.hw_error_status,
+        *_int32(state.wheel_velocity_rad_s, 1e3, "wheel_velocity_rad_s"),
+        *_int32(state.wheel_position_rad, 1e3, "wheel_position_rad"),
+        *(int(np.clip(x, -32768, 32767)) for x in _int32(state.wheel_load, 1e3, "wheel_load")),
+        *(float(x) for x in state.gyro_rad_s),
+        *(float(x) for x in state.accel_m_s2),
+        *(float(x) for x in state.orientation_wxyz),
+        state.bad_frame_count,
+        state.timeout_count,
+    )
+
+
+def encode_goals(wheel_speeds_rad_s: ArrayLike, heartbeat: int) -> bytes:
+    """The :data:`GOAL_BLOCK_SIZE` bytes to write at :data:`GOAL_BLOCK_ADDRESS`.
+
+    Args:
+        wheel_speeds_rad_s: Shape (4,): FL, FR, RL, RR wheel speeds, rad/s, wheel frame.
+        heartbeat: Cycle counter (taken modulo 2**32).
+
+    Raises:
+        ProtocolError: Not four finite speeds.
+    """
+    speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
+    if speeds.shape != (4,):
+        raise ProtocolError(f"expected 4 wheel speeds, got shape {speeds.shape}")
+    return GOAL_STRUCT.pack(heartbeat & 0xFFFFFFFF, *_int32(speeds, 1e3, "wheel speeds"))
+
+
+def decode_goals(data: bytes) -> tuple[int, FloatArray]:
+    """Inverse of :func:`encode_goals`: ``(heartbeat, wheel speeds rad/s)``."""
+    if len(data) != GOAL_BLOCK_SIZE:
+        raise ProtocolError(f"goal block is {GOAL_BLOCK_SIZE} bytes, got {len(data)}")
+    heartbeat, *mrad = GOAL_STRUCT.unpack(data)
+    return heartbeat, _frozen(mrad, 1e-3)
+
+
+def encode_field(name: str, value: int) -> bytes:
+    """Bytes of a scalar integer field, e.g. ``encode_field("cmd_timeout_ms", 200)``.
+
+    Raises:
+        ProtocolError: Unknown or array field, a float field, or a value out of the field's range.
+    """
+    field = FIELD.get(name)
+    if field is None or field.count != 1 or field.fmt == "f":
+        raise ProtocolError(f"{name!r} is not a scalar integer field of the control table")
+    low = field.min_value if field.min_value is not None else 0
+    high = field.max_value if field.max_value is not None else 2 ** (8 * field.size) - 1
+    if not low <= value <= high:
+        raise ProtocolError(f"{name} = {value} out of the allowed range {low}..{high}")
+    return struct.pack("<" + field.fmt, value)
+
+
+def battery_fraction(voltage_v: float, *, cells: int = 3) -> float:
+    """Rough state of charge of a LiPo from its resting voltage: 3.3 V/cell = 0, 4.2 V/cell = 1."""
+    if not math.isfinite(voltage_v):
+        return math.nan
+    return float(np.clip((voltage_v / cells - 3.3) / (4.2 - 3.3), 0.0, 1.0))
