@@ -1,0 +1,278 @@
+"""The tracking controller: feedforward plus feedback on the world-frame pose error (pure).
+
+Control law, once per control period ``dt`` at trajectory time ``t`` (the time of the pose):
+
+1. *Latency compensation.* A command takes effect ``L = latency_s`` after the pose it answers
+   was measured. The controller predicts the pose at ``t + L`` by integrating its own commands
+   still in flight along their arcs, and aims the new command at the interval
+   ``[t + L, t + L + dt]`` in which it will act. So a steady command latency does not become a
+   steady lag behind the reference.
+2. *Feedforward plus feedback* (world frame), with ``p_d`` the desired position::
+
+       v = (p_d(t+L+dt) - p_d(t+L)) / dt  +  Kp e  +  Ki integral(e),   e = p_d(t+L) - p_pred
+       wz = wrap(yaw_d(t+L+dt) - yaw_d(t+L)) / dt  +  K_yaw wrap(yaw_d(t+L) - yaw_pred)
+
+   The feedforward is the reference's mean velocity over the interval (the secant), which is
+   what a held (zero-order-hold) command must be to land on the reference; it equals
+   ``p_dot_d`` at the interval's middle to second order.
+3. *Into the body frame, exactly:* the body twist is chosen so that, held for ``dt``, it moves
+   the robot along its arc by ``v dt`` while turning by ``wz dt`` (the inverse of the odometry's
+   arc integration), not merely rotated by the current yaw.
+4. *Limits:* the change from the previous command is limited to the acceleration limits (one
+   factor for the whole change, so its direction is kept), then the twist is scaled by
+   ``MecanumGeometry.limit_twist`` to the speed and wheel-speed limits (direction preserving, as
+   the drive does too). The integral only integrates while no limit is active (anti-windup) and
+   is clamped to ``max_integral_speed_m_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
+from mecanum_kinematics.frames import wrap_angle
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import Pose2D, arc_displacement
+from mecanum_trajectory.errors import ControllerError
+from mecanum_trajectory.trajectories import Trajectory, TrajectorySample
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Gains, limits, latency and rate of the tracking controller.
+
+    The default gains were tuned in the lockstep MuJoCo simulation (``bench/tracking.py``).
+
+    Attributes:
+        geometry: Robot geometry, for the wheel-speed limit.
+        kp_1_s: Position gain Kp, 1/s (error of 1 cm -> 1 cm/s * Kp of correction).
+        ki_1_s2: Position integral gain Ki, 1/s^2 (0: off).
+        k_yaw_1_s: Heading gain K_yaw, 1/s.
+        ki_yaw_1_s2: Heading integral gain, 1/s^2 (0: off).
+        max_integral_speed_m_s: Largest correction the integral may add, m/s (and rad/s).
+        max_linear_speed_m_s: Largest |(vx, vy)| commanded (thesis V_max).
+        max_angular_speed_rad_s: Largest |wz| commanded (thesis W_max).
+        max_wheel_speed_rad_s: Largest |wheel speed| commanded.
+        max_linear_accel_m_s2: Largest change of (vx, vy) per second.
+        max_angular_accel_rad_s2: Largest change of wz per second.
+        latency_s: Time from the pose measurement to the command taking effect, s.
+        control_rate_hz: Commands per second.
+    """
+
+    geometry: MecanumGeometry = field(default_factory=lambda: MecanumGeometry(0.04, 0.10, 0.12))
+    kp_1_s: float = 4.0
+    ki_1_s2: float = 0.0
+    k_yaw_1_s: float = 4.0
+    ki_yaw_1_s2: float = 0.0
+    max_integral_speed_m_s: float = 0.02
+    max_linear_speed_m_s: float = 0.22
+    max_angular_speed_rad_s: float = 2.84
+    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
+    max_linear_accel_m_s2: float = 2.0
+    max_angular_accel_rad_s2: float = 10.0
+    latency_s: float = 0.02
+    control_rate_hz: float = 50.0
+
+    def __post_init__(self) -> None:
+        nonnegative = ("kp_1_s", "ki_1_s2", "k_yaw_1_s", "ki_yaw_1_s2", "latency_s")
+        positive = (
+            "max_integral_speed_m_s", "max_linear_speed_m_s", "max_angular_speed_rad_s",
+            "max_wheel_speed_rad_s", "max_linear_accel_m_s2", "max_angular_accel_rad_s2",
+            "control_rate_hz",
+        )  # fmt: skip
+        for name in (*nonnegative, *positive):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            ok = ok and math.isfinite(value) and (value > 0.0 or name in nonnegative)
+            if not ok or value < 0.0:
+                bound = ">= 0" if name in nonnegative else "> 0"
+                msg = f"TrackerConfig.{name} must be a finite number {bound}, got {value!r}"
+                raise ControllerError(msg)
+        if self.kp_1_s / self.control_rate_hz > 1.0:
+            msg = (
+                f"TrackerConfig.kp_1_s = {self.kp_1_s} is above the control rate "
+                f"{self.control_rate_hz} Hz: the discrete loop would overshoot every step"
+            )
+            raise ControllerError(msg)
+
+    @property
+    def period_s(self) -> float:
+        """Control period, s."""
+        return 1.0 / self.control_rate_hz
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One control step.
+
+    Attributes:
+        twist: Body twist command ``(vx, vy, wz)``, m/s and rad/s, within every limit.
+        reference: The reference at the pose's own time (for error reporting).
+        position_error_m: |desired - measured position| at the pose's time, m.
+        heading_error_rad: ``wrap(yaw - desired yaw)`` at the pose's time, rad.
+        limited: True when an acceleration, speed or wheel-speed limit changed the command.
+    """
+
+    twist: FloatArray
+    reference: TrajectorySample
+    position_error_m: float
+    heading_error_rad: float
+    limited: bool
+
+
+class TrackingController:
+    """Follows a trajectory: call :meth:`command` once per control period.
+
+    Args:
+        trajectory: The reference; time 0 is its start.
+        config: Gains and limits.
+    """
+
+    def __init__(self, trajectory: Trajectory, config: TrackerConfig | None = None) -> None:
+        self.trajectory = trajectory
+        self.config = config if config is not None else TrackerConfig()
+        self._history: deque[tuple[float, FloatArray]] = deque(maxlen=256)
+        self._last = np.zeros(3)
+        self._integral = np.zeros(3)
+
+    def reset(self) -> None:
+        """Forget past commands and the integral (the robot is taken to be at rest)."""
+        self._history.clear()
+        self._last = np.zeros(3)
+        self._integral = np.zeros(3)
+
+    @property
+    def last_twist(self) -> FloatArray:
+        """The last command, ``(vx, vy, wz)``."""
+        return self._last.copy()
+
+    def predict(self, pose: Pose2D, from_s: float, to_s: float) -> Pose2D:
+        """Pose at ``to_s`` from a pose at ``from_s``, moved by the commands in effect then."""
+        x = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
+        entries = list(self._history)
+        for i, (start, twist) in enumerate(entries):
+            end = entries[i + 1][0] if i + 1 < len(entries) else math.inf
+            lo, hi = max(from_s, start), min(to_s, end)
+            if hi > lo:
+                x = x + arc_displacement(twist * (hi - lo), float(x[2]))
+        return Pose2D(float(x[0]), float(x[1]), float(x[2]))
+
+    def command(
+        self, t_s: float, pose: Pose2D, *, pose_time_s: float | None = None
+    ) -> ControlOutput:
+        """The body twist to send now.
+
+        Args:
+            t_s: Trajectory time now (s since the trajectory's start).
+            pose: Measured pose ``(x, y, yaw)`` in the trajectory's frame.
+            pose_time_s: Trajectory time of the pose measurement; None: ``t_s``.
+
+        Returns:
+            The command and the tracking error at the pose's time.
+        """
+        c = self.config
+        dt = c.period_s
+        measured_s = t_s if pose_time_s is None else pose_time_s
+        effect_s = t_s + c.latency_s
+        predicted = self.predict(pose, measured_s, effect_s)
+        now_ref = self.trajectory.sample(measured_s)
+        ends = self.trajectory.sample(np.array([effect_s, effect_s + dt]))
+        start_pose, end_pose = ends.pose[0], ends.pose[1]
+
+        error = np.array(
+            [
+                start_pose[0] - predicted.x,
+                start_pose[1] - predicted.y,
+                float(wrap_angle(start_pose[2] - predicted.yaw)),
+            ]
+        )
+        feedforward = np.array(
+            [
+                (end_pose[0] - start_pose[0]) / dt,
+                (end_pose[1] - start_pose[1]) / dt,
+                float(wrap_angle(end_pose[2] - start_pose[2])) / dt,
+            ]
+        )
+        gains = np.array([c.kp_1_s, c.kp_1_s, c.k_yaw_1_s])
+        igains = np.array([c.ki_1_s2, c.ki_1_s2, c.ki_yaw_1_s2])
+        integral = self._integral + error * dt
+        with np.errstate(divide="ignore"):
+            bound = np.where(igains > 0.0, c.max_integral_speed_m_s / igains, 0.0)
+        integral = np.clip(integral, -bound, bound)
+        world = feedforward + gains * error + igains * integral
+        twist = body_twist_for_displacement(world * dt, predicted.yaw) / dt
+
+        limited_twist, limited = self._limit(twist)
+        if not limited:
+            self._integral = integral
+        self._last = limited_twist
+        self._history.append((effect_s, limited_twist.copy()))
+        position_error = math.hypot(now_ref.pose[0] - pose.x, now_ref.pose[1] - pose.y)
+        heading_error = float(wrap_angle(pose.yaw - now_ref.pose[2]))
+        return ControlOutput(limited_twist, now_ref, position_error, heading_error, limited)
+
+    def stop(self, t_s: float) -> FloatArray:
+        """Record a zero command (the robot is being stopped) and return it."""
+        self._last = np.zeros(3)
+        self._history.append((t_s + self.config.latency_s, np.zeros(3)))
+        return self._last.copy()
+
+    def _limit(self, twist: FloatArray) -> tuple[FloatArray, bool]:
+        c = self.config
+        dt = c.period_s
+        change = twist - self._last
+        linear = math.hypot(change[0], change[1])
+        scale = min(
+            1.0,
+            c.max_linear_accel_m_s2 * dt / linear if linear > 0.0 else 1.0,
+            c.max_angular_accel_rad_s2 * dt / abs(change[2]) if change[2] != 0.0 else 1.0,
+        )
+        limited = scale < 1.0
+        out = self._last + change * scale
+        final = c.geometry.limit_twist(
+            out,
+            max_wheel_speed=c.max_wheel_speed_rad_s,
+            max_linear_speed=c.max_linear_speed_m_s,
+            max_angular_speed=c.max_angular_speed_rad_s,
+        )
+        limited = limited or not np.array_equal(final, out)
+        return np.asarray(final, dtype=np.float64), limited
+
+
+def body_twist_for_displacement(world_delta: ArrayLike, yaw_rad: float) -> FloatArray:
+    """Body-frame increment that, held constant, moves a robot by ``world_delta``.
+
+    The exact inverse of :func:`mecanum_kinematics.odometry.arc_displacement`: a constant body
+    twist traces an arc, so the world displacement is ``R(yaw) M(dyaw) body`` with
+    ``M = [[S, -C], [C, S]]``, ``S = sin(a)/a``, ``C = (1 - cos a)/a``.
+
+    Args:
+        world_delta: ``(dx, dy, dyaw)`` in the world frame, m and rad.
+        yaw_rad: Heading at the start, rad.
+
+    Returns:
+        Body-frame ``(dx, dy, dyaw)``.
+    """
+    dx, dy, dyaw = (float(v) for v in np.asarray(world_delta, dtype=np.float64))
+    if abs(dyaw) < 1e-6:
+        s_over, c_over = 1.0 - dyaw * dyaw / 6.0, dyaw / 2.0
+    else:
+        s_over, c_over = math.sin(dyaw) / dyaw, (1.0 - math.cos(dyaw)) / dyaw
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    local_x = cy * dx + sy * dy
+    local_y = -sy * dx + cy * dy
+    norm = s_over * s_over + c_over * c_over
+    return np.array(
+        [
+            (s_over * local_x + c_over * local_y) / norm,
+            (-c_over * local_x + s_over * local_y) / norm,
+            dyaw,
+        ]
+    )
