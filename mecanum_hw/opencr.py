@@ -30,6 +30,17 @@ from mecanum_hw.protocol import (
     write_packet,
 )
 
+try:  # pyserial's POSIX backend lets termios.error (not an OSError) escape from a vanished tty
+    import termios
+
+    _PORT_ERRORS: tuple[type[BaseException], ...] = (
+        serial.SerialException,
+        OSError,
+        termios.error,
+    )
+except ImportError:  # pragma: no cover (Windows)
+    _PORT_ERRORS = (serial.SerialException, OSError)
+
 
 class SerialPort(Protocol):
     """The part of ``serial.Serial`` the client uses."""
@@ -65,7 +76,7 @@ def open_serial(url: str, *, baud_rate: int = 1_000_000, timeout_s: float = 0.02
         port: SerialPort = serial.serial_for_url(
             url, baudrate=baud_rate, timeout=timeout_s, write_timeout=max(timeout_s, 0.1)
         )
-    except (serial.SerialException, OSError, ValueError) as err:
+    except (*_PORT_ERRORS, ValueError) as err:  # type: ignore[misc]
         raise PortLostError(f"cannot open serial port {url!r}: {err}") from err
     return port
 
@@ -138,7 +149,7 @@ class OpenCR:
 
     def close(self) -> None:
         """Close the port (errors while closing a vanished port are ignored)."""
-        with contextlib.suppress(serial.SerialException, OSError):
+        with contextlib.suppress(*_PORT_ERRORS):
             self.port.close()
 
     # -- one request, one answer ------------------------------------------------------------
@@ -195,7 +206,7 @@ class OpenCR:
         try:
             self.port.reset_input_buffer()  # a late answer to an earlier attempt must not count
             self.port.write(packet)
-        except (serial.SerialException, OSError) as err:
+        except _PORT_ERRORS as err:
             raise PortLostError(f"serial port failed while writing: {err}") from err
         self.stats.requests += 1
         self.stats.bytes_sent += len(packet)
@@ -222,7 +233,7 @@ class OpenCR:
                         continue
                     self.stats.answers += 1
                     return status
-        except (serial.SerialException, OSError) as err:
+        except _PORT_ERRORS as err:
             raise PortLostError(f"serial port failed while reading: {err}") from err
         finally:
             self.stats.bad_frames += self._parser.bad_frames - bad_before

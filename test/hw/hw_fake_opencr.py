@@ -37,6 +37,7 @@ class FakeOpenCR:
         struct.pack_into("<HHBB", self.table, 8, 500, 10500, 0x0A, 1)
         struct.pack_into("<H", self.table, 74, battery_mv)
         self.silent = False
+        self.extra_status = 0  # board_status bits a test raises by hand
         self.corrupt_next = 0
         self.requests = 0
         self.writes: list[tuple[int, bytes]] = []
@@ -139,7 +140,7 @@ class FakeOpenCR:
             goals = np.array(struct.unpack_from("<4i", self.table, 20), dtype=float) * 1e-3
             velocity = goals if torque and not timed_out else np.zeros(4)
             self._positions += velocity * dt
-            status = int(torque) | (int(timed_out) << 1)
+            status = int(torque) | (int(timed_out) << 1) | self.extra_status
             struct.pack_into("<I", self.table, 64, int((now - self._t0) * 1e3) & 0xFFFFFFFF)
             struct.pack_into("<H", self.table, 72, status)
             struct.pack_into("<4i", self.table, 80, *np.rint(velocity * 1e3).astype(int))

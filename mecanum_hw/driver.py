@@ -1,0 +1,553 @@
+"""The polling and reconnect logic behind the ``mecanum_hw`` node. No rclpy.
+
+The node calls :meth:`HwDriver.step` from a timer. Each step, while the link is up, writes the
+goals (the latest wheel command, or zeros when it is stale) with the heartbeat and reads the
+board's state. When the port vanishes (USB unplugged) or the board stops answering, the driver
+closes the port, reports it once, and tries to reopen it every ``reconnect_period`` s; it
+resumes by itself when the port comes back. Nothing here raises out of :meth:`~HwDriver.step`:
+the outcome comes back as a :class:`StepResult` with events for the log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_hw import control_table as ct
+from mecanum_hw.errors import DeviceError, HwError, LinkError, PortLostError
+from mecanum_hw.opencr import LinkStats, OpenCR, SerialPort, open_serial
+from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT, XL430_MAX_WHEEL_SPEED_RAD_S
+from mecanum_kinematics.params import ParamSpec, ParamValue
+
+FloatArray = NDArray[np.float64]
+
+XL430_STALL_TORQUE_NM = 1.4
+"""XL430-W250-T stall torque at 11.1 V (e-manual), N.m; ``present_load`` is relative to it."""
+
+LIPO_3S_DESIGN_CAPACITY_AH = 5.5
+"""The thesis robot's 11.1 V 5500 mAh battery."""
+
+HW_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("port", "/dev/ttyACM0", "serial port of the OpenCR (device path or pyserial URL)"),
+    ParamSpec(
+        "baud_rate", 1_000_000, "serial baud rate, bit/s (USB CDC ignores it)", 9600, 4_500_000
+    ),
+    ParamSpec(
+        "rate", 100.0, "poll rate (one goal write + one state read per cycle), Hz", 1.0, 1000.0
+    ),
+    ParamSpec("device_id", ct.DEVICE_ID, "Protocol 2.0 ID of the OpenCR", 0, 252),
+    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
+    ParamSpec(
+        "cmd_timeout",
+        0.5,
+        "a wheel command stamped longer ago than this is stale (zeros are sent); also written to "
+        "the board's own command time-out, s",
+        0.02,
+        10.0,
+    ),
+    ParamSpec(
+        "reconnect_period", 1.0, "time between attempts to reopen a lost port, s", 0.01, 60.0
+    ),
+    ParamSpec(
+        "max_wheel_speed",
+        XL430_MAX_WHEEL_SPEED_RAD_S,
+        "largest |wheel speed| sent, rad/s; a larger command is scaled down as a whole",
+        1e-3,
+        1e3,
+    ),
+    ParamSpec("response_timeout", 0.02, "longest wait for one answer of the board, s", 1e-3, 1.0),
+    ParamSpec("retries", 2, "repeats of a request that got no valid answer", 0, 10),
+    ParamSpec(
+        "lost_after",
+        5,
+        "consecutive failed cycles after which the link counts as lost and the port is reopened",
+        1,
+        1000,
+    ),
+    ParamSpec("torque_on_start", True, "switch torque on at the first connection"),
+    ParamSpec("imu_frame_id", "imu_link", "frame of the /imu messages"),
+    ParamSpec("diagnostics_period", 1.0, "period of /diagnostics, s", 0.05, 60.0),
+)
+
+
+@dataclass(frozen=True)
+class HwConfig:
+    """The driver's settings (see :data:`HW_PARAMS` for meanings and units)."""
+
+    port: str = "/dev/ttyACM0"
+    baud_rate: int = 1_000_000
+    rate_hz: float = 100.0
+    device_id: int = ct.DEVICE_ID
+    joint_names: tuple[str, ...] = tuple(JOINT_NAMES_DEFAULT)
+    cmd_timeout_s: float = 0.5
+    reconnect_period_s: float = 1.0
+    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
+    response_timeout_s: float = 0.02
+    retries: int = 2
+    lost_after: int = 5
+    torque_on_start: bool = True
+    imu_frame_id: str = "imu_link"
+    diagnostics_period_s: float = 1.0
+
+
+def hw_config_from_params(values: Mapping[str, ParamValue]) -> HwConfig:
+    """Build the config from validated parameter values (see :data:`HW_PARAMS`)."""
+    v = values
+    names = v["wheel_joint_names"]
+    assert isinstance(names, list)  # guaranteed by validate_value
+    return HwConfig(
+        port=str(v["port"]),
+        baud_rate=int(v["baud_rate"]),  # type: ignore[arg-type]
+        rate_hz=float(v["rate"]),  # type: ignore[arg-type]
+        device_id=int(v["device_id"]),  # type: ignore[arg-type]
+        joint_names=tuple(str(n) for n in names),
+        cmd_timeout_s=float(v["cmd_timeout"]),  # type: ignore[arg-type]
+        reconnect_period_s=float(v["reconnect_period"]),  # type: ignore[arg-type]
+        max_wheel_speed_rad_s=float(v["max_wheel_speed"]),  # type: ignore[arg-type]
+        response_timeout_s=float(v["response_timeout"]),  # type: ignore[arg-type]
+        retries=int(v["retries"]),  # type: ignore[arg-type]
+        lost_after=int(v["lost_after"]),  # type: ignore[arg-type]
+        torque_on_start=bool(v["torque_on_start"]),
+        imu_frame_id=str(v["imu_frame_id"]),
+        diagnostics_period_s=float(v["diagnostics_period"]),  # type: ignore[arg-type]
+    )
+
+
+class Level(enum.IntEnum):
+    """Severity, numbered as in diagnostic_msgs/DiagnosticStatus (OK, WARN, ERROR, STALE)."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
+@dataclass(frozen=True)
+class DriverEvent:
+    """Something to log once: a change of the link or of the board's status."""
+
+    level: Level
+    message: str
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one :meth:`HwDriver.step` did.
+
+    Attributes:
+        state: The board's state read this cycle, or None (link down or the cycle failed).
+        goals_rad_s: Shape (4,): the wheel speeds sent, or None when nothing was sent.
+        command_stale: True when zeros were sent because the command was missing or stale.
+        events: Changes to log.
+    """
+
+    state: ct.BoardState | None
+    goals_rad_s: FloatArray | None
+    command_stale: bool
+    events: tuple[DriverEvent, ...] = ()
+
+
+@dataclass(frozen=True)
+class DiagnosticItem:
+    """One diagnostic status, free of message types: name, level, message, key/value pairs."""
+
+    name: str
+    level: Level
+    message: str
+    values: tuple[tuple[str, str], ...] = ()
+
+
+class CommandVerdict(enum.Enum):
+    """What happened to a wheel command."""
+
+    ACCEPTED = "accepted"
+    STALE = "stale: stamped longer ago than cmd_timeout"
+    REJECTED = "rejected: not four finite wheel speeds"
+
+
+def command_from_joint_state(
+    names: Sequence[str], velocities: Sequence[float], joint_names: Sequence[str]
+) -> FloatArray:
+    """The four wheel speeds of a JointState-as-command, in ``joint_names`` order.
+
+    A message without names but with exactly four velocities is taken in FL FR RL RR order.
+
+    Raises:
+        HwError: A wheel's name or velocity is missing.
+    """
+    if not names and len(velocities) == len(joint_names):
+        return np.asarray(velocities, dtype=np.float64)
+    try:
+        return np.array([velocities[list(names).index(n)] for n in joint_names], dtype=np.float64)
+    except (ValueError, IndexError) as err:
+        msg = f"wheel command lacks a velocity for one of {list(joint_names)} (got {list(names)})"
+        raise HwError(msg) from err
+
+
+def limit_wheel_speeds(speeds: ArrayLike, max_speed_rad_s: float) -> FloatArray:
+    """Scale all four speeds by one factor so that none exceeds the limit (keeps the direction)."""
+    s = np.asarray(speeds, dtype=np.float64)
+    peak = float(np.max(np.abs(s))) if s.size else 0.0
+    return s * (max_speed_rad_s / peak) if peak > max_speed_rad_s else s
+
+
+PortFactory = Callable[[HwConfig], SerialPort]
+
+
+def _open_configured_port(config: HwConfig) -> SerialPort:
+    return open_serial(config.port, baud_rate=config.baud_rate, timeout_s=config.response_timeout_s)
+
+
+@dataclass
+class _Command:
+    speeds_rad_s: FloatArray
+    stamp_s: float
+
+
+@dataclass
+class DriverCounters:
+    """Counters of the driver, over all connections."""
+
+    cycles: int = 0
+    failed_cycles: int = 0
+    stale_cycles: int = 0
+    connects: int = 0
+    failed_connects: int = 0
+    device_errors: int = 0
+    commands: int = 0
+    rejected_commands: int = 0
+    link: LinkStats = field(default_factory=LinkStats)
+
+
+class HwDriver:
+    """Polls the OpenCR, sends the wheel commands, and survives the port coming and going.
+
+    Args:
+        config: Settings.
+        port_factory: Opens the port (default: :func:`~mecanum_hw.opencr.open_serial` on
+            ``config.port``); raises :class:`~mecanum_hw.errors.PortLostError` when it cannot.
+    """
+
+    def __init__(
+        self, config: HwConfig, *, port_factory: PortFactory = _open_configured_port
+    ) -> None:
+        self.config = config
+        self._port_factory = port_factory
+        self._client: OpenCR | None = None
+        self._command: _Command | None = None
+        self._heartbeat = 0
+        self._next_attempt_s = -math.inf
+        self._lost_since_s: float | None = None
+        self._outage_reported = False
+        self._ever_connected = False
+        self._consecutive_failures = 0
+        self._last_status: ct.BoardStatus | None = None
+        self._last_device_error: int | None = None
+        self.last_state: ct.BoardState | None = None
+        self.last_problem = "not connected yet"
+        self.counters = DriverCounters()
+
+    @property
+    def connected(self) -> bool:
+        """True while a port is open and the board answered lately."""
+        return self._client is not None
+
+    # -- commands -----------------------------------------------------------------------
+
+    def on_command(
+        self, speeds_rad_s: ArrayLike, *, stamp_s: float, now_s: float
+    ) -> CommandVerdict:
+        """Take a wheel command (FL FR RL RR, rad/s) stamped ``stamp_s``, received at ``now_s``."""
+        speeds = np.asarray(speeds_rad_s, dtype=np.float64).reshape(-1)
+        if speeds.shape != (4,) or not np.all(np.isfinite(speeds)):
+            self.counters.rejected_commands += 1
+            return CommandVerdict.REJECTED
+        self.counters.commands += 1
+        self._command = _Command(
+            limit_wheel_speeds(speeds, self.config.max_wheel_speed_rad_s), stamp_s
+        )
+        return CommandVerdict.STALE if self._is_stale(stamp_s, now_s) else CommandVerdict.ACCEPTED
+
+    def _is_stale(self, stamp_s: float, now_s: float) -> bool:
+        # A stamp from the future by more than the time-out is as suspect as an old one.
+        return abs(now_s - stamp_s) > self.config.cmd_timeout_s
+
+    def goals(self, now_s: float) -> tuple[FloatArray, bool]:
+        """The wheel speeds to send at ``now_s``; True when they are zeros (no fresh command)."""
+        command = self._command
+        if command is None or self._is_stale(command.stamp_s, now_s):
+            return np.zeros(4), True
+        return command.speeds_rad_s.copy(), False
+
+    # -- the cycle ------------------------------------------------------------------------
+
+    def step(self, now_s: float) -> StepResult:
+        """One timer tick: (re)connect when due, else write the goals and read the state."""
+        events: list[DriverEvent] = []
+        if self._client is None:
+            if now_s < self._next_attempt_s:
+                return StepResult(None, None, True)
+            self._try_connect(now_s, events)
+            if self._client is None:
+                return StepResult(None, None, True, tuple(events))
+        client = self._client
+        goals, stale = self.goals(now_s)
+        self._heartbeat = (self._heartbeat + 1) & 0xFFFFFFFF
+        try:
+            state = client.cycle(goals, self._heartbeat)
+        except PortLostError as err:
+            self._drop(now_s, f"serial port lost: {err}", events)
+            return StepResult(None, None, stale, tuple(events))
+        except LinkError as err:
+            return self._cycle_failed(now_s, str(err), goals, stale, events)
+        except DeviceError as err:
+            self.counters.device_errors += 1
+            if err.code != self._last_device_error:
+                events.append(DriverEvent(Level.ERROR, f"board refused the cycle: {err}"))
+            self._last_device_error = err.code
+            return self._cycle_failed(now_s, str(err), goals, stale, events)
+        self._consecutive_failures = 0
+        self._last_device_error = None
+        self.counters.cycles += 1
+        self.counters.stale_cycles += int(stale)
+        self.last_state = state
+        self._report_status_change(state, events)
+        return StepResult(state, goals, stale, tuple(events))
+
+    def _cycle_failed(
+        self, now_s: float, why: str, goals: FloatArray, stale: bool, events: list[DriverEvent]
+    ) -> StepResult:
+        self.counters.failed_cycles += 1
+        self._consecutive_failures += 1
+        self.last_problem = why
+        if self._consecutive_failures >= self.config.lost_after:
+            reason = f"{self._consecutive_failures} cycles in a row failed ({why})"
+            self._drop(now_s, reason, events)
+        return StepResult(None, goals, stale, tuple(events))
+
+    def _try_connect(self, now_s: float, events: list[DriverEvent]) -> None:
+        c = self.config
+        client: OpenCR | None = None
+        try:
+            client = OpenCR(
+                self._port_factory(c),
+                device_id=c.device_id,
+                response_timeout_s=c.response_timeout_s,
+                retries=c.retries,
+            )
+            client.stats = self.counters.link  # one set of link counters over all connections
+            info = client.ping()
+            if info.model_number != ct.MODEL_NUMBER:
+                msg = (
+                    f"device {c.device_id} on {c.port} is model 0x{info.model_number:04X}, "
+                    f"not the mecanum OpenCR firmware (0x{ct.MODEL_NUMBER:04X})"
+                )
+                raise HwError(msg)
+            timeout_ms = int(np.clip(round(c.cmd_timeout_s * 1e3), 20, 10000))
+            client.set_cmd_timeout_ms(timeout_ms)
+            if c.torque_on_start and not self._ever_connected:
+                client.set_torque(True)
+        except HwError as err:
+            if client is not None:
+                client.close()
+            self.counters.failed_connects += 1
+            self._next_attempt_s = now_s + c.reconnect_period_s
+            self.last_problem = str(err)
+            if not self._outage_reported:
+                events.append(
+                    DriverEvent(
+                        Level.ERROR,
+                        f"no OpenCR on {c.port}: {err}; retrying every {c.reconnect_period_s:g} s",
+                    )
+                )
+                self._outage_reported = True
+            return
+        self._client = client
+        self.counters.connects += 1
+        self._consecutive_failures = 0
+        self._outage_reported = False
+        how = "connected to"
+        if self._lost_since_s is not None:
+            how = f"link back after {now_s - self._lost_since_s:.1f} s to"
+        events.append(
+            DriverEvent(
+                Level.OK,
+                f"{how} OpenCR on {c.port} (ID {c.device_id}, firmware {info.firmware_version}, "
+                f"board command time-out {timeout_ms} ms)",
+            )
+        )
+        self._ever_connected = True
+        self._lost_since_s = None
+        self._last_status = None
+
+    def _drop(self, now_s: float, why: str, events: list[DriverEvent]) -> None:
+        if self._client is not None:
+            self._client.close()
+        self._client = None
+        self.last_state = None
+        self.last_problem = why
+        self._lost_since_s = now_s
+        self._next_attempt_s = now_s + self.config.reconnect_period_s
+        events.append(
+            DriverEvent(
+                Level.ERROR,
+                f"OpenCR on {self.config.port} lost: {why}; states are not published; retrying "
+                f"every {self.config.reconnect_period_s:g} s",
+            )
+        )
+        self._outage_reported = True  # the failed reconnects that follow stay quiet
+
+    def _report_status_change(self, state: ct.BoardState, events: list[DriverEvent]) -> None:
+        previous = self._last_status
+        self._last_status = state.status
+        if previous == state.status:
+            return
+        changed = state.status if previous is None else state.status ^ previous
+        for flag in ct.BoardStatus:
+            if not flag & changed:
+                continue
+            on = bool(state.status & flag)
+            if flag is ct.BoardStatus.TORQUE_ENABLED:
+                level = Level.OK
+            elif flag is ct.BoardStatus.CMD_TIMEOUT:
+                level = Level.WARN if on else Level.OK
+            else:
+                level = Level.ERROR if on else Level.OK
+            if previous is None and level is Level.OK and flag is not ct.BoardStatus.TORQUE_ENABLED:
+                continue
+            text = _STATUS_TEXT[flag][0 if on else 1]
+            if flag is ct.BoardStatus.LOW_BATTERY:
+                text += f" ({state.battery_v:.2f} V)"
+            events.append(DriverEvent(level, f"board: {text}"))
+
+    # -- torque and shutdown -----------------------------------------------------------------
+
+    def set_torque(self, enabled: bool) -> str:
+        """Switch the wheel torque; return a sentence for the service response.
+
+        Raises:
+            HwError: Not connected, or the board did not take it.
+        """
+        if self._client is None:
+            raise LinkError(f"OpenCR not connected ({self.last_problem})")
+        self._client.set_torque(enabled)
+        return "torque on" if enabled else "torque off"
+
+    def close(self, *, stop_wheels: bool = True) -> None:
+        """Send zeros (best effort) and close the port."""
+        client, self._client = self._client, None
+        if client is None:
+            return
+        if stop_wheels:
+            with contextlib.suppress(HwError):
+                client.write_goals(np.zeros(4), (self._heartbeat + 1) & 0xFFFFFFFF)
+        client.close()
+
+    # -- diagnostics ----------------------------------------------------------------------
+
+    def diagnostics(self) -> list[DiagnosticItem]:
+        """The link, the board status bits and each wheel's servo error, for ``/diagnostics``."""
+        k = self.counters
+        link = k.link
+        values = (
+            ("port", self.config.port),
+            ("connected", str(self.connected)),
+            ("cycles", str(k.cycles)),
+            ("failed_cycles", str(k.failed_cycles)),
+            ("stale_command_cycles", str(k.stale_cycles)),
+            ("connects", str(k.connects)),
+            ("failed_connects", str(k.failed_connects)),
+            ("requests", str(link.requests)),
+            ("timeouts", str(link.timeouts)),
+            ("retries", str(link.retries)),
+            ("bad_frames", str(link.bad_frames)),
+            ("device_errors", str(link.device_errors)),
+            ("bytes_sent", str(link.bytes_sent)),
+            ("bytes_received", str(link.bytes_received)),
+        )
+        if self.connected:
+            link_item = DiagnosticItem("mecanum_hw: link", Level.OK, "connected", values)
+        else:
+            link_item = DiagnosticItem(
+                "mecanum_hw: link", Level.ERROR, f"not connected: {self.last_problem}", values
+            )
+        items = [link_item]
+        state = self.last_state
+        if state is None:
+            items.append(DiagnosticItem("mecanum_hw: board", Level.STALE, "no state"))
+            return items
+        problems = [_STATUS_TEXT[f][0] for f in ct.BoardStatus if f & state.status and f in _BAD]
+        if not state.status & ct.BoardStatus.TORQUE_ENABLED:
+            problems.append("torque off")
+        level = Level.OK
+        if problems:
+            level = Level.WARN
+        if state.status & (_BAD & ~ct.BoardStatus.CMD_TIMEOUT):
+            level = Level.ERROR
+        board_values = (
+            ("board_status", f"0x{int(state.status):04X}"),
+            ("battery_v", f"{state.battery_v:.3f}"),
+            ("millis", str(state.millis_ms)),
+            ("heartbeat_echo", str(state.heartbeat_echo)),
+            ("board_bad_frames", str(state.bad_frame_count)),
+            ("board_timeouts", str(state.timeout_count)),
+        )
+        items.append(
+            DiagnosticItem("mecanum_hw: board", level, "; ".join(problems) or "ok", board_values)
+        )
+        for name, error in zip(self.config.joint_names, state.hw_error_status, strict=True):
+            text = servo_error_text(error)
+            items.append(
+                DiagnosticItem(
+                    f"mecanum_hw: servo {name}",
+                    Level.ERROR if error else Level.OK,
+                    text,
+                    (("hardware_error_status", f"0x{error:02X}"),),
+                )
+            )
+        return items
+
+
+_STATUS_TEXT = {
+    ct.BoardStatus.TORQUE_ENABLED: ("torque on", "torque off"),
+    ct.BoardStatus.CMD_TIMEOUT: (
+        "command time-out: wheels stopped",
+        "commands flowing again",
+    ),
+    ct.BoardStatus.LOW_BATTERY: ("low battery: wheels stopped, torque off", "battery ok"),
+    ct.BoardStatus.SERVO_HW_ERROR: ("servo hardware error", "servo hardware error cleared"),
+    ct.BoardStatus.SERVO_COMM_ERROR: ("servo bus communication error", "servo bus ok"),
+    ct.BoardStatus.IMU_ERROR: ("IMU error", "IMU ok"),
+}
+_BAD = (
+    ct.BoardStatus.CMD_TIMEOUT
+    | ct.BoardStatus.LOW_BATTERY
+    | ct.BoardStatus.SERVO_HW_ERROR
+    | ct.BoardStatus.SERVO_COMM_ERROR
+    | ct.BoardStatus.IMU_ERROR
+)
+
+_SERVO_ERROR_BITS = (
+    (0x01, "input voltage error"),
+    (0x04, "overheating"),
+    (0x08, "motor encoder error"),
+    (0x10, "electrical shock"),
+    (0x20, "overload"),
+)
+
+
+def servo_error_text(error: int) -> str:
+    """Words for an XL430 Hardware Error Status byte (register 70)."""
+    if not error:
+        return "ok"
+    words = [text for bit, text in _SERVO_ERROR_BITS if error & bit]
+    unknown = error & ~sum(bit for bit, _ in _SERVO_ERROR_BITS)
+    if unknown:
+        words.append(f"unknown bits 0x{unknown:02X}")
+    return ", ".join(words)

@@ -1,0 +1,156 @@
+"""``mecanum_hw``: /wheel_commands -> OpenCR, OpenCR -> /joint_states, /imu, /battery_state.
+
+A thin adapter over :class:`mecanum_hw.driver.HwDriver`, which holds the polling and reconnect
+logic; this file converts messages and wires the timers and the ``/motor_power`` service.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import BatteryState, Imu, JointState
+from std_srvs.srv import SetBool
+
+from mecanum_hw import control_table as ct
+from mecanum_hw.driver import (
+    HW_PARAMS,
+    LIPO_3S_DESIGN_CAPACITY_AH,
+    XL430_STALL_TORQUE_NM,
+    CommandVerdict,
+    HwDriver,
+    Level,
+    PortFactory,
+    command_from_joint_state,
+    hw_config_from_params,
+)
+from mecanum_hw.errors import HwError
+from mecanum_kinematics.ros_convert import stamp_to_seconds
+from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_params import declare_parameters
+
+
+class MecanumHwNode(Node):
+    """The real robot's wheels, IMU and battery behind the same topics as the simulator."""
+
+    def __init__(self, *, port_factory: PortFactory | None = None, **node_kwargs: Any) -> None:
+        super().__init__("mecanum_hw", **node_kwargs)
+        self._config = hw_config_from_params(declare_parameters(self, HW_PARAMS))
+        extra = {} if port_factory is None else {"port_factory": port_factory}
+        self._driver = HwDriver(self._config, **extra)
+        qos = QoSProfile(depth=10)
+        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self._imu_pub = self.create_publisher(Imu, "/imu", qos)
+        self._battery_pub = self.create_publisher(BatteryState, "/battery_state", qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.create_subscription(JointState, "/wheel_commands", self._on_command, qos)
+        self.create_service(SetBool, "/motor_power", self._on_motor_power)
+        self.create_timer(1.0 / self._config.rate_hz, self._on_tick)
+        self.create_timer(self._config.diagnostics_period_s, self._publish_diagnostics)
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            speeds = command_from_joint_state(msg.name, msg.velocity, self._config.joint_names)
+        except HwError as err:
+            self.get_logger().warning(f"ignored /wheel_commands: {err}", throttle_duration_sec=5.0)
+            return
+        verdict = self._driver.on_command(
+            speeds, stamp_s=stamp_to_seconds(msg.header.stamp), now_s=self._now_s()
+        )
+        if verdict is not CommandVerdict.ACCEPTED:
+            self.get_logger().warning(
+                f"/wheel_commands {verdict.value}; sending zeros", throttle_duration_sec=2.0
+            )
+
+    def _on_tick(self) -> None:
+        result = self._driver.step(self._now_s())
+        for event in result.events:
+            log = self.get_logger()
+            {Level.OK: log.info, Level.WARN: log.warning}.get(event.level, log.error)(event.message)
+        if result.state is not None:
+            self._publish_state(result.state)
+
+    def _publish_state(self, state: ct.BoardState) -> None:
+        stamp = self.get_clock().now().to_msg()
+        joints = JointState()
+        joints.header.stamp = stamp
+        joints.name = list(self._config.joint_names)
+        joints.position = [float(v) for v in state.wheel_position_rad]
+        joints.velocity = [float(v) for v in state.wheel_velocity_rad_s]
+        joints.effort = [float(v) * XL430_STALL_TORQUE_NM for v in state.wheel_load]
+        self._joint_pub.publish(joints)
+
+        imu = Imu()
+        imu.header.stamp = stamp
+        imu.header.frame_id = self._config.imu_frame_id
+        w, x, y, z = (float(v) for v in state.orientation_wxyz)
+        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = w, x, y, z
+        gx, gy, gz = (float(v) for v in state.gyro_rad_s)
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gx, gy, gz
+        ax, ay, az = (float(v) for v in state.accel_m_s2)
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = ax, ay, az
+        self._imu_pub.publish(imu)
+
+        battery = BatteryState()
+        battery.header.stamp = stamp
+        battery.voltage = float(state.battery_v)
+        battery.current = math.nan
+        battery.charge = math.nan
+        battery.capacity = math.nan
+        battery.design_capacity = LIPO_3S_DESIGN_CAPACITY_AH
+        battery.percentage = ct.battery_fraction(state.battery_v)
+        battery.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
+        battery.power_supply_health = (
+            BatteryState.POWER_SUPPLY_HEALTH_DEAD
+            if state.status & ct.BoardStatus.LOW_BATTERY
+            else BatteryState.POWER_SUPPLY_HEALTH_GOOD
+        )
+        battery.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
+        battery.present = True
+        self._battery_pub.publish(battery)
+
+    def _publish_diagnostics(self) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        for item in self._driver.diagnostics():
+            status = DiagnosticStatus(
+                level=bytes([int(item.level)]),
+                name=item.name,
+                message=item.message,
+                hardware_id=f"opencr:{self._config.port}",
+            )
+            status.values = [KeyValue(key=k, value=v) for k, v in item.values]
+            array.status.append(status)
+        self._diag_pub.publish(array)
+
+    def _on_motor_power(
+        self, request: SetBool.Request, response: SetBool.Response
+    ) -> SetBool.Response:
+        try:
+            response.message = self._driver.set_torque(bool(request.data))
+            response.success = True
+        except HwError as err:
+            response.success = False
+            response.message = str(err)
+        return response
+
+    def destroy_node(self) -> None:
+        """Stop the wheels and close the port, then destroy the node."""
+        self._driver.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``mecanum_hw``."""
+    return spin_node(MecanumHwNode, args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
