@@ -71,9 +71,14 @@ class MecanumHwNode(Node):
 
     def _on_tick(self) -> None:
         result = self._driver.step(self._now_s())
-        for event in result.events:
-            log = self.get_logger()
-            {Level.OK: log.info, Level.WARN: log.warning}.get(event.level, log.error)(event.message)
+        log = self.get_logger()
+        for event in result.events:  # one call site per severity: rclpy insists
+            if event.level is Level.OK:
+                log.info(event.message)
+            elif event.level is Level.WARN:
+                log.warning(event.message)
+            else:
+                log.error(event.message)
         if result.state is not None:
             self._publish_state(result.state)
 
