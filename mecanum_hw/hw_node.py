@@ -11,23 +11,15 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Quaternion, Vector3
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
 
 from mecanum_hw import control_table as ct
-from mecanum_hw.driver import (
-    HW_PARAMS,
-    LIPO_3S_DESIGN_CAPACITY_AH,
-    XL430_STALL_TORQUE_NM,
-    CommandVerdict,
-    HwDriver,
-    Level,
-    PortFactory,
-    command_from_joint_state,
-    hw_config_from_params,
-)
+from mecanum_hw import driver as hw
+from mecanum_hw.driver import CommandVerdict, HwDriver, Level
 from mecanum_hw.errors import HwError
 from mecanum_kinematics.ros_convert import stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
@@ -37,9 +29,9 @@ from mecanum_kinematics.ros_params import declare_parameters
 class MecanumHwNode(Node):
     """The real robot's wheels, IMU and battery behind the same topics as the simulator."""
 
-    def __init__(self, *, port_factory: PortFactory | None = None, **node_kwargs: Any) -> None:
+    def __init__(self, *, port_factory: hw.PortFactory | None = None, **node_kwargs: Any) -> None:
         super().__init__("mecanum_hw", **node_kwargs)
-        self._config = hw_config_from_params(declare_parameters(self, HW_PARAMS))
+        self._config = hw.hw_config_from_params(declare_parameters(self, hw.HW_PARAMS))
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
         qos = QoSProfile(depth=10)
@@ -57,7 +49,7 @@ class MecanumHwNode(Node):
 
     def _on_command(self, msg: JointState) -> None:
         try:
-            speeds = command_from_joint_state(msg.name, msg.velocity, self._config.joint_names)
+            speeds = hw.command_from_joint_state(msg.name, msg.velocity, self._config.joint_names)
         except HwError as err:
             self.get_logger().warning(f"ignored /wheel_commands: {err}", throttle_duration_sec=5.0)
             return
@@ -89,36 +81,32 @@ class MecanumHwNode(Node):
         joints.name = list(self._config.joint_names)
         joints.position = [float(v) for v in state.wheel_position_rad]
         joints.velocity = [float(v) for v in state.wheel_velocity_rad_s]
-        joints.effort = [float(v) * XL430_STALL_TORQUE_NM for v in state.wheel_load]
+        joints.effort = [float(v) * hw.XL430_STALL_TORQUE_NM for v in state.wheel_load]
         self._joint_pub.publish(joints)
+        w = float(state.orientation_wxyz[0])
 
-        imu = Imu()
+        imu = Imu(orientation=Quaternion(**_xyz(state.orientation_wxyz[1:]), w=w))
         imu.header.stamp = stamp
         imu.header.frame_id = self._config.imu_frame_id
-        w, x, y, z = (float(v) for v in state.orientation_wxyz)
-        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = w, x, y, z
-        gx, gy, gz = (float(v) for v in state.gyro_rad_s)
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gx, gy, gz
-        ax, ay, az = (float(v) for v in state.accel_m_s2)
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = ax, ay, az
+        imu.angular_velocity = Vector3(**_xyz(state.gyro_rad_s))
+        imu.linear_acceleration = Vector3(**_xyz(state.accel_m_s2))
         self._imu_pub.publish(imu)
-
-        battery = BatteryState()
-        battery.header.stamp = stamp
-        battery.voltage = float(state.battery_v)
-        battery.current = math.nan
-        battery.charge = math.nan
-        battery.capacity = math.nan
-        battery.design_capacity = LIPO_3S_DESIGN_CAPACITY_AH
-        battery.percentage = ct.battery_fraction(state.battery_v)
-        battery.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
-        battery.power_supply_health = (
-            BatteryState.POWER_SUPPLY_HEALTH_DEAD
-            if state.status & ct.BoardStatus.LOW_BATTERY
-            else BatteryState.POWER_SUPPLY_HEALTH_GOOD
+        low = bool(state.status & ct.BoardStatus.LOW_BATTERY)
+        battery = BatteryState(
+            voltage=float(state.battery_v),
+            current=math.nan,
+            charge=math.nan,
+            capacity=math.nan,
+            design_capacity=hw.LIPO_3S_DESIGN_CAPACITY_AH,
+            percentage=ct.battery_fraction(state.battery_v),
+            power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+            power_supply_health=BatteryState.POWER_SUPPLY_HEALTH_DEAD
+            if low
+            else BatteryState.POWER_SUPPLY_HEALTH_GOOD,
+            power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO,
+            present=True,
         )
-        battery.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
-        battery.present = True
+        battery.header.stamp = stamp
         self._battery_pub.publish(battery)
 
     def _publish_diagnostics(self) -> None:
@@ -150,6 +138,10 @@ class MecanumHwNode(Node):
         """Stop the wheels and close the port, then destroy the node."""
         self._driver.close()
         super().destroy_node()
+
+
+def _xyz(values: Any) -> dict[str, float]:
+    return dict(zip("xyz", (float(v) for v in values), strict=True))
 
 
 def main(args: list[str] | None = None) -> int:

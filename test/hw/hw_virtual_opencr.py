@@ -29,6 +29,7 @@ class VirtualOpenCR:
 
     def __init__(self, *args: str, startup_timeout_s: float = 5.0) -> None:
         binary = require_binary()
+        self.stderr_text = ""
         self.process = subprocess.Popen(
             [str(binary), "--pty", *args],
             stdout=subprocess.PIPE,
@@ -40,8 +41,10 @@ class VirtualOpenCR:
         line = self.process.stdout.readline().strip() if ready else ""
         if not line.startswith("/dev/"):
             self.stop()
-            err = self.process.stderr.read() if self.process.stderr else ""
-            msg = f"virtual_opencr printed {line!r} within {startup_timeout_s} s, not a pty; {err}"
+            msg = (
+                f"virtual_opencr printed {line!r} within {startup_timeout_s} s, not a pty path; "
+                f"stderr: {self.stderr_text.strip()!r}"
+            )
             raise RuntimeError(msg)
         self.path = line
 
@@ -53,6 +56,8 @@ class VirtualOpenCR:
         if self.process.poll() is None:
             self.process.kill()
         self.process.wait(timeout=5.0)
+        if self.process.stderr is not None and not self.process.stderr.closed:
+            self.stderr_text = self.process.stderr.read()
         for stream in (self.process.stdout, self.process.stderr):
             if stream is not None:
                 stream.close()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -11,16 +10,16 @@ import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from hw_fake_opencr import FakeOpenCR  # noqa: E402
-from hw_virtual_opencr import symlink_to  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from ros_helpers import ros_harness  # noqa: E402
-from sensor_msgs.msg import BatteryState, Imu, JointState  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from hw_fake_opencr import FakeOpenCR
+from hw_virtual_opencr import symlink_to
+from rclpy.parameter import Parameter
+from ros_helpers import ros_harness
+from sensor_msgs.msg import BatteryState, Imu, JointState
+from std_srvs.srv import SetBool
 
-from mecanum_hw.hw_node import MecanumHwNode  # noqa: E402
-from mecanum_kinematics import ParameterError  # noqa: E402
+from mecanum_hw.hw_node import MecanumHwNode
+from mecanum_kinematics import ParameterError
 
 NAMES = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
 
