@@ -168,7 +168,7 @@ def run_closed_loop(
     odometry.update(plant.wheel_positions, 0.0)
     pending: deque[FloatArray] = deque(np.zeros(4) for _ in range(latency_steps))
     steps = math.ceil((trajectory.duration_s + settle_s) / dt) + 1
-    t = np.arange(steps) * dt
+    t = np.arange(steps, dtype=np.float64) * dt
     actual, fed, reference, commands = (np.empty((steps, 3)) for _ in range(4))
     limited = 0
     for k in range(steps):

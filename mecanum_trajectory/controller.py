@@ -67,9 +67,9 @@ class TrackerConfig:
     """
 
     geometry: MecanumGeometry = field(default_factory=lambda: MecanumGeometry(0.04, 0.10, 0.12))
-    kp_1_s: float = 4.0
+    kp_1_s: float = 20.0
     ki_1_s2: float = 0.0
-    k_yaw_1_s: float = 4.0
+    k_yaw_1_s: float = 20.0
     ki_yaw_1_s2: float = 0.0
     max_integral_speed_m_s: float = 0.02
     max_linear_speed_m_s: float = 0.22

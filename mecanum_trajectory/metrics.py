@@ -172,7 +172,7 @@ def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> FloatA
     points = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
     vertices = np.asarray(polyline_xy, dtype=np.float64).reshape(-1, 2)
     if vertices.shape[0] == 1:
-        return np.hypot(*(points - vertices[0]).T)
+        return np.asarray(np.hypot(*(points - vertices[0]).T), dtype=np.float64)
     starts = vertices[:-1]
     deltas = vertices[1:] - vertices[:-1]
     lengths2 = np.sum(deltas * deltas, axis=1)

@@ -1,0 +1,188 @@
+"""``trajectory_tracker``: follow a trajectory; odometry in, /cmd_vel out.
+
+A thin adapter over :mod:`mecanum_trajectory.tracker`. Publishes ``/cmd_vel``,
+``/trajectory/reference`` (nav_msgs/Odometry: desired pose in ``frame_id``, desired twist in the
+desired body frame, stamped like the command it goes with), ``/trajectory/path`` (transient
+local) and ``/trajectory/status`` (std_msgs/String, a JSON object; on change and at 2 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.task import Future
+from rclpy.utilities import try_shutdown
+from std_msgs.msg import String
+
+from mecanum_kinematics.errors import MecanumError
+from mecanum_kinematics.odometry import Pose2D
+from mecanum_kinematics.ros_convert import (
+    fill_odometry,
+    seconds_to_stamp,
+    stamp_to_seconds,
+    yaw_from_quaternion,
+)
+from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_trajectory.tracker import (
+    TRACKER_PARAMS,
+    TrackerCore,
+    TrackerState,
+    TrackerStep,
+    isfinite_pose,
+    settings_from_params,
+)
+
+
+class TrajectoryTrackerNode(Node):
+    """Follows one trajectory, then reports done (``done_future`` completes)."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("trajectory_tracker", **node_kwargs)
+        p = declare_parameters(self, TRACKER_PARAMS)
+        self._core = TrackerCore(settings_from_params(p), now_s=self._now_s())
+        self._frame = str(p["frame_id"])
+        self._child = str(p["reference_child_frame_id"])
+        self._path_step = float(p["path_step"])  # type: ignore[arg-type]
+        self._stamped = bool(p["use_stamped_cmd_vel"])
+        self._on_odometry_mode = bool(p["command_on_odometry"])
+        self.exit_when_done = bool(p["exit_when_done"])
+        self.done_future = Future()
+        qos = QoSProfile(depth=10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._cmd_pub = self.create_publisher(
+            TwistStamped if self._stamped else Twist, "/cmd_vel", qos
+        )
+        self._ref_pub = self.create_publisher(Odometry, "/trajectory/reference", qos)
+        self._path_pub = self.create_publisher(Path, "/trajectory/path", latched)
+        self._status_pub = self.create_publisher(String, "/trajectory/status", latched)
+        odom_topic = str(p["odom_topic"])
+        self.create_subscription(Odometry, odom_topic, self._on_odometry, qos)
+        # In lockstep mode the timer only watches for an odometry stall.
+        self.create_timer(1.0 / float(p["control_rate"]), self._on_timer)  # type: ignore[arg-type]
+        self.create_timer(0.5, self._publish_status)
+        self._publish_path()
+        self._publish_status()
+        self.get_logger().info(
+            f"waiting for odometry on {odom_topic} (up to "
+            f"{self._core.settings.first_odom_timeout_s:g} s) to start "
+            f"'{self._core.trajectory.name}' ({self._core.trajectory.duration_s:.2f} s)"
+        )
+
+    @property
+    def core(self) -> TrackerCore:
+        """The tracking logic (state, status)."""
+        return self._core
+
+    @property
+    def done(self) -> bool:
+        """True once the run is done or aborted and the final zero command was sent."""
+        return self.done_future.done()
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        q = msg.pose.pose.orientation
+        p = msg.pose.pose.position
+        pose = Pose2D(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        if not isfinite_pose(pose):
+            self.get_logger().warning(
+                "ignored odometry with a non-finite pose", throttle_duration_sec=1.0
+            )
+            return
+        stamp = stamp_to_seconds(msg.header.stamp)
+        first = not self._core.has_odometry
+        for line in self._core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s()):
+            self.get_logger().warning(line)
+        if first:
+            self.get_logger().info(f"first odometry at {stamp:.3f} s")
+            if self._core.settings.relative_to_start:
+                self._publish_path()
+        if self._on_odometry_mode:
+            self._handle(self._core.step(stamp))
+
+    def _on_timer(self) -> None:
+        now = self._now_s()
+        step = self._core.watchdog(now) if self._on_odometry_mode else self._core.step(now)
+        if step is not None:
+            self._handle(step)
+
+    def _handle(self, step: TrackerStep) -> None:
+        for line in step.messages:
+            self.get_logger().info(line)
+        for line in step.warnings:
+            self.get_logger().warning(line)
+        stamp = seconds_to_stamp(step.stamp_s)
+        if step.twist is not None:
+            twist = Twist()
+            twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in step.twist)
+            if self._stamped:
+                msg = TwistStamped()
+                msg.header.stamp = stamp
+                msg.header.frame_id = "base_link"
+                msg.twist = twist
+                self._cmd_pub.publish(msg)
+            else:
+                self._cmd_pub.publish(twist)
+        if step.reference is not None:
+            ref = step.reference
+            self._ref_pub.publish(
+                fill_odometry(
+                    Odometry(), stamp=stamp, frame_id=self._frame, child_frame_id=self._child,
+                    pose_xyyaw=ref.pose, twist_body=ref.body_twist,
+                )
+            )  # fmt: skip
+        if step.status_changed:
+            self._publish_status()
+        if self._core.finished and not self.done_future.done():
+            self.done_future.set_result(self._core.state.value)
+
+    def _publish_status(self) -> None:
+        self._status_pub.publish(String(data=self._core.status_json()))
+
+    def _publish_path(self) -> None:
+        path = Path()
+        path.header.frame_id = self._frame
+        path.header.stamp = self.get_clock().now().to_msg()
+        sample = self._core.trajectory.path(step_s=self._path_step)
+        for x, y, yaw in sample.pose:
+            pose = PoseStamped()
+            pose.header = path.header
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.z, pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+            path.poses.append(pose)
+        self._path_pub.publish(path)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    node: TrajectoryTrackerNode | None = None
+    try:
+        node = TrajectoryTrackerNode()
+        if node.exit_when_done:
+            rclpy.spin_until_future_complete(node, node.done_future)
+            return 2 if node.core.state is TrackerState.ABORTED else 0
+        rclpy.spin(node)
+    except MecanumError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
