@@ -1,0 +1,83 @@
+// The OpenCR's control table (device ID 200): the contract with the Pi (mecanum_hw's
+// control_table.py keeps the same numbers). Little-endian; see firmware/README.md for units.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "protocol.hpp"
+
+namespace mecanum_fw {
+namespace table {
+
+constexpr uint8_t kDeviceId = 200;
+constexpr uint16_t kModelNumber = 0x4D43;  // "MC": Mecanum Controller
+constexpr uint8_t kFirmwareVersion = 1;
+constexpr uint16_t kSize = 168;
+
+// Addresses.
+constexpr uint16_t kModelNumberAddr = 0;          // 2 R
+constexpr uint16_t kFirmwareVersionAddr = 2;      // 1 R
+constexpr uint16_t kIdAddr = 3;                   // 1 R
+constexpr uint16_t kCmdTimeoutAddr = 8;           // 2 RW, ms
+constexpr uint16_t kLowBatteryAddr = 10;          // 2 RW, mV
+constexpr uint16_t kWheelDirectionMaskAddr = 12;  // 1 RW
+constexpr uint16_t kTorqueEnableAddr = 13;        // 1 RW
+constexpr uint16_t kHeartbeatAddr = 16;           // 4 RW
+constexpr uint16_t kGoalVelocityAddr = 20;        // 4 x int32 RW, mrad/s
+constexpr uint16_t kMillisAddr = 64;              // 4 R
+constexpr uint16_t kHeartbeatEchoAddr = 68;       // 4 R
+constexpr uint16_t kBoardStatusAddr = 72;         // 2 R
+constexpr uint16_t kBatteryAddr = 74;             // 2 R, mV
+constexpr uint16_t kHwErrorStatusAddr = 76;       // 4 x uint8 R
+constexpr uint16_t kPresentVelocityAddr = 80;     // 4 x int32 R, mrad/s
+constexpr uint16_t kPresentPositionAddr = 96;     // 4 x int32 R, mrad
+constexpr uint16_t kPresentLoadAddr = 112;        // 4 x int16 R, 0.1 %
+constexpr uint16_t kGyroAddr = 120;               // 3 x float32 R, rad/s
+constexpr uint16_t kAccelAddr = 132;              // 3 x float32 R, m/s^2
+constexpr uint16_t kOrientationAddr = 144;        // 4 x float32 R, w x y z
+constexpr uint16_t kBadFrameCountAddr = 160;      // 4 R
+constexpr uint16_t kTimeoutCountAddr = 164;       // 4 R
+
+// The Pi's cycle: one WRITE of the goal block and one READ of the poll block.
+constexpr uint16_t kGoalBlockAddr = kHeartbeatAddr;
+constexpr uint16_t kGoalBlockSize = 20;
+constexpr uint16_t kPollBlockAddr = kMillisAddr;
+constexpr uint16_t kPollBlockSize = 104;
+
+// Defaults and limits.
+constexpr uint16_t kCmdTimeoutDefault = 500;
+constexpr uint16_t kCmdTimeoutMin = 20;
+constexpr uint16_t kCmdTimeoutMax = 10000;
+constexpr uint16_t kLowBatteryDefault = 10500;
+constexpr uint16_t kLowBatteryMin = 6000;
+constexpr uint16_t kLowBatteryMax = 13000;
+constexpr uint8_t kWheelDirectionMaskDefault = 0x0A;
+
+// board_status bits.
+constexpr uint16_t kStatusTorqueEnabled = 1u << 0;
+constexpr uint16_t kStatusCmdTimeout = 1u << 1;
+constexpr uint16_t kStatusLowBattery = 1u << 2;
+constexpr uint16_t kStatusServoHwError = 1u << 3;
+constexpr uint16_t kStatusServoCommError = 1u << 4;
+constexpr uint16_t kStatusImuError = 1u << 5;
+
+// One entry (an array element counts as one entry: it is written whole or not at all).
+struct Field {
+  uint16_t addr;
+  uint8_t size;
+  bool writable;
+};
+
+// Checks that [addr, addr + size) may be written: every byte lies in a writable field and every
+// touched field is covered whole. Returns kAccess otherwise. Value checks are the board's.
+dxl::Error check_write_access(uint16_t addr, uint16_t size);
+
+// Checks a READ request: zero length -> kDataLength; past the end of the table -> kAccess.
+dxl::Error check_read(uint16_t addr, uint16_t size);
+
+// The field table (for tests and documentation).
+const Field* fields(size_t* count);
+
+}  // namespace table
+}  // namespace mecanum_fw

@@ -1,0 +1,96 @@
+#include "wheels.hpp"
+
+#include <string.h>
+
+#include "protocol.hpp"
+#include "units.hpp"
+
+namespace mecanum_fw {
+
+Wheels::Wheels(ServoBus& bus, const uint8_t (&ids)[kWheelCount]) : bus_(bus) {
+  memcpy(ids_, ids, sizeof(ids_));
+}
+
+bool Wheels::write_if_different(uint8_t id, uint16_t addr, const uint8_t* value, uint16_t size) {
+  uint8_t now[4] = {};
+  if (bus_.read(id, addr, now, size) && memcmp(now, value, size) == 0) return true;
+  return bus_.write(id, addr, value, size);
+}
+
+bool Wheels::configure() {
+  bool ok = set_torque(false);  // EEPROM items are writable only with torque off
+  const uint8_t return_delay = 0;
+  const uint8_t mode = xl430::kVelocityMode;
+  uint8_t limit[4];
+  dxl::put_u32(limit, static_cast<uint32_t>(units::kVelocityLimitUnits));
+  const uint8_t watchdog_off = 0;
+  const uint8_t watchdog = xl430::kBusWatchdogSetting;
+  for (int i = 0; i < kWheelCount; ++i) {
+    const uint8_t id = ids_[i];
+    ok = write_if_different(id, xl430::kReturnDelayTime, &return_delay, 1) && ok;
+    ok = write_if_different(id, xl430::kOperatingMode, &mode, 1) && ok;
+    ok = write_if_different(id, xl430::kVelocityLimit, limit, 4) && ok;
+    // A fired watchdog (-1) blocks goal writes until it is cleared to 0.
+    ok = bus_.write(id, xl430::kBusWatchdog, &watchdog_off, 1) && ok;
+    ok = bus_.write(id, xl430::kBusWatchdog, &watchdog, 1) && ok;
+  }
+  return ok;
+}
+
+bool Wheels::set_torque(bool on) {
+  uint8_t data[kWheelCount];
+  memset(data, on ? 1 : 0, sizeof(data));
+  return bus_.sync_write(xl430::kTorqueEnable, 1, ids_, kWheelCount, data);
+}
+
+bool Wheels::write_goal_units(const int32_t (&units)[kWheelCount]) {
+  uint8_t data[4 * kWheelCount];
+  for (int i = 0; i < kWheelCount; ++i) {
+    dxl::put_u32(data + 4 * i, static_cast<uint32_t>(units[i]));
+  }
+  return bus_.sync_write(xl430::kGoalVelocity, 4, ids_, kWheelCount, data);
+}
+
+bool Wheels::read_state() {
+  uint8_t data[xl430::kStateBlockSize * kWheelCount] = {};
+  bool ok[kWheelCount] = {};
+  const uint8_t answered =
+      bus_.sync_read(xl430::kStateBlockAddr, xl430::kStateBlockSize, ids_, kWheelCount, data, ok);
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (!ok[i]) continue;
+    const uint8_t* block = data + xl430::kStateBlockSize * i;
+    load_[i] = static_cast<int16_t>(dxl::get_u16(block + 0));
+    velocity_units_[i] = static_cast<int32_t>(dxl::get_u32(block + 2));
+    const int32_t raw = static_cast<int32_t>(dxl::get_u32(block + 6));
+    if (have_position_[i]) {
+      // Wrap-safe difference of the int32 register.
+      const uint32_t diff = static_cast<uint32_t>(raw) - static_cast<uint32_t>(last_raw_position_[i]);
+      position_ticks_[i] += static_cast<int32_t>(diff);
+    } else if (!based_[i]) {
+      position_ticks_[i] = raw;  // start from the servo's own (multi-turn) count
+      based_[i] = true;
+    }
+    last_raw_position_[i] = raw;
+    have_position_[i] = true;
+  }
+  return answered == kWheelCount;
+}
+
+bool Wheels::read_hardware_errors() {
+  uint8_t data[kWheelCount] = {};
+  bool ok[kWheelCount] = {};
+  const uint8_t answered =
+      bus_.sync_read(xl430::kHardwareErrorStatus, 1, ids_, kWheelCount, data, ok);
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (ok[i]) hw_error_[i] = data[i];
+  }
+  return answered == kWheelCount;
+}
+
+bool Wheels::reboot(int wheel) {
+  // A reboot resets the servo's multi-turn count; continue from where the wheel was.
+  have_position_[wheel] = false;
+  return bus_.reboot(ids_[wheel]);
+}
+
+}  // namespace mecanum_fw
