@@ -1,0 +1,81 @@
+# The default robot: the thesis's two-plate Mecanum base with four Dynamixel XL430-W250-T servos
+# in velocity mode and an 11.1 V 3S LiPo (see shared/seed/SUMMARY.md). The thesis gives no
+# dimensions or masses; every number below is an assumption, stated with its reason.
+#
+# This file is the single source of truth for the robot: the xacro
+# (mecanum_bringup/description/mecanum.urdf.xacro) reads it, the URDF it expands to feeds the
+# MuJoCo model (mecanum_sim) and MecanumGeometry.from_urdf (the controller's R, lx, ly).
+# Units: SI (m, kg, s, rad, N.m). Load and validate with mecanum_bringup.robot_config.
+
+name: mecanum_xl430
+
+chassis:
+  # Half wheelbase and half track of a small two-plate chassis (wheelbase 0.20 m, track 0.24 m):
+  # the size of a TurtleBot3-class base that carries a Pi 4, an OpenCR and a 3S battery.
+  lx_m: 0.10
+  ly_m: 0.12
+  # Plates: 0.24 x 0.18 m leaves 15 mm between a plate edge and each 30 mm wide wheel.
+  plate_length_m: 0.24
+  plate_width_m: 0.18
+  plate_thickness_m: 0.005
+  # Lower plate carries the servos at axle height; upper plate 60 mm above (Pi 4 + OpenCR between).
+  plate_gap_m: 0.06
+  # Everything but the wheels: 2 acrylic plates 2 x 80 g, 4 servos 4 x 57.2 g (datasheet),
+  # OpenCR 60 g, Raspberry Pi 4 46 g, 3S 5500 mAh LiPo 370 g, standoffs/cables 50 g.
+  mass_kg: 0.915
+
+wheel:
+  # 80 mm Mecanum wheel: at the servo's velocity limit (6.36 rad/s) it rolls at 0.254 m/s, above
+  # the thesis's V_max = 0.22 m/s (5.5 rad/s, 92 % of the 57 rpm no-load speed).
+  radius_m: 0.04
+  # Width of the hub (the rollers stick out beyond it), a typical 80 mm wheel.
+  width_m: 0.03
+  # 3D-printed hub plus the servo horn; the rollers' mass is counted separately.
+  hub_mass_kg: 0.03
+
+rollers:
+  # Passive rollers per wheel at 45 degrees (X arrangement). 10 is the choice of the roller-count
+  # study in bench/sim_speed.py: geometric height ripple r_c (1/cos(pi/2N) - 1) = 0.35 mm (< 0.5 mm),
+  # and the simulation still runs well above 25x real time. 8 rollers ripple 0.55 mm.
+  count: 10
+  # Roller radius at its middle; its centre then sits wheel.radius_m - radius_m = 28 mm from the
+  # axle. The roller length is derived in the xacro (flattest rolling envelope, see there).
+  radius_m: 0.012
+  # Plastic roller with a rubber skin, hollow for its axle pin.
+  mass_kg: 0.004
+
+imu:
+  # The IMU is on the OpenCR, mounted at the chassis centre on the lower plate (its top face).
+  xyz_m: [0.0, 0.0, 0.0075]
+
+servo:
+  model: XL430-W250-T
+  # Datasheet at 11.1 V (the thesis's battery): 1.4 N.m stall torque, 57 rpm no-load speed.
+  stall_torque_nm: 1.4
+  no_load_speed_rad_s: 5.969     # 57 rpm * 2 pi / 60
+  # Velocity Limit register (44) default 265 units of 0.229 rpm: commands are clamped to this.
+  velocity_limit_rad_s: 6.356
+  # Proportional gain of the velocity loop, as a fraction of full voltage per rad/s of error:
+  # full voltage (and so the speed-torque line) at 1 rad/s of error. Stiffer loops make MuJoCo's
+  # wheel-floor contact chatter at a 2 ms step (measured: gain 2 with this inertia makes a
+  # stopped robot hop; the bound is about timestep * stall_torque * (gain + 1/no_load_speed)
+  # / reflected_inertia < 4). The XL430's integral term is not modelled: on the slope of the
+  # roller envelope a stopped wheel may creep (< 1 mm/s) to the nearest valley.
+  velocity_gain_per_rad_s: 1.0
+  # Reflected rotor inertia (rotor ~1.5e-8 kg m^2 times the 258.5:1 gear ratio squared): gives
+  # the servo's ~4 ms mechanical time constant (inertia * no-load speed / stall torque).
+  reflected_inertia_kg_m2: 0.001
+
+simulation:
+  # Chosen with bench/sim_speed.py: 2 ms keeps the validation tests within their bounds and the
+  # default model above 25x real time on one core.
+  timestep_s: 0.002
+  # Rubber on a hard floor.
+  friction: 1.0
+  # Passive roller bearings: a little viscous friction and armature keep the tiny rollers
+  # (inertia ~3e-7 kg m^2) stable at a 2 ms step without slowing them measurably.
+  roller_damping_nm_s: 0.00002
+  roller_armature_kg_m2: 0.000002
+  # Newton solver with a pyramidal cone and few iterations: exact enough for rolling contact, fast.
+  solver_iterations: 20
+  cone: pyramidal

@@ -1,0 +1,258 @@
+"""The robot YAML (``config/robot.yaml``) read and validated into frozen dataclasses.
+
+Pure: PyYAML only. The xacro reads the same file, so these values and the URDF always agree;
+:func:`load_robot_config` checks the file first so that a bad value gives one clear error naming
+the field and the file instead of a broken model further down.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mecanum_kinematics.errors import MecanumError
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+DEFAULT_ROBOT_CONFIG = PACKAGE_DIR / "config" / "robot.yaml"
+"""The default robot's YAML."""
+DEFAULT_XACRO = PACKAGE_DIR / "description" / "mecanum.urdf.xacro"
+"""The robot description; its ``config_file`` argument names the YAML (default: the above)."""
+
+
+class RobotConfigError(MecanumError, ValueError):
+    """The robot YAML is missing, unreadable, or has a missing or bad field."""
+
+
+@dataclass(frozen=True)
+class ChassisConfig:
+    """Chassis: wheel placement, plates and mass (m, kg)."""
+
+    lx_m: float
+    ly_m: float
+    plate_length_m: float
+    plate_width_m: float
+    plate_thickness_m: float
+    plate_gap_m: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class WheelConfig:
+    """Wheel hub: rolling radius, width, mass (m, kg)."""
+
+    radius_m: float
+    width_m: float
+    hub_mass_kg: float
+
+
+@dataclass(frozen=True)
+class RollerConfig:
+    """Passive rollers of one wheel."""
+
+    count: int
+    radius_m: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """IMU mounting: position of ``imu_link`` in ``base_link``, m, shape (3,)."""
+
+    xyz_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Wheel servo in velocity mode (N.m, rad/s, kg m^2)."""
+
+    model: str
+    stall_torque_nm: float
+    no_load_speed_rad_s: float
+    velocity_limit_rad_s: float
+    velocity_gain_per_rad_s: float
+    reflected_inertia_kg_m2: float
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """MuJoCo settings for this robot."""
+
+    timestep_s: float
+    friction: float
+    roller_damping_nm_s: float
+    roller_armature_kg_m2: float
+    solver_iterations: int
+    cone: str
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The whole robot YAML.
+
+    Attributes:
+        name: Robot name (the URDF's robot name).
+        chassis: Wheel placement, plates, mass.
+        wheel: Hub radius, width and mass.
+        rollers: Roller count, radius, mass.
+        imu: IMU position.
+        servo: Wheel servo limits and loop.
+        simulation: MuJoCo settings.
+        path: The file this was read from.
+    """
+
+    name: str
+    chassis: ChassisConfig
+    wheel: WheelConfig
+    rollers: RollerConfig
+    imu: ImuConfig
+    servo: ServoConfig
+    simulation: SimulationConfig
+    path: Path
+
+
+class _Reader:
+    """Typed access to one mapping of the YAML, with errors that name the field and file."""
+
+    def __init__(self, data: object, section: str, path: Path) -> None:
+        self.section = section
+        self.path = path
+        if not isinstance(data, dict):
+            raise self.error(section, f"must be a mapping, got {data!r}")
+        self.data: dict[str, Any] = data
+
+    def error(self, field: str, why: str) -> RobotConfigError:
+        return RobotConfigError(f"{self.path}: field '{field}' {why}")
+
+    def _get(self, key: str) -> object:
+        field = f"{self.section}.{key}" if self.section else key
+        if key not in self.data:
+            raise self.error(field, "is missing")
+        return self.data[key]
+
+    def number(self, key: str, low: float, high: float) -> float:
+        value = self._get(key)
+        field = f"{self.section}.{key}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(field, f"must be a number, got {value!r}")
+        if not (math.isfinite(value) and low <= value <= high):
+            raise self.error(field, f"= {value!r} is outside [{low:g}, {high:g}]")
+        return float(value)
+
+    def integer(self, key: str, low: int, high: int) -> int:
+        value = self._get(key)
+        field = f"{self.section}.{key}"
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise self.error(field, f"must be an integer in [{low}, {high}], got {value!r}")
+        return value
+
+    def text(self, key: str, choices: tuple[str, ...] | None = None) -> str:
+        value = self._get(key)
+        field = f"{self.section}.{key}" if self.section else key
+        if not isinstance(value, str) or not value:
+            raise self.error(field, f"must be a non-empty string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(field, f"= {value!r} is not one of {', '.join(choices)}")
+        return value
+
+    def vector3(self, key: str, bound: float) -> tuple[float, float, float]:
+        value = self._get(key)
+        field = f"{self.section}.{key}"
+        items: list[object] = list(value) if isinstance(value, list) else []
+        numbers = [
+            float(v) for v in items if isinstance(v, (int, float)) and not isinstance(v, bool)
+        ]
+        if len(items) != 3 or len(numbers) != 3:
+            raise self.error(field, f"must be 3 finite numbers within +-{bound:g}, got {value!r}")
+        if not all(math.isfinite(v) and abs(v) <= bound for v in numbers):
+            raise self.error(field, f"must be 3 finite numbers within +-{bound:g}, got {value!r}")
+        return (numbers[0], numbers[1], numbers[2])
+
+    def section_reader(self, key: str) -> _Reader:
+        return _Reader(self._get(key), key, self.path)
+
+
+def load_robot_config(path: str | Path | None = None) -> RobotConfig:
+    """Read and validate a robot YAML.
+
+    Args:
+        path: The YAML file; default :data:`DEFAULT_ROBOT_CONFIG`.
+
+    Returns:
+        The validated configuration.
+
+    Raises:
+        RobotConfigError: The file cannot be read or parsed, or a field is missing, of the wrong
+            type or out of range; the message names the file and the field.
+    """
+    file = Path(path) if path is not None else DEFAULT_ROBOT_CONFIG
+    try:
+        data = yaml.safe_load(file.read_text(encoding="utf-8"))
+    except OSError as err:
+        msg = f"cannot read robot config {file}: {err}"
+        raise RobotConfigError(msg) from err
+    except yaml.YAMLError as err:
+        msg = f"robot config {file} is not valid YAML: {err}"
+        raise RobotConfigError(msg) from err
+    root = _Reader(data, "", file)
+    c = root.section_reader("chassis")
+    chassis = ChassisConfig(
+        lx_m=c.number("lx_m", 0.0, 5.0),
+        ly_m=c.number("ly_m", 0.0, 5.0),
+        plate_length_m=c.number("plate_length_m", 1e-3, 10.0),
+        plate_width_m=c.number("plate_width_m", 1e-3, 10.0),
+        plate_thickness_m=c.number("plate_thickness_m", 1e-4, 1.0),
+        plate_gap_m=c.number("plate_gap_m", 0.0, 2.0),
+        mass_kg=c.number("mass_kg", 1e-3, 1e3),
+    )
+    if chassis.lx_m + chassis.ly_m <= 0.0:
+        raise c.error("chassis.lx_m + chassis.ly_m", "must be > 0")
+    w = root.section_reader("wheel")
+    wheel = WheelConfig(
+        radius_m=w.number("radius_m", 1e-3, 1.0),
+        width_m=w.number("width_m", 1e-3, 1.0),
+        hub_mass_kg=w.number("hub_mass_kg", 1e-4, 100.0),
+    )
+    r = root.section_reader("rollers")
+    rollers = RollerConfig(
+        count=r.integer("count", 4, 64),
+        radius_m=r.number("radius_m", 1e-4, 1.0),
+        mass_kg=r.number("mass_kg", 1e-5, 10.0),
+    )
+    if rollers.radius_m >= wheel.radius_m:
+        raise r.error("rollers.radius_m", f"must be below wheel.radius_m = {wheel.radius_m:g}")
+    if chassis.plate_width_m / 2.0 >= chassis.ly_m - wheel.width_m / 2.0:
+        raise c.error("chassis.plate_width_m", "is so wide that the plates overlap the wheels")
+    i = root.section_reader("imu")
+    imu = ImuConfig(xyz_m=i.vector3("xyz_m", 10.0))
+    s = root.section_reader("servo")
+    servo = ServoConfig(
+        model=s.text("model"),
+        stall_torque_nm=s.number("stall_torque_nm", 1e-3, 1e3),
+        no_load_speed_rad_s=s.number("no_load_speed_rad_s", 1e-2, 1e3),
+        velocity_limit_rad_s=s.number("velocity_limit_rad_s", 1e-2, 1e3),
+        velocity_gain_per_rad_s=s.number("velocity_gain_per_rad_s", 1e-3, 1e3),
+        reflected_inertia_kg_m2=s.number("reflected_inertia_kg_m2", 0.0, 10.0),
+    )
+    m = root.section_reader("simulation")
+    simulation = SimulationConfig(
+        timestep_s=m.number("timestep_s", 1e-5, 0.02),
+        friction=m.number("friction", 1e-3, 10.0),
+        roller_damping_nm_s=m.number("roller_damping_nm_s", 0.0, 1.0),
+        roller_armature_kg_m2=m.number("roller_armature_kg_m2", 0.0, 1.0),
+        solver_iterations=m.integer("solver_iterations", 1, 1000),
+        cone=m.text("cone", ("pyramidal", "elliptic")),
+    )
+    return RobotConfig(
+        name=root.text("name"),
+        chassis=chassis,
+        wheel=wheel,
+        rollers=rollers,
+        imu=imu,
+        servo=servo,
+        simulation=simulation,
+        path=file,
+    )

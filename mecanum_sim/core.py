@@ -1,0 +1,250 @@
+"""The pure simulation core: the robot in MuJoCo, stepped by wheel-speed commands.
+
+No rclpy. ``MecanumSim.from_config()`` builds the default robot from
+``mecanum_bringup/config/robot.yaml`` and the xacro; ``step`` applies a wheel command for a
+duration; properties read the ground truth, the wheel encoders and the IMU.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import Pose2D
+from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_sim.errors import SimError, SimValueError
+from mecanum_sim.model import ModelIndex, build_spec, compile_model
+
+FloatArray = NDArray[np.float64]
+
+SETTLE_S = 0.3
+"""Time the robot is let settle on its rollers, once, when the model is built, s."""
+
+
+class ImuReading(NamedTuple):
+    """One IMU sample in ``imu_link``.
+
+    Attributes:
+        gyro: Angular velocity, rad/s, shape (3,).
+        accel: Specific force (gravity included: +9.81 on z at rest), m/s^2, shape (3,).
+        orientation: Orientation in the world as a quaternion ``(x, y, z, w)``, shape (4,).
+    """
+
+    gyro: FloatArray
+    accel: FloatArray
+    orientation: FloatArray
+
+
+def _yaw_of(qw: float, qx: float, qy: float, qz: float) -> float:
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+class MecanumSim:
+    """A Mecanum robot with passive rollers on a flat floor.
+
+    Args:
+        model: The compiled MuJoCo model.
+        index: Addresses into the model's state (from :func:`~mecanum_sim.model.compile_model`).
+        geometry: The kinematic geometry read from the same URDF.
+        config: The robot YAML the model was built from.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        index: ModelIndex,
+        *,
+        geometry: MecanumGeometry,
+        config: RobotConfig,
+    ) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.index = index
+        self.geometry = geometry
+        self.config = config
+        self._dt = float(model.opt.timestep)
+        self._settled_qpos = self._settle()
+        self.reset()
+
+    @classmethod
+    def from_config(
+        cls,
+        config_path: str | Path | None = None,
+        *,
+        xacro_path: str | Path | None = None,
+        timestep_s: float | None = None,
+    ) -> MecanumSim:
+        """Build the robot described by a robot YAML and the xacro.
+
+        Args:
+            config_path: Robot YAML; default ``mecanum_bringup/config/robot.yaml``.
+            xacro_path: Robot description; default
+                ``mecanum_bringup/description/mecanum.urdf.xacro``.
+            timestep_s: Physics step override, s (default from the YAML).
+
+        Raises:
+            RobotConfigError: The YAML has a missing or bad field.
+            SimError: The description does not expand or MuJoCo cannot load it.
+        """
+        config = load_robot_config(config_path)
+        xacro_file = Path(xacro_path) if xacro_path is not None else DEFAULT_XACRO
+        try:
+            urdf = urdf_text(xacro_file, xacro_args={"config_file": str(config.path.resolve())})
+            geometry = geometry_from_urdf(urdf)
+        except ValueError as err:
+            msg = f"cannot build the robot from {xacro_file} with {config.path}: {err}"
+            raise SimError(msg) from err
+        return cls.from_urdf(
+            urdf, config, timestep_s=timestep_s, source=xacro_file, geometry=geometry
+        )
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf_xml: str,
+        config: RobotConfig,
+        *,
+        timestep_s: float | None = None,
+        source: str | Path = "URDF",
+        geometry: MecanumGeometry | None = None,
+    ) -> MecanumSim:
+        """Build from URDF text and its robot config (servo and solver settings)."""
+        if timestep_s is not None and not (0.0 < timestep_s <= 0.02):
+            msg = f"timestep_s must be in (0, 0.02] s, got {timestep_s!r}"
+            raise SimValueError(msg)
+        spec = build_spec(urdf_xml, config, timestep_s=timestep_s, source=source)
+        model, index = compile_model(spec, source=source)
+        return cls(
+            model,
+            index,
+            geometry=geometry if geometry is not None else geometry_from_urdf(urdf_xml),
+            config=config,
+        )
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def _settle(self) -> FloatArray:
+        """Let the robot sink onto its rollers with zero command; return that resting qpos."""
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, nstep=max(1, round(SETTLE_S / self._dt)))
+        return np.array(self.data.qpos)
+
+    def reset(self, pose: Pose2D | None = None) -> None:
+        """Put the robot at rest at ``pose`` (default: the origin), wheel angles zero, time 0.
+
+        The resting height and roller angles come from the settle done when the model was
+        built, so every reset starts from the same state: runs are reproducible.
+        """
+        x, y, yaw = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        for name, value in (("x", x), ("y", y), ("yaw", yaw)):
+            if not math.isfinite(value):
+                msg = f"reset pose {name} must be finite, got {value!r}"
+                raise SimValueError(msg)
+        mujoco.mj_resetData(self.model, self.data)
+        qpos = self._settled_qpos.copy()
+        a = self.index.free_qpos
+        qpos[a] += x
+        qpos[a + 1] += y
+        turn = np.array([math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)])
+        rotated = np.empty(4)
+        mujoco.mju_mulQuat(rotated, turn, qpos[a + 3 : a + 7])
+        qpos[a + 3 : a + 7] = rotated
+        qpos[self.index.wheel_qpos] = 0.0
+        self.data.qpos[:] = qpos
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, wheel_speeds: ArrayLike, seconds: float) -> None:
+        """Command the wheel speeds and simulate for ``seconds``.
+
+        Args:
+            wheel_speeds: Commanded wheel speeds, rad/s, FL FR RL RR, shape (4,). The servos
+                clamp them to their velocity limit and follow within their torque.
+            seconds: Duration, s; rounded to a whole number of physics steps (``time_s`` says
+                where the simulation is).
+
+        Raises:
+            SimValueError: Wrong shape, a non-finite speed, or a negative duration.
+        """
+        command = np.asarray(wheel_speeds, dtype=np.float64)
+        if command.shape != (4,) or not np.isfinite(command).all():
+            msg = f"wheel_speeds must be 4 finite numbers (rad/s), got {wheel_speeds!r}"
+            raise SimValueError(msg)
+        if not seconds >= 0.0:
+            msg = f"seconds must be >= 0, got {seconds!r}"
+            raise SimValueError(msg)
+        steps = round(seconds / self._dt)
+        if steps == 0:
+            return
+        self.data.ctrl[:] = command
+        mujoco.mj_step(self.model, self.data, nstep=steps)
+
+    # --- readings -------------------------------------------------------------------------
+
+    @property
+    def timestep_s(self) -> float:
+        """Physics step, s."""
+        return self._dt
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time since the last reset, s."""
+        return float(self.data.time)
+
+    @property
+    def pose(self) -> Pose2D:
+        """Ground-truth planar pose of ``base_link`` in the world (m, m, rad)."""
+        q = self.data.qpos
+        a = self.index.free_qpos
+        return Pose2D(float(q[a]), float(q[a + 1]), _yaw_of(q[a + 3], q[a + 4], q[a + 5], q[a + 6]))
+
+    @property
+    def height_m(self) -> float:
+        """Height of ``base_link`` above the floor, m."""
+        return float(self.data.qpos[self.index.free_qpos + 2])
+
+    @property
+    def wheel_positions(self) -> FloatArray:
+        """Wheel angles, rad, continuous (not wrapped), FL FR RL RR, shape (4,)."""
+        return np.array(self.data.qpos[self.index.wheel_qpos])
+
+    @property
+    def wheel_velocities(self) -> FloatArray:
+        """Wheel angular velocities, rad/s, FL FR RL RR, shape (4,)."""
+        return np.array(self.data.qvel[self.index.wheel_qvel])
+
+    @property
+    def body_twist(self) -> FloatArray:
+        """Ground-truth ``(vx, vy, wz)`` of ``base_link`` in its own frame, m/s and rad/s."""
+        a = self.index.free_qvel
+        v_world = self.data.qvel[a : a + 3]
+        rotation = self.data.xmat[self.index.base_body].reshape(3, 3)
+        v_body = rotation.T @ v_world
+        # A free joint's angular velocity is already in the body frame.
+        return np.array([v_body[0], v_body[1], self.data.qvel[a + 5]])
+
+    @property
+    def imu(self) -> ImuReading:
+        """Gyro, accelerometer and orientation at ``imu_link``."""
+        s = self.data.sensordata
+        w, x, y, z = s[self.index.quat]
+        return ImuReading(
+            np.array(s[self.index.gyro]), np.array(s[self.index.accel]), np.array([x, y, z, w])
+        )
+
+    @property
+    def roller_count(self) -> int:
+        """Rollers per wheel."""
+        return self.index.roller_count
+
+    def render(self, **kwargs: Any) -> NDArray[np.uint8]:
+        """One offscreen RGB frame (see :func:`mecanum_sim.render.render_frame` for options)."""
+        from mecanum_sim.render import render_frame  # noqa: PLC0415 (needs an OpenGL backend)
+
+        return render_frame(self, **kwargs)

@@ -1,0 +1,116 @@
+"""Offscreen rendering: one frame, or a whole run to MP4/GIF, with a camera following the robot.
+
+Needs an OpenGL backend; on a machine without a display use OSMesa (CPU):
+``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa``. Videos need ``imageio`` (the ``render`` extra;
+``imageio-ffmpeg`` for MP4).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_sim.errors import SimError
+
+if TYPE_CHECKING:
+    from mecanum_sim.core import MecanumSim
+
+
+def _follow_camera(
+    sim: MecanumSim, *, distance_m: float, azimuth_deg: float, elevation_deg: float
+) -> mujoco.MjvCamera:
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = sim.index.base_body
+    camera.distance = distance_m
+    camera.azimuth = azimuth_deg
+    camera.elevation = elevation_deg
+    return camera
+
+
+def _renderer(sim: MecanumSim, width: int, height: int) -> mujoco.Renderer:
+    try:
+        return mujoco.Renderer(sim.model, height=height, width=width)
+    except Exception as err:  # MuJoCo raises several types when no GL context can be made
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        msg = (
+            f"cannot create an offscreen renderer (MUJOCO_GL={backend}): {err}; "
+            "on a machine without a display set MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa"
+        )
+        raise SimError(msg) from err
+
+
+def render_frame(
+    sim: MecanumSim,
+    *,
+    width: int = 640,
+    height: int = 480,
+    distance_m: float = 0.65,
+    azimuth_deg: float = 135.0,
+    elevation_deg: float = -28.0,
+) -> NDArray[np.uint8]:
+    """One RGB frame of the robot from a camera that looks at ``base_link``.
+
+    Returns:
+        The image, shape (height, width, 3), uint8.
+
+    Raises:
+        SimError: No OpenGL context can be created.
+    """
+    with _renderer(sim, width, height) as renderer:
+        camera = _follow_camera(
+            sim, distance_m=distance_m, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg
+        )
+        renderer.update_scene(sim.data, camera=camera)
+        frame: NDArray[np.uint8] = renderer.render().copy()
+    return frame
+
+
+def record_run(
+    sim: MecanumSim,
+    command: Callable[[float], ArrayLike],
+    seconds: float,
+    path: str | Path,
+    *,
+    fps: int = 25,
+    width: int = 320,
+    height: int = 240,
+    distance_m: float = 0.8,
+) -> Path:
+    """Simulate ``seconds`` under ``command(t)`` (wheel speeds, rad/s) and write a video.
+
+    The camera follows the robot. The file type comes from the suffix: ``.mp4`` (needs
+    imageio-ffmpeg) or ``.gif``.
+
+    Returns:
+        The path written.
+
+    Raises:
+        SimError: No OpenGL context, imageio missing, or the file cannot be written.
+    """
+    try:
+        import imageio.v2 as imageio  # noqa: PLC0415 (optional dependency: the render extra)
+    except ImportError as err:
+        msg = f"writing a video needs imageio (pip install 'mecanum[render]'): {err}"
+        raise SimError(msg) from err
+    out = Path(path)
+    frame_s = 1.0 / fps
+    frames = max(1, round(seconds / frame_s))
+    camera = _follow_camera(sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0)
+    options = {"fps": fps} if out.suffix == ".mp4" else {"duration": frame_s, "loop": 0}
+    try:
+        with _renderer(sim, width, height) as renderer, imageio.get_writer(out, **options) as writer:
+            for _ in range(frames):
+                sim.step(command(sim.time_s), frame_s)
+                renderer.update_scene(sim.data, camera=camera)
+                writer.append_data(renderer.render())
+    except (OSError, ValueError, RuntimeError) as err:
+        msg = f"cannot write the video {out}: {err}"
+        raise SimError(msg) from err
+    return out

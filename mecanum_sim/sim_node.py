@@ -1,0 +1,150 @@
+"""``mecanum_sim``: /wheel_commands -> MuJoCo -> /joint_states, /ground_truth/odom, /imu, /clock.
+
+A thin adapter over :class:`mecanum_sim.stepper.SimStepper`. Every state message for time t_k is
+stamped t_k (sim time); the node owns /clock and runs on sim time itself. Paced mode steps in a
+wall-clock timer; lockstep mode steps as soon as the command stamped t_k arrives (from the
+subscription callback itself, so nothing waits on wall time) or after ``lockstep_timeout``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
+
+from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_sim.core import MecanumSim
+from mecanum_sim.errors import SimError
+from mecanum_sim.stepper import SIM_PARAMS, SimStepper, check_period, sim_node_config_from_params
+
+
+class MecanumSimNode(Node):
+    """The simulated robot behind the same topics as the real one."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("mecanum_sim", **node_kwargs)
+        self.set_parameters([Parameter("use_sim_time", value=True)])
+        c = sim_node_config_from_params(declare_parameters(self, SIM_PARAMS))
+        self._config = c
+        sim = MecanumSim.from_config(
+            c.config_file or None, xacro_path=c.xacro_file or None, timestep_s=c.timestep_s
+        )
+        problem = check_period(sim, c.period_s)
+        if problem is not None:
+            raise SimError(problem)
+        self._stepper = SimStepper(
+            sim, period_s=c.period_s, cmd_timeout_s=c.cmd_timeout_s, joint_names=c.joint_names
+        )
+        self._stepper.reset(c.initial_pose)
+        qos = QoSProfile(depth=10)
+        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self._odom_pub = self.create_publisher(Odometry, "/ground_truth/odom", qos)
+        self._imu_pub = self.create_publisher(Imu, "/imu", qos)
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
+        self._joint_msg = JointState(name=list(c.joint_names))
+        self._odom_msg = Odometry()
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = c.imu_frame_id
+        self._clock_msg = ClockMsg()
+        self.create_subscription(JointState, "/wheel_commands", self._on_command, qos)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._published_wall: float | None = None
+        self._created_wall = time.monotonic()
+        if c.lockstep:
+            self.create_timer(
+                min(0.02, c.lockstep_timeout_s / 4.0), self._check_lockstep, clock=wall
+            )
+        else:
+            self.create_timer(c.period_s / c.real_time_factor, self._step_and_publish, clock=wall)
+            self._publish()
+        mode = "lockstep" if c.lockstep else f"paced x{c.real_time_factor:g}"
+        self.get_logger().info(
+            f"{sim.roller_count} rollers/wheel, step {sim.timestep_s * 1e3:g} ms, "
+            f"{1.0 / c.period_s:g} Hz, {mode}, geometry {sim.geometry}"
+        )
+
+    def _on_command(self, msg: JointState) -> None:
+        released = self._stepper.on_command(
+            msg.name, msg.velocity, stamp_to_seconds(msg.header.stamp)
+        )
+        if released and self._config.lockstep and self._published_wall is not None:
+            self._step_and_publish()
+
+    def _check_lockstep(self) -> None:
+        now = time.monotonic()
+        timeout = self._config.lockstep_timeout_s
+        if self._published_wall is None:
+            # First state: wait (bounded) until someone listens and someone commands.
+            ready = self._joint_pub.get_subscription_count() > 0
+            ready = ready and self.count_publishers("/wheel_commands") > 0
+            if ready or now - self._created_wall > timeout:
+                self._publish()
+        elif now - self._published_wall > timeout:
+            self.get_logger().warning(
+                f"lockstep: no /wheel_commands stamped {self._stepper.time_s:.3f} s "
+                f"within {timeout:g} s; stepping on with the last command",
+                throttle_duration_sec=5.0,
+            )
+            self._step_and_publish()
+
+    def _step_and_publish(self) -> None:
+        self._stepper.advance()
+        self._publish()
+
+    def _publish(self) -> None:
+        s = self._stepper.state()
+        stamp = seconds_to_stamp(s.time_s)
+        self._clock_msg.clock = stamp
+        self._clock_pub.publish(self._clock_msg)
+        j = self._joint_msg
+        j.header.stamp = stamp
+        j.position = s.wheel_positions.tolist()
+        j.velocity = s.wheel_velocities.tolist()
+        self._joint_pub.publish(j)
+        odom = fill_odometry(
+            self._odom_msg,
+            stamp=stamp,
+            frame_id=self._config.odom_frame_id,
+            child_frame_id=self._config.base_frame_id,
+            pose_xyyaw=s.pose,
+            twist_body=s.body_twist,
+        )
+        self._odom_pub.publish(odom)
+        imu = self._imu_msg
+        imu.header.stamp = stamp
+        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        self._imu_pub.publish(imu)
+        self._published_wall = time.monotonic()
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        pose = self._config.initial_pose
+        self._stepper.reset(pose)
+        self._publish()
+        response.success = True
+        response.message = f"robot reset to x={pose.x:g} m, y={pose.y:g} m, yaw={pose.yaw:g} rad"
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``mecanum_sim``."""
+    return spin_node(MecanumSimNode, args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

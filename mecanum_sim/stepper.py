@@ -1,0 +1,234 @@
+"""The logic behind the ``mecanum_sim`` node: commands in, fixed-period steps, state out.
+
+Pure: no rclpy. The node hands over wheel commands (joint names, velocities, stamp) and asks for
+steps; :class:`SimStepper` keeps the command in force (zeros after ``cmd_timeout`` of *sim* time),
+decides whether a command releases the next lockstep step, and returns the state to publish.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
+from mecanum_kinematics.odometry import Pose2D
+from mecanum_kinematics.params import ParamSpec, ParamValue
+from mecanum_sim.core import ImuReading, MecanumSim
+
+FloatArray = NDArray[np.float64]
+
+SIM_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("config_file", "", "robot YAML (empty: mecanum_bringup/config/robot.yaml)"),
+    ParamSpec("xacro_file", "", "robot xacro (empty: mecanum_bringup/description/...xacro)"),
+    ParamSpec("timestep", 0.0, "physics step, s (0: from the robot YAML)", 0.0, 0.02),
+    ParamSpec("publish_rate", 100.0, "state publishing (and lockstep) rate, Hz", 1.0, 1000.0),
+    ParamSpec("real_time_factor", 1.0, "paced mode: sim seconds per wall second", 0.01, 1000.0),
+    ParamSpec("lockstep", False, "step only when the command for the last state arrived"),
+    ParamSpec(
+        "lockstep_timeout",
+        1.0,
+        "lockstep: wall seconds to wait for the command stamped like the last state",
+        1e-3,
+        3600.0,
+    ),
+    ParamSpec(
+        "cmd_timeout", 0.5, "zero the wheels after this long without a command, sim s", 1e-3, 60.0
+    ),
+    ParamSpec("initial_x", 0.0, "start (and reset) pose x, m", -1e3, 1e3),
+    ParamSpec("initial_y", 0.0, "start (and reset) pose y, m", -1e3, 1e3),
+    ParamSpec("initial_yaw", 0.0, "start (and reset) heading, rad", -10.0, 10.0),
+    ParamSpec("odom_frame_id", "odom", "frame of the ground-truth pose"),
+    ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
+    ParamSpec("imu_frame_id", "imu_link", "frame of the IMU"),
+    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
+)
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """The node's settings (see :data:`SIM_PARAMS`)."""
+
+    config_file: str
+    xacro_file: str
+    timestep_s: float | None
+    period_s: float
+    real_time_factor: float
+    lockstep: bool
+    lockstep_timeout_s: float
+    cmd_timeout_s: float
+    initial_pose: Pose2D
+    odom_frame_id: str
+    base_frame_id: str
+    imu_frame_id: str
+    joint_names: tuple[str, ...]
+
+
+def sim_node_config_from_params(values: Mapping[str, ParamValue]) -> SimNodeConfig:
+    """Build the node's config from validated parameter values."""
+
+    def number(name: str) -> float:
+        value = values[name]
+        assert isinstance(value, (int, float))  # guaranteed by validate_value
+        return float(value)
+
+    names = values["wheel_joint_names"]
+    assert isinstance(names, list)
+    return SimNodeConfig(
+        config_file=str(values["config_file"]),
+        xacro_file=str(values["xacro_file"]),
+        timestep_s=number("timestep") or None,
+        period_s=1.0 / number("publish_rate"),
+        real_time_factor=number("real_time_factor"),
+        lockstep=bool(values["lockstep"]),
+        lockstep_timeout_s=number("lockstep_timeout"),
+        cmd_timeout_s=number("cmd_timeout"),
+        initial_pose=Pose2D(number("initial_x"), number("initial_y"), number("initial_yaw")),
+        odom_frame_id=str(values["odom_frame_id"]),
+        base_frame_id=str(values["base_frame_id"]),
+        imu_frame_id=str(values["imu_frame_id"]),
+        joint_names=tuple(str(n) for n in names),
+    )
+
+
+@dataclass(frozen=True)
+class SimState:
+    """What the node publishes for one instant.
+
+    Attributes:
+        time_s: Sim time of the state (every message is stamped with it), s.
+        wheel_positions: Wheel angles, rad, continuous, shape (4,).
+        wheel_velocities: Wheel speeds, rad/s, shape (4,).
+        pose: Ground-truth pose of ``base_link``.
+        body_twist: ``(vx, vy, wz)`` in ``base_link``, shape (3,).
+        imu: IMU sample.
+    """
+
+    time_s: float
+    wheel_positions: FloatArray
+    wheel_velocities: FloatArray
+    pose: Pose2D
+    body_twist: FloatArray
+    imu: ImuReading
+
+
+class SimStepper:
+    """Steps a :class:`MecanumSim` by whole publishing periods under a wheel command.
+
+    Args:
+        sim: The simulation.
+        period_s: Publishing period; one :meth:`advance` simulates this long, s.
+        cmd_timeout_s: With no command for this long (sim time) the wheels get zero, s.
+        joint_names: Wheel joint names in FL FR RL RR order (commands are matched by name).
+    """
+
+    def __init__(
+        self,
+        sim: MecanumSim,
+        *,
+        period_s: float,
+        cmd_timeout_s: float,
+        joint_names: Sequence[str],
+    ) -> None:
+        self.sim = sim
+        self.period_s = period_s
+        self.cmd_timeout_s = cmd_timeout_s
+        self.joint_names = tuple(joint_names)
+        self._command = np.zeros(4)
+        self._command_time_s: float | None = None
+        self._order_cache: tuple[tuple[str, ...], list[int]] | None = None
+        self.step_index = 0
+
+    @property
+    def time_s(self) -> float:
+        """Sim time of the current state, s: ``step_index * period_s`` (no rounding drift)."""
+        return self.step_index * self.period_s
+
+    def reset(self, pose: Pose2D) -> None:
+        """Robot back to ``pose`` at rest, time 0, no command."""
+        self.sim.reset(pose)
+        self.step_index = 0
+        self._command = np.zeros(4)
+        self._command_time_s = None
+
+    def on_command(self, names: Sequence[str], velocities: Sequence[float], stamp_s: float) -> bool:
+        """Take a wheel command.
+
+        Args:
+            names: Joint names of the message (any order; must include the four wheels).
+            velocities: Wheel speeds for those names, rad/s.
+            stamp_s: The command's stamp: the time of the state it answers, s.
+
+        Returns:
+            True when the command answers the current state (``|stamp - time| < period / 2``):
+            in lockstep that releases the next step. A malformed command (missing wheel,
+            non-finite speed) is ignored and returns False; see :meth:`order_of`.
+        """
+        order = self.order_of(names)
+        if order is None or len(velocities) != len(names):
+            return False
+        speeds = np.array([velocities[i] for i in order], dtype=np.float64)
+        if not np.isfinite(speeds).all():
+            return False
+        self._command = speeds
+        self._command_time_s = self.time_s
+        return abs(stamp_s - self.time_s) < 0.5 * self.period_s
+
+    def order_of(self, names: Sequence[str]) -> list[int] | None:
+        """Indices of FL FR RL RR in ``names``, or None if a wheel is missing (cached)."""
+        key = tuple(names)
+        if self._order_cache is not None and self._order_cache[0] == key:
+            return self._order_cache[1]
+        try:
+            order = [key.index(n) for n in self.joint_names]
+        except ValueError:
+            return None
+        self._order_cache = (key, order)
+        return order
+
+    def command_in_force(self) -> FloatArray:
+        """The wheel command for the next step: the last one, or zeros after the time-out."""
+        received = self._command_time_s
+        if received is None or self.time_s - received > self.cmd_timeout_s + 1e-9:
+            return np.zeros(4)
+        return self._command
+
+    def advance(self) -> None:
+        """Simulate one period under the command in force."""
+        self.sim.step(self.command_in_force(), self.period_s)
+        self.step_index += 1
+
+    def state(self) -> SimState:
+        """The state at the current time."""
+        sim = self.sim
+        return SimState(
+            time_s=self.time_s,
+            wheel_positions=sim.wheel_positions,
+            wheel_velocities=sim.wheel_velocities,
+            pose=sim.pose,
+            body_twist=sim.body_twist,
+            imu=sim.imu,
+        )
+
+
+def check_period(sim: MecanumSim, period_s: float) -> str | None:
+    """Why a publishing period is not a whole number of physics steps, or None if it is."""
+    steps = period_s / sim.timestep_s
+    if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+        return (
+            f"publishing period {period_s:g} s is not a whole number of physics steps "
+            f"({sim.timestep_s:g} s): choose publish_rate so that it is"
+        )
+    return None
+
+
+__all__ = [
+    "SIM_PARAMS",
+    "SimNodeConfig",
+    "SimState",
+    "SimStepper",
+    "check_period",
+    "sim_node_config_from_params",
+]
