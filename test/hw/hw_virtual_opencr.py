@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import select
 import signal
 import subprocess
@@ -11,7 +12,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-BINARY = REPO / "firmware" / "build" / "virtual_opencr"
+# MECANUM_VIRTUAL_OPENCR may point at another build of the same program.
+BINARY = Path(os.environ.get("MECANUM_VIRTUAL_OPENCR", REPO / "firmware/build/virtual_opencr"))
 
 
 def require_binary() -> Path:
