@@ -19,17 +19,17 @@ import pytest
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
 
-from geometry_msgs.msg import Twist  # noqa: E402
-from hw_virtual_opencr import VirtualOpenCR, symlink_to  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from ros_helpers import RosHarness, ros_harness  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from geometry_msgs.msg import Twist
+from hw_virtual_opencr import VirtualOpenCR, symlink_to
+from rclpy.parameter import Parameter
+from ros_helpers import RosHarness, ros_harness
+from sensor_msgs.msg import JointState
 
-from mecanum_hw import control_table as ct  # noqa: E402
-from mecanum_hw.hw_node import MecanumHwNode  # noqa: E402
-from mecanum_hw.opencr import OpenCR, open_serial  # noqa: E402
-from mecanum_kinematics import MecanumGeometry  # noqa: E402
-from mecanum_kinematics.drive_node import MecanumDriveNode  # noqa: E402
+from mecanum_hw import control_table as ct
+from mecanum_hw.hw_node import MecanumHwNode
+from mecanum_hw.opencr import OpenCR, open_serial
+from mecanum_kinematics import MecanumGeometry
+from mecanum_kinematics.drive_node import MecanumDriveNode
 
 GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)  # the defaults of mecanum_drive and virtual_opencr
 TWIST = (0.10, 0.05, 0.30)
