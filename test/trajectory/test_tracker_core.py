@@ -1,0 +1,101 @@
+"""The tracker's state machine without ROS: wait, start, run, stall, resume, finish."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mecanum_kinematics import Pose2D
+from mecanum_kinematics.params import validate_all
+from mecanum_trajectory.errors import TrajectoryError
+from mecanum_trajectory.tracker import (
+    TRACKER_PARAMS,
+    ResumePolicy,
+    TrackerCore,
+    TrackerState,
+    settings_from_params,
+)
+
+
+def settings(**overrides):
+    values = {"trajectory": "circle", "circle_radius": 0.1, "ramp_time": 0.5, "start_delay": 0.5}
+    values.update(overrides)
+    return settings_from_params(validate_all(TRACKER_PARAMS, values))
+
+
+def test_waits_then_runs_then_finishes_with_zero_and_metrics():
+    core = TrackerCore(settings(), now_s=100.0)
+    assert core.step(100.1).twist is None  # no odometry: nothing is commanded
+    assert core.status()["state"] == "waiting"
+    core.on_odometry(Pose2D(0, 0, 0), stamp_s=101.0, now_s=101.0)
+    assert np.all(core.step(101.2).twist == 0.0)  # within the start delay: hold still
+    started = None
+    t = 101.5
+    dt = 0.02
+    messages = []
+    while not core.finished and t < 120.0:
+        core.on_odometry(Pose2D(0, 0, 0), stamp_s=t, now_s=t)
+        step = core.step(t)
+        messages += step.messages
+        if started is None and core.state is TrackerState.RUNNING:
+            started = t
+            assert step.status_changed
+        t += dt
+    status = json.loads(core.status_json())
+    assert status["state"] == "done" and status["progress"] == 1.0 and status["laps"] == 1
+    assert status["trajectory"] == "circle" and status["heading"] == "fixed"
+    assert status["max_error_m"] > 0.0  # a robot that never moved strays from the circle
+    assert any(m.startswith("done 'circle'") and "mean" in m for m in messages)
+    assert core.step(t).twist is None  # the final zero is sent once
+
+
+def test_first_odometry_wait_is_bounded():
+    core = TrackerCore(settings(first_odom_timeout=2.0), now_s=0.0)
+    assert core.step(1.9).twist is None and core.state is TrackerState.WAITING
+    step = core.step(2.1)
+    assert core.state is TrackerState.ABORTED
+    assert "no odometry on /odom within 2 s" in step.warnings[0]
+
+
+@pytest.mark.parametrize("policy", [ResumePolicy.CONTINUE, ResumePolicy.ABORT])
+def test_stall_stops_robot_and_resume_follows_policy(policy):
+    s = replace(settings(start_delay=0.0), on_resume=policy)
+    core = TrackerCore(s, now_s=0.0)
+    core.on_odometry(Pose2D(0, 0, 0), stamp_s=0.0, now_s=0.0)
+    for k in range(50):
+        core.on_odometry(Pose2D(0, 0, 0), stamp_s=k * 0.02, now_s=k * 0.02)
+        core.step(k * 0.02)
+    assert core.state is TrackerState.RUNNING
+    stalled = core.step(0.98 + 0.6)  # 0.6 s without odometry > odom_timeout 0.5 s
+    t_stopped = core.status()["t_s"]
+    assert t_stopped == pytest.approx(1.58)
+    assert np.all(stalled.twist == 0.0)
+    assert "robot stopped" in stalled.warnings[0]
+    warnings = core.on_odometry(Pose2D(0, 0, 0), stamp_s=3.0, now_s=3.0)
+    assert "stall" in warnings[0]
+    step = core.step(3.0)
+    if policy is ResumePolicy.ABORT:
+        assert core.state is TrackerState.ABORTED and np.all(step.twist == 0.0)
+        assert step.status_changed
+    else:
+        assert core.state is TrackerState.RUNNING
+        assert core.status()["t_s"] == pytest.approx(
+            t_stopped, abs=1e-9
+        )  # resumed where it stopped
+
+
+def test_relative_to_start_pose_moves_the_trajectory():
+    core = TrackerCore(settings(relative_to_start_pose=True, start_delay=0.0), now_s=0.0)
+    core.on_odometry(Pose2D(2.0, -1.0, 1.0), stamp_s=0.0, now_s=0.0)
+    start = core.trajectory.start_pose()
+    assert (start.x, start.y, start.yaw) == pytest.approx((2.0, -1.0, 1.0))
+
+
+def test_bad_trajectory_parameter_fails_at_start_up():
+    with pytest.raises(TrajectoryError, match="unknown trajectory 'eight'"):
+        settings(trajectory="eight")
+    with pytest.raises(TrajectoryError, match="cannot be followed"):
+        settings(trajectory="circle", peak_speed=0.5, fit_to_limits=False)

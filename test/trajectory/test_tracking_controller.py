@@ -1,0 +1,108 @@
+"""Controller against the exact kinematic plant: convergence, latency compensation, limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanum_kinematics import MecanumGeometry, Pose2D
+from mecanum_kinematics.odometry import arc_displacement
+from mecanum_trajectory.closed_loop import KinematicPlant, run_closed_loop
+from mecanum_trajectory.controller import (
+    TrackerConfig,
+    TrackingController,
+    body_twist_for_displacement,
+)
+from mecanum_trajectory.errors import ControllerError
+from mecanum_trajectory.tracker import reference_limits
+from mecanum_trajectory.trajectories import make_trajectory
+
+GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)
+CONFIG = TrackerConfig(geometry=GEOMETRY)
+LIMITS = reference_limits(CONFIG)
+
+
+@pytest.mark.parametrize("name", ["lemniscate", "circle", "square"])
+@pytest.mark.parametrize("heading", ["fixed", "tangent"])
+def test_kinematic_plant_tracks_exactly_with_compensated_latency(name, heading):
+    trajectory = make_trajectory(name, heading=heading, limits=LIMITS, fit_to_limits=True)
+    run = run_closed_loop(KinematicPlant(GEOMETRY), trajectory, CONFIG, latency_steps=1)
+    assert run.errors.max_m < 1e-5
+    assert run.errors.heading_max_rad < 1e-4
+
+
+def test_converges_from_an_initial_offset():
+    trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True)
+    run = run_closed_loop(
+        KinematicPlant(GEOMETRY), trajectory, CONFIG, start_pose=Pose2D(0.05, -0.04, 0.3)
+    )
+    e = run.errors.position_error_m
+    assert e[0] == pytest.approx(np.hypot(0.05, 0.04))
+    settled = run.t_s > 1.5
+    assert np.max(e[settled]) < 1e-4
+    assert np.max(np.abs(run.errors.heading_error_rad[settled])) < 1e-4
+    # Limits hold on every command, even while correcting the offset.
+    wheels = GEOMETRY.wheel_speeds_from_twist(run.commands)
+    assert np.max(np.abs(wheels)) <= CONFIG.max_wheel_speed_rad_s + 1e-9
+    assert (
+        np.max(np.hypot(run.commands[:, 0], run.commands[:, 1]))
+        <= CONFIG.max_linear_speed_m_s + 1e-12
+    )
+
+
+def test_uncompensated_latency_leaves_a_lag():
+    trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True)
+    blind = TrackerConfig(geometry=GEOMETRY, latency_s=0.0)
+    lagging = run_closed_loop(KinematicPlant(GEOMETRY), trajectory, blind, latency_steps=2)
+    compensated = run_closed_loop(
+        KinematicPlant(GEOMETRY),
+        trajectory,
+        TrackerConfig(geometry=GEOMETRY, latency_s=0.04),
+        latency_steps=2,
+    )
+    assert lagging.errors.mean_m > 100 * compensated.errors.mean_m
+    assert compensated.errors.max_m < 1e-5
+
+
+def test_integral_removes_a_steady_offset_from_a_biased_plant():
+    class Slipping(KinematicPlant):
+        def step(self, wheel_speeds_rad_s, seconds):
+            super().step(np.asarray(wheel_speeds_rad_s) * 0.95, seconds)  # 5 % slip
+
+    trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True, laps=2)
+    plain = run_closed_loop(Slipping(GEOMETRY), trajectory, CONFIG)
+    with_i = run_closed_loop(
+        Slipping(GEOMETRY), trajectory, TrackerConfig(geometry=GEOMETRY, ki_1_s2=50.0)
+    )
+    late = plain.t_s > 10.0
+    assert np.mean(with_i.errors.position_error_m[late]) < 0.5 * np.mean(
+        plain.errors.position_error_m[late]
+    )
+
+
+def test_acceleration_limit_bounds_command_changes():
+    config = TrackerConfig(geometry=GEOMETRY, max_linear_accel_m_s2=0.5)
+    controller = TrackingController(make_trajectory("circle"), config)
+    far = Pose2D(0.3, 0.3, 0.0)
+    previous = np.zeros(3)
+    for k in range(20):
+        out = controller.command(k * config.period_s, far)
+        assert np.hypot(*(out.twist - previous)[:2]) <= 0.5 * config.period_s + 1e-12
+        assert out.limited
+        previous = out.twist
+
+
+def test_body_twist_for_displacement_inverts_the_arc():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        body = rng.normal(0, 0.1, 3)
+        yaw = rng.uniform(-3, 3)
+        world = arc_displacement(body, yaw)
+        np.testing.assert_allclose(body_twist_for_displacement(world, yaw), body, atol=1e-12)
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ControllerError, match="kp_1_s"):
+        TrackerConfig(kp_1_s=-1.0)
+    with pytest.raises(ControllerError, match="above the control rate"):
+        TrackerConfig(kp_1_s=80.0, control_rate_hz=50.0)
