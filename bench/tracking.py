@@ -1,0 +1,147 @@
+"""Tracking accuracy in the lockstep MuJoCo simulation, side by side with the thesis.
+
+The thesis's three trajectories (lemniscate a = 1.0 m, b = 0.5 m; square 1.0 m; circle r = 0.5 m;
+one lap, peak reference speed 0.2 m/s, slowed down where this robot's wheels cannot reach it),
+both heading modes, both feedback sources (true pose; wheel odometry from the simulated wheel
+encoders). The chain is the ROS chain without ROS: controller -> mecanum_kinematics DriveCore
+limits -> MecanumSim, with a one-control-step command latency that the controller compensates.
+Error = distance between the simulator's true position and the desired position at the same
+time, as in the thesis. Nothing here is hard-coded but the thesis's published numbers.
+
+Usage: python bench/tracking.py [--quick] [--rate HZ] [--kp K] [--latency-steps N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+
+from mecanum_kinematics import WheelOdometry
+from mecanum_kinematics.drive import DriveConfig
+from mecanum_sim import MecanumSim
+from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
+from mecanum_trajectory.controller import TrackerConfig
+from mecanum_trajectory.tracker import reference_limits
+from mecanum_trajectory.trajectories import make_trajectory
+
+# Thesis Tables II-IV (simulation, Gazebo), metres: (mean, max).
+THESIS = {
+    "lemniscate": (0.0053427, 0.012019),
+    "square": (0.025511, 0.045986),
+    "circle": (0.0057503, 0.016669),
+}
+
+
+def odometry_scale_errors(sim: MecanumSim, *, seconds: float = 5.0) -> list[tuple[str, float]]:
+    """Wheel odometry vs truth for pure motions: (motion, relative error of odometry), %.
+
+    This is what limits the wheel-odometry rows: the controller follows the odometry to a
+    fraction of a millimetre, so the true error is the odometry's own drift.
+    """
+    geometry = sim.geometry
+    out = []
+    motions = (
+        ("forward 0.15 m/s", (0.15, 0.0, 0.0), 0),
+        ("sideways 0.15 m/s", (0.0, 0.15, 0.0), 1),
+    )
+    motions += (("turn 1.0 rad/s", (0.0, 0.0, 1.0), 2),)
+    for label, twist, axis in motions:
+        sim.reset()
+        odometry = WheelOdometry(geometry, max_wheel_speed=20.0)
+        odometry.update(sim.wheel_positions, 0.0)
+        wheels = geometry.wheel_speeds_from_twist(np.array(twist))
+        true_yaw = 0.0
+        last_yaw = sim.pose.yaw
+        odo_yaw = 0.0
+        last_odo = odometry.pose.yaw
+        steps = round(seconds / 0.02)
+        for k in range(steps):
+            sim.step(wheels, 0.02)
+            odometry.update(sim.wheel_positions, (k + 1) * 0.02)
+            true_yaw += math.remainder(sim.pose.yaw - last_yaw, 2 * math.pi)
+            odo_yaw += math.remainder(odometry.pose.yaw - last_odo, 2 * math.pi)
+            last_yaw, last_odo = sim.pose.yaw, odometry.pose.yaw
+        truth = (sim.pose.x, sim.pose.y, true_yaw)[axis]
+        odo = (odometry.pose.x, odometry.pose.y, odo_yaw)[axis]
+        out.append((label, 100.0 * (odo - truth) / truth))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--quick", action="store_true", help="circle only, fixed heading, both feedbacks"
+    )
+    parser.add_argument("--rate", type=float, default=50.0, help="control rate, Hz (default 50)")
+    parser.add_argument("--kp", type=float, default=None, help="position and heading gain, 1/s")
+    parser.add_argument("--latency-steps", type=int, default=1, help="command latency in steps")
+    args = parser.parse_args(argv)
+
+    sim = MecanumSim.from_config()
+    geometry = sim.geometry
+    defaults = TrackerConfig(geometry=geometry)
+    kp = defaults.kp_1_s if args.kp is None else args.kp
+    config = TrackerConfig(
+        geometry=geometry,
+        kp_1_s=kp,
+        k_yaw_1_s=kp,
+        control_rate_hz=args.rate,
+        latency_s=args.latency_steps / args.rate,
+    )
+    drive = DriveConfig(geometry=geometry)
+    limits = reference_limits(config)
+    names = ["circle"] if args.quick else ["lemniscate", "square", "circle"]
+    headings = ["fixed"] if args.quick else ["fixed", "tangent"]
+    print(
+        f"robot: R = {geometry.wheel_radius:.3f} m, L = {geometry.l_sum:.3f} m, wheel limit "
+        f"{drive.max_wheel_speed_rad_s:.3f} rad/s; control {args.rate:g} Hz, "
+        f"Kp = K_yaw = {kp:g} 1/s, latency {args.latency_steps} step(s) compensated; "
+        f"physics step {sim.timestep_s * 1e3:g} ms"
+    )
+    header = (
+        f"{'trajectory':10} {'heading':8} {'peak v':>7} {'feedback':15} {'mean mm':>8} "
+        f"{'max mm':>8} {'thesis mean':>11} {'thesis max':>10} {'target mean':>11} "
+        f"{'target max':>10} {'xtrack max':>10} {'yaw max':>8}  verdict"
+    )
+    print(header)
+    print("-" * len(header))
+    failures = 0
+    for name in names:
+        for heading in headings:
+            trajectory = make_trajectory(name, heading=heading, limits=limits, fit_to_limits=True)
+            path = trajectory.path(step_s=0.01)
+            peak = float(np.max(np.hypot(path.velocity[:, 0], path.velocity[:, 1])))
+            for feedback in (Feedback.TRUE_POSE, Feedback.WHEEL_ODOMETRY):
+                started = time.perf_counter()
+                run = run_closed_loop(
+                    sim, trajectory, config, feedback=feedback, drive=drive,
+                    latency_steps=args.latency_steps,
+                )  # fmt: skip
+                wall = time.perf_counter() - started
+                e = run.errors
+                thesis_mean, thesis_max = THESIS[name]
+                factor = 0.1 if feedback is Feedback.TRUE_POSE else 1.0
+                target_mean, target_max = factor * thesis_mean, factor * thesis_max
+                ok = e.mean_m <= target_mean and e.max_m <= target_max
+                failures += not ok
+                print(
+                    f"{name:10} {heading:8} {peak:7.3f} {feedback.value:15} {1e3 * e.mean_m:8.3f} "
+                    f"{1e3 * e.max_m:8.3f} {1e3 * thesis_mean:11.3f} {1e3 * thesis_max:10.3f} "
+                    f"{1e3 * target_mean:11.3f} {1e3 * target_max:10.3f} "
+                    f"{1e3 * e.cross_track_max_m:10.3f} {math.degrees(e.heading_max_rad):7.2f}d  "
+                    f"{'ok' if ok else 'MISSED'}  "
+                    f"({trajectory.duration_s:.1f} s simulated in {wall:.1f} s)",
+                    flush=True,
+                )
+    print(f"{failures} target(s) missed")
+    drift = ", ".join(f"{label}: {value:+.2f} %" for label, value in odometry_scale_errors(sim))
+    print(f"wheel odometry minus truth over 5 s of pure motion (limits the odometry rows): {drift}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
