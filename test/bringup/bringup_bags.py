@@ -1,0 +1,106 @@
+"""Helpers for the bringup tests: write small bags with rosbags' own serializer."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+T = STORE.types
+ODOM = "nav_msgs/msg/Odometry"
+
+
+def odom_msg(
+    stamp_ns: int,
+    x: float,
+    y: float,
+    yaw: float,
+    *,
+    v: Sequence[float] = (0.0, 0.0, 0.0),
+    frame_id: str = "odom",
+    child_frame_id: str = "base_link",
+    z: float = 0.0,
+    cov: float = 0.0,
+) -> Any:
+    return T[ODOM](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](
+                sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+            ),
+            frame_id=frame_id,
+        ),
+        child_frame_id=child_frame_id,
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=x, y=y, z=z),
+                orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)
+                ),
+            ),
+            covariance=np.full(36, cov),
+        ),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=v[0], y=v[1], z=0.0),
+                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=v[2]),
+            ),
+            covariance=np.zeros(36),
+        ),
+    )
+
+
+def twist_msg(vx: float, vy: float, wz: float) -> Any:
+    return T["geometry_msgs/msg/Twist"](
+        linear=T["geometry_msgs/msg/Vector3"](x=vx, y=vy, z=0.0),
+        angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=wz),
+    )
+
+
+def twist_stamped_msg(stamp_ns: int, vx: float, vy: float, wz: float) -> Any:
+    return T["geometry_msgs/msg/TwistStamped"](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](
+                sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+            ),
+            frame_id="base_link",
+        ),
+        twist=twist_msg(vx, vy, wz),
+    )
+
+
+def status_msg(**fields: Any) -> Any:
+    return T["std_msgs/msg/String"](data=json.dumps(fields))
+
+
+def write_bag(
+    path: Path,
+    messages: Iterable[tuple[str, str, int, Any]],
+    *,
+    storage: str = "mcap",
+    compressed: bool = False,
+) -> Path:
+    """Write ``(topic, msgtype, bag time ns, message)`` tuples (in the order given)."""
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    writer = Writer(path, version=9, storage_plugin=plugin)
+    if compressed:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    connections: dict[str, Any] = {}
+    with writer:
+        for topic, msgtype, t_ns, msg in messages:
+            if topic not in connections:
+                connections[topic] = writer.add_connection(topic, msgtype, typestore=STORE)
+            writer.write(connections[topic], t_ns, bytes(STORE.serialize_cdr(msg, msgtype)))
+    return path
+
+
+def circle(t_s: float, radius_m: float = 1.0, period_s: float = 10.0) -> tuple[float, float, float]:
+    """Pose on a circle at time t (tangent heading)."""
+    theta = 2 * math.pi * t_s / period_s
+    return radius_m * math.cos(theta), radius_m * math.sin(theta), theta + math.pi / 2
