@@ -7,8 +7,10 @@ ROS_EXTRA := $(if $(ROS_DISTRO),,ros,)
 
 .PHONY: demo test setup lint typecheck pytest firmware clean
 
-demo: setup  ## set up, then run the main job: a simulated robot following a trajectory
-	$(PY) -m mecanum_kinematics
+DEMO_ARGS ?= sim --trajectory lemniscate --lockstep
+
+demo: setup  ## set up, then run the main job: a simulated robot following a lemniscate
+	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(VENV)/bin/mecanum-bringup $(DEMO_ARGS)
 
 test: setup lint typecheck firmware pytest  ## set up, then run every check and test
 

@@ -1,0 +1,166 @@
+"""What a run of the runner is: options, and the parameters every node of the graph gets.
+
+Pure: no rclpy. The runner (``mecanum_bringup.runner``) turns a :class:`SimRunOptions` into node
+parameters with :func:`sim_node_parameters`; every value is checked against the node's own
+parameter table before ROS starts, so a bad option fails with one line, not half a graph.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from mecanum_kinematics.drive import DRIVE_PARAMS
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
+from mecanum_trajectory.tracker import TRACKER_PARAMS
+
+NodeParameters = dict[str, dict[str, ParamValue]]
+
+THESIS_TRAJECTORIES: tuple[str, ...] = ("lemniscate", "square", "circle")
+"""The thesis's benchmark set, in the order of its Tables II-IV."""
+
+
+class OdomSource(enum.Enum):
+    """Which odometry the tracker follows."""
+
+    GROUND_TRUTH = "ground-truth"
+    """The simulator's true pose (``/ground_truth/odom``): simulation only."""
+    WHEEL = "wheel"
+    """Wheel odometry from ``mecanum_drive`` (``/odom``): what the real robot has."""
+
+    @property
+    def topic(self) -> str:
+        """The odometry topic the tracker subscribes to."""
+        return "/ground_truth/odom" if self is OdomSource.GROUND_TRUTH else "/odom"
+
+
+@dataclass(frozen=True)
+class SimRunOptions:
+    """One simulated run.
+
+    Attributes:
+        trajectory: ``lemniscate``, ``circle``, ``square`` or a waypoint file (.csv/.yaml).
+        heading: ``fixed`` or ``tangent``.
+        odom: Odometry the tracker follows.
+        lockstep: Step the simulation only when the command for the last state has arrived
+            (deterministic, as fast as possible); False: paced by ``real_time_factor``.
+        real_time_factor: Paced mode: simulated seconds per wall second.
+        laps: Laps of the trajectory.
+        rate_hz: State publishing rate of the simulator = control rate in lockstep, Hz.
+        config_path: Robot YAML (None: the default robot).
+        start_delay_s: Time between the first odometry and the start of the trajectory, s.
+        storage: Bag storage, ``mcap`` or ``sqlite3``.
+        tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+    """
+
+    trajectory: str = "lemniscate"
+    heading: str = "fixed"
+    odom: OdomSource = OdomSource.GROUND_TRUTH
+    lockstep: bool = True
+    real_time_factor: float = 1.0
+    laps: int = 1
+    rate_hz: float = 50.0
+    config_path: Path | None = None
+    start_delay_s: float = 0.5
+    storage: str = "mcap"
+    tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
+            msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
+            raise ValueError(msg)
+        if self.laps < 1:
+            msg = f"laps must be >= 1, got {self.laps!r}"
+            raise ValueError(msg)
+        if self.storage not in ("mcap", "sqlite3"):
+            msg = f"storage must be mcap or sqlite3, got {self.storage!r}"
+            raise ValueError(msg)
+
+    @property
+    def label(self) -> str:
+        """Short name of the run, used for its output folder."""
+        name = Path(self.trajectory).stem if _is_file(self.trajectory) else self.trajectory
+        return f"{name}-{self.heading}-{self.odom.value}"
+
+
+def _is_file(trajectory: str) -> bool:
+    return trajectory.endswith((".csv", ".yaml", ".yml"))
+
+
+def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | None = None) -> Path:
+    """``runs/<UTC time>-<label>``: a new folder per run, so nothing is overwritten."""
+    stamp = (now or datetime.now(timezone.utc)).strftime("%Y%m%d-%H%M%S")
+    return root / f"{stamp}-{label}"
+
+
+def _check(specs: tuple[ParamSpec, ...], values: dict[str, ParamValue]) -> dict[str, ParamValue]:
+    """Validate the values the runner sets (the nodes' defaults fill the rest)."""
+    validate_all(specs, values)
+    return values
+
+
+def sim_node_parameters(
+    options: SimRunOptions,
+    geometry: MecanumGeometry,
+    *,
+    max_wheel_speed_rad_s: float,
+    sim_specs: tuple[ParamSpec, ...],
+) -> NodeParameters:
+    """Parameters of ``mecanum_sim``, ``mecanum_drive`` and ``trajectory_tracker`` for a run.
+
+    The drive and the tracker get the wheel radius and spacing of the same URDF the simulator is
+    built from, so the controller's and the simulator's geometry cannot disagree.
+
+    Args:
+        options: The run.
+        geometry: Geometry read from the robot description.
+        max_wheel_speed_rad_s: The servos' velocity limit from the robot YAML.
+        sim_specs: The simulator node's parameter table (passed in so that this module does not
+            import MuJoCo).
+
+    Raises:
+        ParameterError: An option gives a parameter a value its node refuses.
+    """
+    lockstep = options.lockstep
+    geometry_params: dict[str, ParamValue] = {
+        "wheel_radius": geometry.wheel_radius,
+        "lx": geometry.lx,
+        "ly": geometry.ly,
+    }
+    sim: dict[str, ParamValue] = {
+        "publish_rate": options.rate_hz,
+        "lockstep": lockstep,
+        "real_time_factor": options.real_time_factor,
+    }
+    if options.config_path is not None:
+        sim["config_file"] = str(options.config_path)
+    drive: dict[str, ParamValue] = {
+        **geometry_params,
+        "max_wheel_speed": max_wheel_speed_rad_s,
+        "use_stamped_cmd_vel": True,
+        # In lockstep every command answers one state; repeats would only be ignored.
+        "command_rate": 0.0 if lockstep else options.rate_hz,
+    }
+    tracker: dict[str, ParamValue] = {
+        **geometry_params,
+        "max_wheel_speed": max_wheel_speed_rad_s,
+        "trajectory": options.trajectory,
+        "heading": options.heading,
+        "laps": options.laps,
+        "odom_topic": options.odom.topic,
+        "use_stamped_cmd_vel": True,
+        "command_on_odometry": lockstep,
+        "start_delay": options.start_delay_s,
+        "control_rate": options.rate_hz,
+        **dict(options.tracker_overrides),
+    }
+    return {
+        "mecanum_sim": _check(sim_specs, sim),
+        "mecanum_drive": _check(DRIVE_PARAMS, drive),
+        "trajectory_tracker": _check(TRACKER_PARAMS, tracker),
+    }

@@ -1,0 +1,328 @@
+"""``mecanum-bringup``: one command from a trajectory to a bag, an error table and figures.
+
+``mecanum-bringup sim --trajectory lemniscate --lockstep`` starts the simulated robot,
+``mecanum_drive``, ``trajectory_tracker`` and the recorder in this process (see
+:mod:`mecanum_bringup.graph`), shows progress, stops when the trajectory is done, closes the bag,
+analyses it and prints the error table and the paths of the bag, figures and summary.
+``mecanum-bringup benchmark`` does that for the thesis's three trajectories with both odometry
+sources and prints the thesis's numbers beside ours.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TextIO
+
+from mecanum_bringup.analyze import BagAnalysis, analyze_bag, format_table, write_outputs
+from mecanum_bringup.errors import RunError
+from mecanum_bringup.progress import ProgressBar
+from mecanum_bringup.robot_config import DEFAULT_XACRO, load_robot_config
+from mecanum_bringup.run_plan import (
+    THESIS_TRAJECTORIES,
+    OdomSource,
+    SimRunOptions,
+    default_out_dir,
+    sim_node_parameters,
+)
+from mecanum_kinematics.errors import MecanumError
+from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_trajectory.trajectories import make_trajectory
+
+GROUND_TRUTH_TOPIC = "/ground_truth/odom"
+
+
+@dataclass(frozen=True)
+class SimRunResult:
+    """A finished (or stopped) simulated run and where its files are."""
+
+    options: SimRunOptions
+    out_dir: Path
+    bag: Path
+    state: str
+    interrupted: str | None
+    wall_duration_s: float
+    analysis: BagAnalysis | None
+    summary_path: Path | None
+    figures: dict[str, Path]
+    recorded: dict[str, int]
+
+
+def _wall_timeout_s(options: SimRunOptions, duration_s: float) -> float:
+    """Generous bound on the wall time of a run: a stuck graph must not hang forever."""
+    pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
+    return 60.0 + 3.0 * (duration_s + options.start_delay_s) * pace
+
+
+def _trajectory_duration_s(options: SimRunOptions) -> float:
+    return make_trajectory(
+        options.trajectory, heading=options.heading, laps=options.laps, fit_to_limits=True
+    ).duration_s
+
+
+def run_sim(
+    options: SimRunOptions,
+    out_dir: Path,
+    *,
+    stream: TextIO = sys.stderr,
+    show_progress: bool = True,
+    figures: bool = True,
+    log_level: str = "warn",
+) -> SimRunResult:
+    """Run the simulated robot on a trajectory, record a bag, analyse it.
+
+    Args:
+        options: The run.
+        out_dir: Folder for the bag (``out_dir/bag``), summary, CSV, TUM files and figures.
+        stream: Where progress goes.
+        show_progress: Draw the progress bar.
+        figures: Write the PNG figures.
+        log_level: Least severity of the nodes' log lines shown.
+
+    Raises:
+        MecanumError: A bad option, robot file or trajectory, or a run that did not finish.
+    """
+    # Imported here: MuJoCo and rclpy load only for runs, not for --help.
+    from mecanum_bringup.graph import GraphSpec, run_graph, stop_on_signals  # noqa: PLC0415
+    from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415
+    from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415
+
+    robot = load_robot_config(options.config_path)
+    # The geometry of the very URDF the simulator is built from (the one source of truth).
+    geometry = geometry_from_urdf(
+        urdf_text(DEFAULT_XACRO, xacro_args={"config_file": str(robot.path.resolve())})
+    )
+    params = sim_node_parameters(
+        options,
+        geometry,
+        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
+        sim_specs=SIM_PARAMS,
+    )
+    duration_s = _trajectory_duration_s(options)  # for the time-out only: the tracker's own wins
+    bag = out_dir / "bag"
+    if bag.exists():
+        msg = f"{bag} exists already: choose another --out (nothing was overwritten)"
+        raise RunError(msg)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    spec = GraphSpec(
+        parameters=params,
+        robot_factory=MecanumSimNode,
+        robot_name="mecanum_sim",
+        sim_time=True,
+        bag=bag,
+        storage=options.storage,
+        wall_timeout_s=_wall_timeout_s(options, duration_s),
+    )
+
+    def progress(total_s: float) -> ProgressBar:
+        return ProgressBar(stream, total_s)
+
+    with stop_on_signals() as stop:
+        outcome = run_graph(
+            spec, progress=progress if show_progress else None, stop=stop, log_level=log_level
+        )
+    analysis = None
+    summary_path = None
+    figure_paths: dict[str, Path] = {}
+    if outcome.recorded.get("/trajectory/reference", 0) > 1:
+        analysis = analyze_bag(bag, actual_topic=GROUND_TRUTH_TOPIC)
+        written = write_outputs(
+            analysis,
+            out_dir,
+            figures=figures,
+            summary_extra={
+                "trajectory": options.trajectory,
+                "heading": options.heading,
+                "odom_source": options.odom.value,
+                "wall_duration_s": outcome.wall_duration_s,
+                "lockstep": options.lockstep,
+                "real_time_factor_requested": None
+                if options.lockstep
+                else options.real_time_factor,
+                "real_time_factor_achieved": analysis.sim_duration_s / outcome.wall_duration_s
+                if outcome.wall_duration_s > 0
+                else None,
+                "tracker_state": outcome.state,
+                "interrupted": outcome.interrupted,
+                "recorded_messages": outcome.recorded,
+                "bag": str(bag),
+            },
+        )
+        summary_path = written.summary
+        figure_paths = written.figures
+    return SimRunResult(
+        options=options,
+        out_dir=out_dir,
+        bag=bag,
+        state=outcome.state,
+        interrupted=outcome.interrupted,
+        wall_duration_s=outcome.wall_duration_s,
+        analysis=analysis,
+        summary_path=summary_path,
+        figures=figure_paths,
+        recorded=outcome.recorded,
+    )
+
+
+def _print_result(result: SimRunResult, out: TextIO) -> None:
+    if result.interrupted:
+        print(
+            f"stopped by {result.interrupted}: the robot was stopped and the bag closed", file=out
+        )
+    if result.analysis is not None:
+        print(format_table([result.analysis]), file=out)
+    else:
+        print("too little data for an analysis", file=out)
+    print(f"bag:      {result.bag}", file=out)
+    if result.summary_path is not None:
+        print(f"summary:  {result.summary_path}", file=out)
+    for name, path in result.figures.items():
+        print(f"figure:   {path}  ({name})", file=out)
+
+
+def _add_sim_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
+    )
+    parser.add_argument(
+        "--odom",
+        choices=[s.value for s in OdomSource],
+        default=OdomSource.GROUND_TRUTH.value,
+        help="odometry the tracker follows: the sim's true pose or wheel odometry (ground-truth)",
+    )
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument(
+        "--lockstep",
+        action="store_true",
+        default=True,
+        help="deterministic, as fast as possible (the default)",
+    )
+    pace.add_argument(
+        "--real-time-factor",
+        type=float,
+        metavar="X",
+        help="paced simulation at X times real time instead of lockstep",
+    )
+    parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
+    parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
+    parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
+    parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
+    parser.add_argument(
+        "--render", action="store_true", help="also render the run to an MP4/GIF (slow)"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    parser = argparse.ArgumentParser(
+        prog="mecanum-bringup",
+        description="Run the Mecanum robot graph (simulated or real) on a trajectory, record a "
+        "bag, and print how well the robot followed it.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sim = sub.add_parser(
+        "sim",
+        help="simulated robot on a trajectory",
+        description="Start mecanum_sim, mecanum_drive, trajectory_tracker and the recorder in "
+        "one process; follow the trajectory; analyse the bag.",
+    )
+    sim.add_argument(
+        "--trajectory",
+        default="lemniscate",
+        help="lemniscate | circle | square | PATH.csv | PATH.yaml (lemniscate)",
+    )
+    _add_sim_options(sim)
+    bench = sub.add_parser(
+        "benchmark",
+        help="the thesis's three trajectories, both odometry sources, against Tables II-IV",
+        description="Run lemniscate, square and circle with ground-truth and wheel odometry "
+        "feedback (lockstep) and print the thesis's errors beside ours.",
+    )
+    _add_sim_options(bench)
+    return parser
+
+
+def _options_from_args(
+    args: argparse.Namespace, trajectory: str, odom: OdomSource
+) -> SimRunOptions:
+    rtf = args.real_time_factor
+    return SimRunOptions(
+        trajectory=trajectory,
+        heading=args.heading,
+        odom=odom,
+        lockstep=rtf is None,
+        real_time_factor=1.0 if rtf is None else rtf,
+        laps=args.laps,
+        rate_hz=args.rate,
+        config_path=args.config,
+        storage=args.storage,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``mecanum-bringup``."""
+    args = build_parser().parse_args(argv)
+    out = sys.stdout
+    try:
+        if args.command == "sim":
+            options = _options_from_args(args, args.trajectory, OdomSource(args.odom))
+            out_dir = args.out or default_out_dir(options.label)
+            mode = "lockstep" if options.lockstep else f"paced x{options.real_time_factor:g}"
+            print(
+                f"mecanum-bringup: {options.trajectory}, heading {options.heading}, "
+                f"odometry {options.odom.value}, {mode} -> {out_dir}",
+                file=sys.stderr,
+            )
+            result = run_sim(
+                options,
+                out_dir,
+                figures=not args.no_figures,
+                log_level="info" if args.verbose else "warn",
+            )
+            _print_result(result, out)
+            return 0 if result.interrupted is None and result.state == "done" else 1
+        return _benchmark(args, out)
+    except (MecanumError, ValueError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+
+
+def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
+    root = args.out or default_out_dir("benchmark")
+    results: list[BagAnalysis] = []
+    start = time.monotonic()
+    failed = 0
+    for odom in OdomSource:
+        for trajectory in THESIS_TRAJECTORIES:
+            options = _options_from_args(args, trajectory, odom)
+            print(f"== {options.label}", file=sys.stderr)
+            result = run_sim(
+                options,
+                root / options.label,
+                figures=not args.no_figures,
+                log_level="info" if args.verbose else "warn",
+            )
+            if result.interrupted is not None:
+                print(f"stopped by {result.interrupted}", file=sys.stderr)
+                return 1
+            if result.analysis is None or result.state != "done":
+                failed += 1
+                continue
+            results.append(replace(result.analysis, odom_source=odom.value))
+    print(format_table(results, thesis=True, per_lap=False), file=out)
+    print(
+        f"{len(results)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
+        file=out,
+    )
+    return 0 if failed == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
