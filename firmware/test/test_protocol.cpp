@@ -58,6 +58,7 @@ TEST(BuildPacket, RefusesWhatDoesNotFit) {
 struct Fed {
   std::vector<dxl::Packet> packets;
   int crc_errors = 0;
+  int stale = 0;
 };
 
 Fed feed(dxl::Parser& parser, const Bytes& bytes, uint32_t now_ms = 0) {
@@ -70,6 +71,7 @@ Fed feed(dxl::Parser& parser, const Bytes& bytes, uint32_t now_ms = 0) {
       if (r == dxl::Parser::Result::kNone) break;
       if (r == dxl::Parser::Result::kPacket) fed.packets.push_back(p);
       if (r == dxl::Parser::Result::kCrcError) ++fed.crc_errors;
+      if (r == dxl::Parser::Result::kStale) ++fed.stale;
     }
   }
   return fed;
@@ -115,6 +117,18 @@ TEST(Parser, FindsAPacketThatATruncatedFrameSwallowed) {
   Fed fed = feed(parser, stream);
   ASSERT_EQ(fed.packets.size(), 1u);
   EXPECT_EQ(fed.packets[0].instruction, 0x01);
+  EXPECT_EQ(parser.bad_frame_count(), 1u);
+}
+
+TEST(Parser, MarksPacketsHiddenInAFailedFrameAsStale) {
+  dxl::Parser parser;
+  // A corrupted LEN (25) makes the parser wait for 32 bytes: two whole pings and part of a
+  // third go into that frame before its CRC fails.
+  Bytes stream = {0xFF, 0xFF, 0xFD, 0x00, 0x01, 25, 0x00};
+  for (int i = 0; i < 3; ++i) stream.insert(stream.end(), kPingId1.begin(), kPingId1.end());
+  Fed fed = feed(parser, stream);
+  EXPECT_EQ(fed.stale, 2);  // their master timed out long ago: not answered
+  ASSERT_EQ(fed.packets.size(), 1u);  // the third completes with the newest byte: answered
   EXPECT_EQ(parser.bad_frame_count(), 1u);
 }
 

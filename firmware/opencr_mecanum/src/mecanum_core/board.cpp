@@ -48,6 +48,7 @@ void Board::receive(const uint8_t* data, size_t size, uint32_t now_ms) {
     for (;;) {
       const dxl::Parser::Result r = parser_.poll(now_ms, &packet_);
       if (r == dxl::Parser::Result::kNone) break;
+      if (r == dxl::Parser::Result::kStale) continue;
       if (r == dxl::Parser::Result::kCrcError) {
         if (packet_.id == table::kDeviceId) answer(dxl::Error::kCrc, nullptr, 0);
         continue;

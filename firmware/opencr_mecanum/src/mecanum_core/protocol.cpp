@@ -157,8 +157,9 @@ Parser::Result Parser::poll(uint32_t now_ms, Packet* out) {
       }
     }
     out->param_count = static_cast<uint16_t>(n);
+    const bool fresh = kHeaderSize + length == size_;
     drop_front(kHeaderSize + length);
-    return Result::kPacket;
+    return fresh ? Result::kPacket : Result::kStale;
   }
 }
 

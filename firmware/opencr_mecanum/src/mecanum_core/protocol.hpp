@@ -73,12 +73,17 @@ struct Packet {
 // the middle of a frame for longer than the frame time-out) is counted in bad_frame_count(), and
 // the search for the next header restarts one byte after the failed header, so a good packet that
 // a truncated one swallowed is still found. Bytes outside any frame are skipped silently.
+// Polled after every byte (as the board does), a packet is kPacket exactly when its last byte is
+// the newest one; one found later, inside the remains of a failed frame, is kStale: answering it
+// late would hand its master's next request the wrong status packet.
 class Parser {
  public:
   enum class Result : uint8_t {
     kNone,      // nothing complete yet
     kPacket,    // *out holds a packet with a good CRC
     kCrcError,  // a frame with a bad CRC; out->id holds its (unverified) ID, nothing else
+    kStale,     // a good packet that a failed frame had hidden: it ended before the newest
+                // byte, so its master has given up on it; *out holds it, answering is wrong
   };
 
   // Time without a byte after which a partial frame is given up, ms.
