@@ -352,7 +352,10 @@ class HwDriver:
             timeout_ms = int(np.clip(round(c.cmd_timeout_s * 1e3), 20, 10000))
             client.set_cmd_timeout_ms(timeout_ms)
             if c.torque_on_start and not self._ever_connected:
-                client.set_torque(True)
+                try:
+                    client.set_torque(True)
+                except DeviceError as err:  # e.g. Result Fail: the battery is low
+                    events.append(DriverEvent(Level.WARN, f"torque not switched on: {err}"))
         except HwError as err:
             if client is not None:
                 client.close()

@@ -38,6 +38,7 @@ class FakeOpenCR:
         struct.pack_into("<H", self.table, 74, battery_mv)
         self.silent = False
         self.extra_status = 0  # board_status bits a test raises by hand
+        self.refuse_torque = False  # answer Result Fail to torque on (as at low battery)
         self.corrupt_next = 0
         self.requests = 0
         self.writes: list[tuple[int, bytes]] = []
@@ -118,6 +119,8 @@ class FakeOpenCR:
             overlaps = f.address < end and address < f.end
             if overlaps and f.access is ct.Access.READ:
                 return StatusError.ACCESS_ERROR
+        if self.refuse_torque and address <= 13 < end and data[13 - address] == 1:
+            return StatusError.RESULT_FAIL
         if address <= 8 < end:
             (timeout_ms,) = struct.unpack_from("<H", data, 8 - address)
             if not 20 <= timeout_ms <= 10000:

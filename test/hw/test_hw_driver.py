@@ -151,6 +151,18 @@ def test_silent_board_counts_as_lost_then_recovers(board: FakeOpenCR) -> None:
     driver.close()
 
 
+def test_a_refused_torque_on_does_not_keep_the_driver_offline(board: FakeOpenCR) -> None:
+    board.refuse_torque = True
+    board.table[13] = 0
+    driver = _driver(board.path)
+    result = driver.step(time.monotonic())
+    assert driver.connected and result.state is not None
+    assert any(
+        "torque not switched on" in e.message and "Result Fail" in e.message for e in result.events
+    )
+    driver.close()
+
+
 def test_wrong_device_is_refused(board: FakeOpenCR) -> None:
     struct.pack_into("<H", board.table, 0, 1030)  # an XM430 answering as ID 200
     driver = _driver(board.path)
