@@ -74,6 +74,8 @@ class ServoConfig:
     no_load_speed_rad_s: float
     velocity_limit_rad_s: float
     velocity_gain_per_rad_s: float
+    hold_stiffness_nm_per_rad: float
+    hold_torque_nm: float
     reflected_inertia_kg_m2: float
 
 
@@ -235,8 +237,12 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         no_load_speed_rad_s=s.number("no_load_speed_rad_s", 1e-2, 1e3),
         velocity_limit_rad_s=s.number("velocity_limit_rad_s", 1e-2, 1e3),
         velocity_gain_per_rad_s=s.number("velocity_gain_per_rad_s", 1e-3, 1e3),
+        hold_stiffness_nm_per_rad=s.number("hold_stiffness_nm_per_rad", 1e-6, 1e4),
+        hold_torque_nm=s.number("hold_torque_nm", 0.0, 1e3),
         reflected_inertia_kg_m2=s.number("reflected_inertia_kg_m2", 0.0, 10.0),
     )
+    if servo.hold_torque_nm >= servo.stall_torque_nm:
+        raise s.error("servo.hold_torque_nm", "must be below servo.stall_torque_nm")
     m = root.section_reader("simulation")
     simulation = SimulationConfig(
         timestep_s=m.number("timestep_s", 1e-5, 0.02),

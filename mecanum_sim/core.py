@@ -120,7 +120,7 @@ class MecanumSim:
             msg = f"timestep_s must be in (0, 0.02] s, got {timestep_s!r}"
             raise SimValueError(msg)
         spec = build_spec(urdf_xml, config, timestep_s=timestep_s, source=source)
-        model, index = compile_model(spec, source=source)
+        model, index = compile_model(spec, config, source=source)
         return cls(
             model,
             index,
@@ -158,6 +158,7 @@ class MecanumSim:
         qpos[a + 3 : a + 7] = rotated
         qpos[self.index.wheel_qpos] = 0.0
         self.data.qpos[:] = qpos
+        self.data.act[:] = 0.0  # the hold loops start at the wheels' (zero) angles
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, wheel_speeds: ArrayLike, seconds: float) -> None:
@@ -182,8 +183,16 @@ class MecanumSim:
         steps = round(seconds / self._dt)
         if steps == 0:
             return
-        self.data.ctrl[:] = command
-        mujoco.mj_step(self.model, self.data, nstep=steps)
+        data = self.data
+        data.ctrl[:4] = command  # velocity loop
+        data.ctrl[4:] = command  # integral ("hold") loop: its state integrates the command
+        # Anti-windup: the integral state may lead or lag its wheel by no more than the hold
+        # clamp's reach; past that its force is saturated anyway and the excess would only
+        # make the wheel overshoot once the command drops.
+        q = data.qpos[self.index.wheel_qpos]
+        lag = self.index.hold_lag_rad
+        data.act[:] = q + np.clip(data.act - q, -lag, lag)
+        mujoco.mj_step(self.model, data, nstep=steps)
 
     # --- readings -------------------------------------------------------------------------
 

@@ -4,20 +4,26 @@ No hand-written second model: MuJoCo parses the URDF (links, joints, inertias, r
 cylinders) into an ``MjSpec``; this module only adds what a URDF cannot say: the floor, the free
 joint of ``base_link``, the wheel servos, the IMU sensors, contact filtering and solver settings.
 
-Wheel servo (XL430 in velocity mode) as a DC motor behind a saturated velocity loop. The servo
-commands a voltage fraction ``u = clip(w_cmd / w0 + Kp (w_cmd - w), -1, 1)`` (feed-forward plus
-proportional) and the motor gives ``tau = tau_stall (u - w / w0)``. In MuJoCo:
+Wheel servo (XL430 in velocity mode) as a DC motor behind a saturated PI velocity loop. The servo
+commands a voltage fraction ``u = clip(w_cmd / w0 + Kp (w_cmd - w) + Ki (int w_cmd - q), -1, 1)``
+(feed-forward, proportional, integral) and the motor gives ``tau = tau_stall (u - w / w0)``.
+In MuJoCo, per wheel:
 
-- an affine actuator ``tau_stall ((1/w0 + Kp) ctrl - Kp w)`` with ``forcerange = +-tau_stall``
-  (the voltage clamp) and ``ctrlrange = +-velocity_limit`` (the Velocity Limit register);
+- an affine actuator ``tau_stall ((1/w0 + Kp) ctrl - Kp w)`` with ``forcerange`` = +-(stall
+  torque - hold torque) (its share of the voltage clamp) and ``ctrlrange = +-velocity_limit``
+  (the Velocity Limit register);
+- a "hold" actuator with an integrator state ``act' = ctrl`` and force ``k_hold (act - q)``,
+  clamped to +-hold torque: the integral term, which keeps a stopped wheel from creeping. The
+  simulator clamps ``act - q`` to the hold clamp's reach whenever it applies a command
+  (anti-windup, see :func:`mecanum_sim.core.MecanumSim.step`);
 - joint damping ``tau_stall / w0`` (the back-EMF) and armature (the reflected rotor inertia).
 
-So a command within reach is tracked without steady-state error (as the XL430's PI loop does),
-and a demand beyond the servo saturates on its speed-torque line: stall torque at rest, zero
-torque at the 57 rpm no-load speed. Both terms are linear in velocity, so the ``implicitfast``
-integrator treats them implicitly (stable at any step) and no Python runs per physics step.
-A plain velocity actuator with a force limit would let the wheel reach the velocity limit
-(6.36 rad/s) under full load, which the real servo cannot.
+So a command within reach is tracked without steady-state error, and a demand beyond the servo
+saturates on its speed-torque line: stall torque at rest, zero torque at the 57 rpm no-load
+speed. The velocity terms are linear in velocity, so the ``implicitfast`` integrator treats them
+implicitly, and no Python runs per physics step. A plain velocity actuator with a force limit
+would let the wheel reach the velocity limit (6.35 rad/s) under full load, which the real
+servo cannot.
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ class ModelIndex:
         accel: Slice for the accelerometer.
         quat: Slice for the orientation (w, x, y, z).
         roller_count: Rollers per wheel.
+        hold_lag_rad: Largest useful lag of a hold actuator's state behind its wheel, rad.
     """
 
     base_body: int
@@ -67,6 +74,7 @@ class ModelIndex:
     accel: slice
     quat: slice
     roller_count: int
+    hold_lag_rad: float
 
 
 def _sensor_slice(model: mujoco.MjModel, name: str) -> slice:
@@ -186,7 +194,23 @@ def _add_servos(spec: mujoco.MjSpec, config: RobotConfig, source: str | Path) ->
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator.ctrlrange = [-servo.velocity_limit_rad_s, servo.velocity_limit_rad_s]
         actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        actuator.forcerange = [-servo.stall_torque_nm, servo.stall_torque_nm]
+        drive_share = servo.stall_torque_nm - servo.hold_torque_nm
+        actuator.forcerange = [-drive_share, drive_share]
+    for joint_name in WHEEL_JOINT_NAMES:
+        hold = spec.add_actuator(
+            name=joint_name.replace("_joint", "_hold"),
+            target=joint_name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
+        hold.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+        hold.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        hold.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        hold.gainprm[0] = servo.hold_stiffness_nm_per_rad
+        hold.biasprm[:3] = [0.0, -servo.hold_stiffness_nm_per_rad, 0.0]
+        hold.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        hold.ctrlrange = [-servo.velocity_limit_rad_s, servo.velocity_limit_rad_s]
+        hold.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        hold.forcerange = [-servo.hold_torque_nm, servo.hold_torque_nm]
 
 
 def _add_imu(spec: mujoco.MjSpec, source: str | Path) -> None:
@@ -238,7 +262,7 @@ def _add_scenery(spec: mujoco.MjSpec, friction: float) -> None:
 
 
 def compile_model(
-    spec: mujoco.MjSpec, *, source: str | Path = "URDF"
+    spec: mujoco.MjSpec, config: RobotConfig, *, source: str | Path = "URDF"
 ) -> tuple[mujoco.MjModel, ModelIndex]:
     """Compile the spec and look up the addresses the simulator reads.
 
@@ -263,5 +287,6 @@ def compile_model(
         accel=_sensor_slice(model, ACCEL_SENSOR),
         quat=_sensor_slice(model, QUAT_SENSOR),
         roller_count=rollers // 4,
+        hold_lag_rad=config.servo.hold_torque_nm / config.servo.hold_stiffness_nm_per_rad,
     )
     return model, index

@@ -103,13 +103,16 @@ def record_run(
     frame_s = 1.0 / fps
     frames = max(1, round(seconds / frame_s))
     camera = _follow_camera(sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0)
-    options = {"fps": fps} if out.suffix == ".mp4" else {"duration": frame_s, "loop": 0}
+    frames_rgb: list[NDArray[np.uint8]] = []
+    with _renderer(sim, width, height) as renderer:
+        for _ in range(frames):
+            sim.step(command(sim.time_s), frame_s)
+            renderer.update_scene(sim.data, camera=camera)
+            frames_rgb.append(renderer.render().copy())
+    # GIF frame durations are in milliseconds for imageio's Pillow plugin.
+    options = {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000.0 * frame_s, "loop": 0}
     try:
-        with _renderer(sim, width, height) as renderer, imageio.get_writer(out, **options) as writer:
-            for _ in range(frames):
-                sim.step(command(sim.time_s), frame_s)
-                renderer.update_scene(sim.data, camera=camera)
-                writer.append_data(renderer.render())
+        imageio.mimwrite(out, frames_rgb, **options)
     except (OSError, ValueError, RuntimeError) as err:
         msg = f"cannot write the video {out}: {err}"
         raise SimError(msg) from err

@@ -54,14 +54,21 @@ servo:
   stall_torque_nm: 1.4
   no_load_speed_rad_s: 5.969     # 57 rpm * 2 pi / 60
   # Velocity Limit register (44) default 265 units of 0.229 rpm: commands are clamped to this.
-  velocity_limit_rad_s: 6.356
+  velocity_limit_rad_s: 6.3549   # = 60.685 rpm; mecanum_drive clamps to the same
   # Proportional gain of the velocity loop, as a fraction of full voltage per rad/s of error:
   # full voltage (and so the speed-torque line) at 1 rad/s of error. Stiffer loops make MuJoCo's
   # wheel-floor contact chatter at a 2 ms step (measured: gain 2 with this inertia makes a
   # stopped robot hop; the bound is about timestep * stall_torque * (gain + 1/no_load_speed)
-  # / reflected_inertia < 4). The XL430's integral term is not modelled: on the slope of the
-  # roller envelope a stopped wheel may creep (< 1 mm/s) to the nearest valley.
+  # / reflected_inertia < 4).
   velocity_gain_per_rad_s: 1.0
+  # Integral part of the loop (the XL430's velocity I gain), as a soft spring from the wheel to
+  # the integral of the command, with its own small share of the voltage. Without it a stopped
+  # wheel creeps (~0.3 mm/s) down the slope of the roller envelope; 0.1 N.m holds about eight
+  # times the largest such torque (m g / 4 times the envelope's slope, ~0.012 N.m). The lag is
+  # clamped at hold_torque / hold_stiffness (0.01 rad) whenever a command is applied: anti-windup,
+  # so after a saturated run the wheel catches up at most 0.01 rad (0.4 mm) once stopped.
+  hold_stiffness_nm_per_rad: 10.0
+  hold_torque_nm: 0.1
   # Reflected rotor inertia (rotor ~1.5e-8 kg m^2 times the 258.5:1 gear ratio squared): gives
   # the servo's ~4 ms mechanical time constant (inertia * no-load speed / stall torque).
   reflected_inertia_kg_m2: 0.001

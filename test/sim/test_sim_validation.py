@@ -107,3 +107,28 @@ def test_effective_rolling_radius_equals_the_kinematic_radius_within_1_percent(
     sim.step(np.full(4, 4.0), 4.0)
     radius = (sim.pose.x - x0) / (sim.wheel_positions.mean() - q0)
     assert radius == pytest.approx(sim.geometry.wheel_radius, rel=0.01)
+
+
+@pytest.mark.parametrize("speed", [3.0, 5.0, -6.0])
+def test_a_hard_stop_comes_to_rest_and_stays_there(sim: MecanumSim, speed: float) -> None:
+    sim.reset()
+    sim.step(np.full(4, speed), 0.5)
+    sim.step(np.zeros(4), 1.0)  # the chassis may pitch and rock on the hard stop
+    assert np.abs(sim.wheel_velocities).max() < 0.01
+    start = sim.pose
+    sim.step(np.zeros(4), 3.0)
+    assert math.hypot(sim.pose.x - start.x, sim.pose.y - start.y) < 1e-3
+
+
+def test_servo_saturates_on_its_speed_torque_line(sim: MecanumSim) -> None:
+    # Commanded far beyond (clamped to the Velocity Limit register, 6.35 rad/s), the wheels
+    # reach the no-load speed (57 rpm = 5.97 rad/s) and no more: torque runs out first.
+    sim.reset()
+    sim.step(np.full(4, 100.0), 1.0)
+    no_load = sim.config.servo.no_load_speed_rad_s
+    np.testing.assert_allclose(sim.wheel_velocities, no_load, rtol=0.01)
+    sim.step(np.full(4, -100.0), 1.0)
+    np.testing.assert_allclose(sim.wheel_velocities, -no_load, rtol=0.01)
+    # Within reach, the command is tracked exactly.
+    sim.step(np.full(4, 5.5), 1.0)
+    np.testing.assert_allclose(sim.wheel_velocities, 5.5, rtol=0.005)

@@ -1,0 +1,242 @@
+"""mecanum-analyze: known errors from known bags, its files, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bringup_bags import (
+    ODOM,
+    circle,
+    odom_msg,
+    status_msg,
+    twist_msg,
+    twist_stamped_msg,
+    write_bag,
+)
+
+from mecanum_bringup.analyze import analyze_bag, format_table, main, write_outputs
+from mecanum_bringup.errors import AnalysisError, BagError
+
+T0_NS = 50 * 1_000_000_000
+REQUIRED_KEYS = {
+    "trajectory",
+    "heading",
+    "odom_source",
+    "sim_duration_s",
+    "wall_duration_s",
+    "mean_error_m",
+    "max_error_m",
+    "rmse_m",
+    "cross_track_mean_m",
+    "bag",
+}
+
+
+def _run_bag(
+    path: Path,
+    *,
+    seconds: float = 20.0,
+    offset=lambda t: (0.01, 0.0),
+    actual_topic: str = "/ground_truth/odom",
+    actual_rate_hz: float = 200.0,
+    actual_shift_s: float = 0.0,
+    lap_s: float | None = None,
+    laps: int | None = None,
+    stamped_cmd: bool = False,
+    storage: str = "mcap",
+) -> Path:
+    """A circle at 50 Hz on the reference; the actual pose = reference + offset(t), at its rate."""
+    msgs = []
+    for i in range(int(seconds * 50) + 1):
+        t = i / 50
+        x, y, yaw = circle(t)
+        t_ns = T0_NS + round(t * 1e9)
+        msgs.append(
+            ("/trajectory/reference", ODOM, t_ns, odom_msg(t_ns, x, y, yaw, v=(0.6, 0, 0.6)))
+        )
+        cmd_type = "geometry_msgs/msg/TwistStamped" if stamped_cmd else "geometry_msgs/msg/Twist"
+        cmd = twist_stamped_msg(t_ns, 0.5, 0.1, 0.6) if stamped_cmd else twist_msg(0.5, 0.1, 0.6)
+        msgs.append(("/cmd_vel", cmd_type, t_ns, cmd))
+        if i % 25 == 0:
+            status = {"state": "running", "t_s": t, "trajectory": "circle", "heading": "tangent"}
+            if lap_s is not None:
+                status.update(lap_duration_s=lap_s, laps=laps, lap=int(t // lap_s) + 1)
+            msgs.append(("/trajectory/status", "std_msgs/msg/String", t_ns, status_msg(**status)))
+    for i in range(int(seconds * actual_rate_hz) + 1):
+        t = i / actual_rate_hz + actual_shift_s
+        x, y, yaw = circle(t)
+        dx, dy = offset(t)
+        t_ns = T0_NS + round(t * 1e9)
+        msgs.append(
+            (actual_topic, ODOM, t_ns, odom_msg(t_ns, x + dx, y + dy, yaw, v=(0.61, 0, 0.6)))
+        )
+    msgs.sort(key=lambda m: m[2])
+    return write_bag(path, msgs, storage=storage)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_constant_offset_gives_that_error(tmp_path, storage):
+    bag = _run_bag(tmp_path / "bag", storage=storage)
+    result = analyze_bag(bag)
+    e = result.errors
+    assert result.actual_topic == "/ground_truth/odom"
+    assert (result.trajectory, result.heading) == ("circle", "tangent")
+    # The actual pose is sampled at 200 Hz and interpolated linearly on a circle of 1 m radius:
+    # the chord error is below r * (w dt)^2 / 8 = 1.2e-5 m.
+    assert e.mean_m == pytest.approx(0.01, abs=2e-5)
+    assert e.max_m == pytest.approx(0.01, abs=2e-5)
+    assert e.rmse_m == pytest.approx(0.01, abs=2e-5)
+    assert e.heading_max_rad < 1e-3
+    assert len(result.t_s) == 1001
+    assert result.sim_duration_s == pytest.approx(20.0)
+    assert result.command is not None and result.command.twist[0] == pytest.approx([0.5, 0.1, 0.6])
+
+
+def test_growing_offset_and_partial_overlap(tmp_path):
+    # actual starts 5 s late: only the overlapping reference samples count
+    bag = _run_bag(tmp_path / "bag", offset=lambda t: (0.001 * t, 0.0), actual_shift_s=5.0)
+    result = analyze_bag(bag)
+    t_abs = result.t_s + result.t0_s - T0_NS * 1e-9
+    assert t_abs[0] == pytest.approx(5.0)
+    assert t_abs[-1] == pytest.approx(20.0)
+    # error = 0.001 t (linear: interpolation is exact up to the circle's chord error)
+    np.testing.assert_allclose(result.error_m, 0.001 * t_abs, atol=3e-5)
+    assert result.errors.mean_m == pytest.approx(0.001 * 12.5, abs=3e-5)
+    assert result.errors.max_m == pytest.approx(0.020, abs=3e-5)
+
+
+def test_laps_from_status(tmp_path):
+    bag = _run_bag(
+        tmp_path / "bag",
+        seconds=20.0,
+        offset=lambda t: (0.01, 0.0) if t < 10.0 else (0.03, 0.0),
+        lap_s=10.0,
+        laps=2,
+    )
+    result = analyze_bag(bag)
+    assert [lap.lap for lap in result.laps] == [1, 2]
+    first, second = result.laps
+    assert first.errors.mean_m == pytest.approx(0.01, abs=1e-4)
+    assert second.errors.mean_m == pytest.approx(0.03, abs=2e-4)
+    assert first.samples + second.samples == len(result.t_s)
+    assert second.start_s == pytest.approx(10.0, abs=0.05)
+    table = format_table([result])
+    assert "lap 1" in table and "lap 2" in table
+
+
+def test_actual_topic_falls_back_to_odom_and_is_selectable(tmp_path):
+    bag = _run_bag(tmp_path / "bag", actual_topic="/odom", stamped_cmd=True)
+    result = analyze_bag(bag)
+    assert result.actual_topic == "/odom"
+    assert result.command is not None and result.command.twist[-1] == pytest.approx([0.5, 0.1, 0.6])
+    with pytest.raises(BagError, match="no messages on /ground_truth/odom"):
+        analyze_bag(bag, actual_topic="/ground_truth/odom")
+
+
+def test_outputs_summary_csv_tum_and_figures(tmp_path):
+    bag = _run_bag(tmp_path / "bag", lap_s=10.0, laps=2)
+    result = analyze_bag(bag)
+    out = write_outputs(result, tmp_path / "out", summary_extra={"wall_duration_s": 1.5})
+    summary = json.loads(out.summary.read_text())
+    assert REQUIRED_KEYS <= summary.keys()
+    assert summary["wall_duration_s"] == 1.5
+    assert summary["bag"] == str(bag)
+    assert summary["mean_error_m"] == pytest.approx(result.errors.mean_m)
+    assert len(summary["laps"]) == 2
+    rows = np.loadtxt(out.aligned_csv, delimiter=",", skiprows=1)
+    assert rows.shape == (len(result.t_s), 10)
+    np.testing.assert_allclose(rows[:, 7], result.error_m, rtol=1e-8)
+    from evo.tools import file_interface
+
+    ref = file_interface.read_tum_trajectory_file(str(out.reference_tum))
+    act = file_interface.read_tum_trajectory_file(str(out.actual_tum))
+    assert ref.num_poses == 1001 and act.num_poses == 4001
+    assert ref.timestamps[0] == pytest.approx(T0_NS * 1e-9)
+    for name in ("xy", "velocity", "error"):
+        png = out.figures[name]
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_cli_several_bags_and_thesis_table(tmp_path, capsys):
+    a = _run_bag(tmp_path / "a")
+    b = _run_bag(tmp_path / "b", offset=lambda t: (0.0, 0.02))
+    assert main([str(a), str(b), "-o", str(tmp_path / "out"), "--thesis", "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert "thesis Table II (lemniscate)" in text and "0.5343" in text and "1.202" in text
+    assert "thesis Table III (square)" in text and "thesis Table IV (circle)" in text
+    assert (tmp_path / "out" / "a" / "summary.json").exists()
+    assert (tmp_path / "out" / "b" / "summary.json").exists()
+    comparison = (tmp_path / "out" / "comparison.csv").read_text().splitlines()
+    assert len(comparison) == 3
+    table_rows = [line for line in text.splitlines() if "/ground_truth/odom" in line]
+    assert len(table_rows) == 2
+    assert "1" in table_rows[0].split()[4] and "2" in table_rows[1].split()[4]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "mecanum_bringup.analyze", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+
+
+def _assert_one_line_error(done: subprocess.CompletedProcess[str], bag: Path, problem: str) -> None:
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"error: {bag}: ")
+    assert problem in lines[0]
+    assert "Traceback" not in done.stderr
+
+
+def test_error_cases_give_one_line_and_exit_1(tmp_path):
+    missing = _run_bag(tmp_path / "missing", actual_topic="/imu_not_odom")
+    empty = write_bag(tmp_path / "empty", [])
+    truncated = _run_bag(tmp_path / "truncated")
+    mcap = truncated / "truncated.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    apart = _run_bag(tmp_path / "apart", actual_shift_s=100.0)
+    cases = [
+        (missing, "no messages on /odom"),
+        (empty, "bag is empty"),
+        (truncated, "truncated or corrupt"),
+        (apart, "no overlap in time"),
+        (tmp_path / "nowhere", "no such bag"),
+    ]
+    for bag, problem in cases:
+        _assert_one_line_error(
+            _cli(str(bag), "-o", str(tmp_path / "o"), "--no-figures"), bag, problem
+        )
+    with pytest.raises(AnalysisError, match="no overlap"):
+        analyze_bag(apart)
+
+
+def test_one_bad_bag_among_good_ones_still_reports_the_good(tmp_path):
+    good = _run_bag(tmp_path / "good")
+    empty = write_bag(tmp_path / "empty", [])
+    done = _cli(str(good), str(empty), "-o", str(tmp_path / "o"), "--no-figures")
+    assert done.returncode == 1
+    assert done.stderr.strip() == f"error: {empty}: bag is empty (no messages)"
+    assert "/ground_truth/odom" in done.stdout
+
+
+def test_help_needs_no_ros():
+    code = (
+        "import sys, runpy; sys.argv = ['mecanum-analyze', '--help'];"
+        "\ntry:\n    runpy.run_module('mecanum_bringup.analyze', run_name='__main__')"
+        "\nexcept SystemExit:\n    pass"
+        "\nassert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules), 'rclpy'"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "--actual" in done.stdout and "--thesis" in done.stdout
+    assert math.isfinite(1.0)
