@@ -243,10 +243,14 @@ def _follow(
 ) -> tuple[str, float, float]:
     start = time.monotonic()
     next_poll = start
+    next_status = start
     status: dict[str, object] = tracker.core.status()
     while not tracker.done and stop.requested is None:
         executor.spin_once(timeout_sec=0.05)
         now = time.monotonic()
+        if now < next_status:  # the loop turns once per message: keep its own work rare
+            continue
+        next_status = now + 0.05
         status = tracker.core.status()
         if now >= next_poll:
             recorder.poll()  # topics that appear later (its own timer runs on sim time)

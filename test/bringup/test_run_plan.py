@@ -1,0 +1,83 @@
+"""Run options -> node parameters (pure), and the progress line."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from mecanum_bringup.progress import ProgressBar
+from mecanum_bringup.run_plan import OdomSource, SimRunOptions, default_out_dir, sim_node_parameters
+from mecanum_kinematics import MecanumGeometry, ParameterError
+from mecanum_kinematics.params import ParamSpec
+
+SIM_SPECS = (
+    ParamSpec("publish_rate", 100.0, "", 1.0, 1000.0),
+    ParamSpec("lockstep", False, ""),
+    ParamSpec("real_time_factor", 1.0, "", 0.01, 1000.0),
+    ParamSpec("config_file", "", ""),
+)
+G = MecanumGeometry(0.05, 0.11, 0.13)
+
+
+def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> None:
+    params = sim_node_parameters(
+        SimRunOptions(odom=OdomSource.WHEEL), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+    )
+    for node in ("mecanum_drive", "trajectory_tracker"):
+        assert (params[node]["wheel_radius"], params[node]["lx"], params[node]["ly"]) == (
+            0.05,
+            0.11,
+            0.13,
+        )
+        assert params[node]["max_wheel_speed"] == 6.0
+    assert params["trajectory_tracker"]["odom_topic"] == "/odom"
+    assert params["trajectory_tracker"]["command_on_odometry"] is True
+    assert params["mecanum_drive"]["command_rate"] == 0.0
+    assert params["mecanum_sim"]["lockstep"] is True
+
+
+def test_paced_mode_uses_timers() -> None:
+    options = SimRunOptions(lockstep=False, real_time_factor=2.0)
+    params = sim_node_parameters(options, G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
+    assert params["trajectory_tracker"]["command_on_odometry"] is False
+    assert params["trajectory_tracker"]["odom_topic"] == "/ground_truth/odom"
+    assert params["mecanum_drive"]["command_rate"] == 50.0
+    assert params["mecanum_sim"]["real_time_factor"] == 2.0
+
+
+def test_a_bad_option_is_refused_before_ros_starts() -> None:
+    with pytest.raises(ParameterError, match="heading"):
+        sim_node_parameters(
+            SimRunOptions(heading="sideways"), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+        )
+    with pytest.raises(ValueError, match="real-time factor"):
+        SimRunOptions(real_time_factor=0.0)
+
+
+def test_labels_and_output_folders() -> None:
+    assert (
+        SimRunOptions(trajectory="path/to/route.csv", heading="tangent").label
+        == "route-tangent-ground-truth"
+    )
+    assert default_out_dir("x").parent.name == "runs"
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_progress_on_a_pipe_prints_every_ten_percent() -> None:
+    out, clock = io.StringIO(), FakeClock()
+    bar = ProgressBar(out, 10.0, clock=clock)
+    for k in range(101):
+        clock.t = k * 0.01
+        bar.update(k * 0.1, "running")
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 11
+    assert "100.0 %" in lines[-1]
+    assert "10.0x real time" in lines[-1]
