@@ -103,7 +103,7 @@ def test_sigint_mid_run_stops_and_leaves_a_readable_bag(tmp_path: Path) -> None:
             "--out",
             str(out),
             "--no-figures",
-        ],  # fmt: skip
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
