@@ -589,6 +589,7 @@ def format_table(
     """
     head = (
         "run",
+        "trajectory",
         "actual",
         "samples",
         "dur [s]",
@@ -603,21 +604,22 @@ def format_table(
     )
     rows: list[tuple[str, ...]] = []
     for r in results:
-        name = r.trajectory or r.bag.name
+        trajectory = r.trajectory or "?"
         if r.heading:
-            name += f" ({r.heading})"
-        rows.append(_row(name, r.actual_topic, len(r.t_s), r.sim_duration_s, r.errors))
+            trajectory += f" ({r.heading})"
+        run = (r.bag.name, trajectory, r.actual_topic)
+        rows.append(_row(run, len(r.t_s), r.sim_duration_s, r.errors))
         if per_lap and len(r.laps) > 1:
             for lap in r.laps:
-                rows.append(
-                    _row(f"  lap {lap.lap}", "", lap.samples, lap.end_s - lap.start_s, lap.errors)
-                )
+                name = (f"  lap {lap.lap}", "", "")
+                rows.append(_row(name, lap.samples, lap.end_s - lap.start_s, lap.errors))
     if thesis:
         for name, (mean_cm, max_cm) in THESIS_ERRORS_CM.items():
             mean, mx = mean_cm / 100.0, max_cm / 100.0
             rows.append(
                 (
-                    f"thesis Table {THESIS_TABLES[name]} ({name})",
+                    f"thesis Table {THESIS_TABLES[name]}",
+                    name,
                     "",
                     "",
                     "",
@@ -634,7 +636,7 @@ def format_table(
     widths = [max(len(str(x[i])) for x in (head, *rows)) for i in range(len(head))]
     lines = [
         "  ".join(
-            str(v).rjust(w) if i else str(v).ljust(w)
+            str(v).rjust(w) if i >= 3 else str(v).ljust(w)
             for i, (v, w) in enumerate(zip(row, widths, strict=True))
         )
         for row in (head, *rows)
@@ -644,11 +646,10 @@ def format_table(
 
 
 def _row(
-    name: str, actual: str, samples: int, duration_s: float, e: TrackingErrors
+    run: tuple[str, str, str], samples: int, duration_s: float, e: TrackingErrors
 ) -> tuple[str, ...]:
     return (
-        name,
-        actual,
+        *run,
         str(samples),
         f"{duration_s:.1f}",
         _cm(e.mean_m),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from bringup_bags import (
     twist_stamped_msg,
     write_bag,
 )
+from evo.tools import file_interface
 
 from mecanum_bringup.analyze import analyze_bag, format_table, main, write_outputs
 from mecanum_bringup.errors import AnalysisError, BagError
@@ -144,7 +146,7 @@ def test_outputs_summary_csv_tum_and_figures(tmp_path):
     result = analyze_bag(bag)
     out = write_outputs(result, tmp_path / "out", summary_extra={"wall_duration_s": 1.5})
     summary = json.loads(out.summary.read_text())
-    assert REQUIRED_KEYS <= summary.keys()
+    assert summary.keys() >= REQUIRED_KEYS
     assert summary["wall_duration_s"] == 1.5
     assert summary["bag"] == str(bag)
     assert summary["mean_error_m"] == pytest.approx(result.errors.mean_m)
@@ -152,8 +154,6 @@ def test_outputs_summary_csv_tum_and_figures(tmp_path):
     rows = np.loadtxt(out.aligned_csv, delimiter=",", skiprows=1)
     assert rows.shape == (len(result.t_s), 10)
     np.testing.assert_allclose(rows[:, 7], result.error_m, rtol=1e-8)
-    from evo.tools import file_interface
-
     ref = file_interface.read_tum_trajectory_file(str(out.reference_tum))
     act = file_interface.read_tum_trajectory_file(str(out.actual_tum))
     assert ref.num_poses == 1001 and act.num_poses == 4001
@@ -168,15 +168,17 @@ def test_cli_several_bags_and_thesis_table(tmp_path, capsys):
     b = _run_bag(tmp_path / "b", offset=lambda t: (0.0, 0.02))
     assert main([str(a), str(b), "-o", str(tmp_path / "out"), "--thesis", "--no-figures"]) == 0
     text = capsys.readouterr().out
-    assert "thesis Table II (lemniscate)" in text and "0.5343" in text and "1.202" in text
-    assert "thesis Table III (square)" in text and "thesis Table IV (circle)" in text
+    rows = {line.split("  ")[0].strip(): re.split(r"\s{2,}", line) for line in text.splitlines()}
+    assert rows["thesis Table II"][1:4] == ["lemniscate", "0.5343", "1.202"]
+    assert rows["thesis Table III"][1:4] == ["square", "2.551", "4.599"]
+    assert rows["thesis Table IV"][1:4] == ["circle", "0.575", "1.667"]
     assert (tmp_path / "out" / "a" / "summary.json").exists()
     assert (tmp_path / "out" / "b" / "summary.json").exists()
     comparison = (tmp_path / "out" / "comparison.csv").read_text().splitlines()
     assert len(comparison) == 3
-    table_rows = [line for line in text.splitlines() if "/ground_truth/odom" in line]
-    assert len(table_rows) == 2
-    assert "1" in table_rows[0].split()[4] and "2" in table_rows[1].split()[4]
+    # run, trajectory, actual, samples, duration, mean [cm]
+    assert rows["a"][1:6] == ["circle (tangent)", "/ground_truth/odom", "1001", "20.0", "1"]
+    assert rows["b"][5] == "2"
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
@@ -236,7 +238,9 @@ def test_help_needs_no_ros():
         "\nexcept SystemExit:\n    pass"
         "\nassert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules), 'rclpy'"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert "--actual" in done.stdout and "--thesis" in done.stdout
     assert math.isfinite(1.0)
