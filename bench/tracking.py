@@ -79,6 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=50.0, help="control rate, Hz (default 50)")
     parser.add_argument("--kp", type=float, default=None, help="position and heading gain, 1/s")
     parser.add_argument("--latency-steps", type=int, default=1, help="command latency in steps")
+    parser.add_argument(
+        "--calibrated",
+        action="store_true",
+        help="also run wheel odometry calibrated by the measured per-axis scale errors",
+    )
     args = parser.parse_args(argv)
 
     sim = MecanumSim.from_config()
@@ -94,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     drive = DriveConfig(geometry=geometry)
     limits = reference_limits(config)
+    drift = odometry_scale_errors(sim)
+    scale = tuple(1.0 / (1.0 + value / 100.0) for _, value in drift)
     names = ["circle"] if args.quick else ["lemniscate", "square", "circle"]
     headings = ["fixed"] if args.quick else ["fixed", "tangent"]
     print(
@@ -115,11 +122,14 @@ def main(argv: list[str] | None = None) -> int:
             trajectory = make_trajectory(name, heading=heading, limits=limits, fit_to_limits=True)
             path = trajectory.path(step_s=0.01)
             peak = float(np.max(np.hypot(path.velocity[:, 0], path.velocity[:, 1])))
-            for feedback in (Feedback.TRUE_POSE, Feedback.WHEEL_ODOMETRY):
+            cases = [(Feedback.TRUE_POSE, False), (Feedback.WHEEL_ODOMETRY, False)]
+            cases += [(Feedback.WHEEL_ODOMETRY, True)] if args.calibrated else []
+            for feedback, calibrated in cases:
                 started = time.perf_counter()
                 run = run_closed_loop(
                     sim, trajectory, config, feedback=feedback, drive=drive,
                     latency_steps=args.latency_steps,
+                    odometry_scale=scale if calibrated else (1.0, 1.0, 1.0),  # type: ignore[arg-type]
                 )  # fmt: skip
                 wall = time.perf_counter() - started
                 e = run.errors
@@ -127,9 +137,10 @@ def main(argv: list[str] | None = None) -> int:
                 factor = 0.1 if feedback is Feedback.TRUE_POSE else 1.0
                 target_mean, target_max = factor * thesis_mean, factor * thesis_max
                 ok = e.mean_m <= target_mean and e.max_m <= target_max
-                failures += not ok
+                failures += not ok and not calibrated
+                label = "odometry calib." if calibrated else feedback.value
                 print(
-                    f"{name:10} {heading:8} {peak:7.3f} {feedback.value:15} {1e3 * e.mean_m:8.3f} "
+                    f"{name:10} {heading:8} {peak:7.3f} {label:15} {1e3 * e.mean_m:8.3f} "
                     f"{1e3 * e.max_m:8.3f} {1e3 * thesis_mean:11.3f} {1e3 * thesis_max:10.3f} "
                     f"{1e3 * target_mean:11.3f} {1e3 * target_max:10.3f} "
                     f"{1e3 * e.cross_track_max_m:10.3f} {math.degrees(e.heading_max_rad):7.2f}d  "
@@ -137,9 +148,9 @@ def main(argv: list[str] | None = None) -> int:
                     f"({trajectory.duration_s:.1f} s simulated in {wall:.1f} s)",
                     flush=True,
                 )
-    print(f"{failures} target(s) missed")
-    drift = ", ".join(f"{label}: {value:+.2f} %" for label, value in odometry_scale_errors(sim))
-    print(f"wheel odometry minus truth over 5 s of pure motion (limits the odometry rows): {drift}")
+    print(f"{failures} target(s) missed (calibrated rows are extra, not counted)")
+    text = ", ".join(f"{label}: {value:+.2f} %" for label, value in drift)
+    print(f"wheel odometry minus truth over 5 s of pure motion (limits the odometry rows): {text}")
     return 0
 
 

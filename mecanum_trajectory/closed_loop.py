@@ -141,6 +141,7 @@ def run_closed_loop(
     drive: DriveConfig | None = None,
     start_pose: Pose2D | None = None,
     settle_s: float = 0.0,
+    odometry_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
 ) -> ClosedLoopRun:
     """Run the controller against a plant until the trajectory ends (+ ``settle_s``).
 
@@ -153,6 +154,9 @@ def run_closed_loop(
         drive: Drive limits (default: the drive's defaults for the plant's geometry).
         start_pose: Where the robot starts; None: the trajectory's start pose.
         settle_s: Extra time after the end, s.
+        odometry_scale: Calibration of the wheel odometry: factors on its body-frame
+            ``(dx, dy, dyaw)`` increments (applied by mapping the wheel angles through
+            ``J diag(scale) J_pinv``, so the odometry itself is unchanged).
 
     Returns:
         The record; errors are against the true pose.
@@ -165,7 +169,8 @@ def run_closed_loop(
     plant.reset(start)
     odometry = WheelOdometry(geometry, max_wheel_speed=core.config.max_wheel_speed_rad_s)
     odometry.reset(start)
-    odometry.update(plant.wheel_positions, 0.0)
+    calibration = geometry.jacobian @ np.diag(odometry_scale) @ geometry.inverse_jacobian
+    odometry.update(calibration @ plant.wheel_positions, 0.0)
     pending: deque[FloatArray] = deque(np.zeros(4) for _ in range(latency_steps))
     steps = math.ceil((trajectory.duration_s + settle_s) / dt) + 1
     t = np.arange(steps, dtype=np.float64) * dt
@@ -181,6 +186,6 @@ def run_closed_loop(
         core.on_twist(out.twist, now_s=float(t[k]))
         pending.append(core.command(float(t[k])).wheel_speeds_rad_s)
         plant.step(pending.popleft(), dt)
-        odometry.update(plant.wheel_positions, float(t[k]) + dt)
+        odometry.update(calibration @ plant.wheel_positions, float(t[k]) + dt)
     errors = tracking_errors(t, actual, reference, reference_path=trajectory.path(step_s=0.01).pose)
     return ClosedLoopRun(t, actual, fed, reference, commands, errors, limited / steps)

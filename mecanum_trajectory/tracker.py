@@ -363,15 +363,25 @@ class TrackerCore:
         warnings: tuple[str, ...] = ()
         if self._stalled_since_s is None:
             self._stalled_since_s = now_s
+            if self._start_s is not None:  # the reference will resume from here
+                self._t_s = min(max(0.0, now_s - self._start_s), self.trajectory.duration_s)
             warnings = (
                 f"no odometry on {self.settings.odom_topic} for {age:.2f} s "
                 f"(> {self.settings.odom_timeout_s:g} s): robot stopped",
             )
         return TrackerStep(self._controller.stop(self._t_s), now_s, None, warnings=warnings)
 
-    def step(self, now_s: float) -> TrackerStep:
-        """The command for clock time ``now_s`` (call at each control instant)."""
-        alarm = self.watchdog(now_s)
+    def step(self, now_s: float, *, fresh_odometry: bool = False) -> TrackerStep:
+        """The command for clock time ``now_s`` (call at each control instant).
+
+        Args:
+            now_s: Clock time, s; in lockstep the stamp of the odometry just received.
+            fresh_odometry: Called right after :meth:`on_odometry` (lockstep): no stall check,
+                which would compare the stamp with the receiving clock.
+        """
+        alarm = self.watchdog(now_s) if not fresh_odometry else None
+        if alarm is None and fresh_odometry and self.finished:
+            alarm = self._final(now_s) if not self._final_sent else None
         if alarm is not None:
             return alarm
         if self.finished or self._pose is None or self._start_s is None:

@@ -107,7 +107,7 @@ class TrajectoryTrackerNode(Node):
             if self._core.settings.relative_to_start:
                 self._publish_path()
         if self._on_odometry_mode:
-            self._handle(self._core.step(stamp))
+            self._handle(self._core.step(stamp, fresh_odometry=True))
 
     def _on_timer(self) -> None:
         now = self._now_s()
@@ -124,14 +124,9 @@ class TrajectoryTrackerNode(Node):
         if step.twist is not None:
             twist = Twist()
             twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in step.twist)
-            if self._stamped:
-                msg = TwistStamped()
-                msg.header.stamp = stamp
-                msg.header.frame_id = "base_link"
-                msg.twist = twist
-                self._cmd_pub.publish(msg)
-            else:
-                self._cmd_pub.publish(twist)
+            stamped = TwistStamped(twist=twist)
+            stamped.header.stamp, stamped.header.frame_id = stamp, "base_link"
+            self._cmd_pub.publish(stamped if self._stamped else twist)
         if step.reference is not None:
             ref = step.reference
             self._ref_pub.publish(
@@ -170,6 +165,8 @@ def main(args: list[str] | None = None) -> int:
         node = TrajectoryTrackerNode()
         if node.exit_when_done:
             rclpy.spin_until_future_complete(node, node.done_future)
+            for _ in range(4):  # let the final zero command and status go out
+                rclpy.spin_once(node, timeout_sec=0.05)
             return 2 if node.core.state is TrackerState.ABORTED else 0
         rclpy.spin(node)
     except MecanumError as err:
