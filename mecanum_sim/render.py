@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -103,14 +103,16 @@ def record_run(
     frame_s = 1.0 / fps
     frames = max(1, round(seconds / frame_s))
     camera = _follow_camera(sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0)
-    frames_rgb: list[NDArray[np.uint8]] = []
+    frames_rgb: list[ArrayLike] = []
     with _renderer(sim, width, height) as renderer:
         for _ in range(frames):
             sim.step(command(sim.time_s), frame_s)
             renderer.update_scene(sim.data, camera=camera)
             frames_rgb.append(renderer.render().copy())
     # GIF frame durations are in milliseconds for imageio's Pillow plugin.
-    options = {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000.0 * frame_s, "loop": 0}
+    options: dict[str, Any] = (
+        {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000.0 * frame_s, "loop": 0}
+    )
     try:
         imageio.mimwrite(out, frames_rgb, **options)
     except (OSError, ValueError, RuntimeError) as err:

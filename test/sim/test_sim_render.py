@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mecanum_sim import MecanumSim
+from mecanum_sim.render import record_run
 
 
 def _osmesa_available() -> bool:
@@ -44,8 +45,6 @@ def test_a_run_is_written_as_a_video_with_a_following_camera(
     sim: MecanumSim, tmp_path: Path, suffix: str
 ) -> None:
     imageio = pytest.importorskip("imageio.v2", reason="the render extra is not installed")
-    from mecanum_sim.render import record_run
-
     sim.reset()
     wheels = sim.geometry.wheel_speeds_from_twist((0.2, 0.0, 0.0))
     path = record_run(
