@@ -1,0 +1,224 @@
+"""The recorder: every published message ends up in a readable bag, over real DDS."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from mecanum_bringup.errors import RecorderError
+from mecanum_bringup.recorder import BagSink, QosChoice, Storage, choose_qos
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _read_back(bag: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with Reader(bag) as reader:
+        for conn, _, data in reader.messages():
+            out.setdefault(conn.topic, []).append(STORE.deserialize_cdr(data, conn.msgtype))
+        types = {c.topic: c.msgtype for c in reader.connections}
+        hashes = {c.topic: c.digest for c in reader.connections}
+    out["__types__"] = [types]
+    out["__hashes__"] = [hashes]
+    return out
+
+
+# --- pure part ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("storage", [Storage.MCAP, Storage.SQLITE3])
+def test_bag_sink_round_trip_with_version_9_metadata(tmp_path, storage):
+    sink = BagSink(tmp_path / "bag", storage=storage)
+    sink.add_topic("/trajectory/status", "std_msgs/msg/String")
+    sink.add_topic("/trajectory/status", "std_msgs/msg/String")  # once only
+    for i in range(5):
+        msg = STORE.types["std_msgs/msg/String"](data=f"m{i}")
+        sink.write(
+            "/trajectory/status", 10 + i, bytes(STORE.serialize_cdr(msg, "std_msgs/msg/String"))
+        )
+    assert sink.close() == {"/trajectory/status": 5}
+    assert sink.close() == {"/trajectory/status": 5}  # twice is fine
+    sink.write("/trajectory/status", 99, b"ignored after close")
+    back = _read_back(tmp_path / "bag")
+    assert [m.data for m in back["/trajectory/status"]] == [f"m{i}" for i in range(5)]
+    assert back["__hashes__"][0]["/trajectory/status"].startswith("RIHS01_")
+    metadata = (tmp_path / "bag" / "metadata.yaml").read_text()
+    assert "version: 9" in metadata
+    assert f"storage_identifier: {storage.value}" in metadata
+
+
+def test_bag_sink_refuses_unknown_types_and_existing_paths(tmp_path):
+    sink = BagSink(tmp_path / "bag")
+    with pytest.raises(RecorderError, match="unknown to the ROS 2 Jazzy typestore"):
+        sink.add_topic("/x", "my_msgs/msg/Nothing")
+    sink.close()
+    with pytest.raises(RecorderError, match="cannot create bag"):
+        BagSink(tmp_path / "bag")
+
+
+def test_qos_matches_every_publisher():
+    assert choose_qos("/odom", [(True, False)]) == QosChoice(reliable=True, transient_local=False)
+    assert choose_qos("/odom", [(True, False), (False, False)]).reliable is False
+    assert choose_qos("/trajectory/path", [(True, True)]).transient_local is True
+    assert choose_qos("/trajectory/path", [(True, True), (True, False)]).transient_local is False
+
+
+# --- over DDS, in-process --------------------------------------------------------------------
+
+ros_helpers = pytest.importorskip("ros_helpers")
+from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from mecanum_bringup.recorder_node import BagRecorder, RecorderNode  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+def _publish_when_matched(harness, publisher, messages, recorder_counts, topic) -> None:
+    assert harness.spin_until(lambda: publisher.get_subscription_count() > 0, 15.0), (
+        f"the recorder never subscribed to {topic}"
+    )
+    for msg in messages:
+        publisher.publish(msg)
+        harness.executor.spin_once(timeout_sec=0)
+    assert harness.spin_until(lambda: recorder_counts().get(topic, 0) >= len(messages), 15.0)
+
+
+def test_recorded_equals_published_and_late_topics_join(tmp_path):
+    bag = tmp_path / "bag"
+    with ros_helpers.ros_harness() as h:
+        rec_node = h.node("recorder_host")
+        recorder = BagRecorder(
+            rec_node, ["/odom", "/cmd_vel", "/imu", "/trajectory/status"], bag, poll_period_s=0.1
+        )
+        pub_node = h.node("publisher")
+        qos = QoSProfile(depth=2000)
+        odom_pub = pub_node.create_publisher(Odometry, "/odom", qos)
+        cmd_pub = pub_node.create_publisher(TwistStamped, "/cmd_vel", qos)
+        other_pub = pub_node.create_publisher(String, "/not_recorded", qos)
+        recorder.start()
+        odoms = []
+        for i in range(1500):
+            m = Odometry()
+            m.header.frame_id = "odom"
+            m.header.stamp.sec = i
+            m.pose.pose.position.x = float(i)
+            odoms.append(m)
+        cmds = [TwistStamped() for _ in range(300)]
+        for i, c in enumerate(cmds):
+            c.twist.linear.x = i * 0.01
+        _publish_when_matched(h, odom_pub, odoms, recorder.counts, "/odom")
+        _publish_when_matched(h, cmd_pub, cmds, recorder.counts, "/cmd_vel")
+        other_pub.publish(String(data="x"))
+        # a topic that appears only now is picked up by the graph poll
+        h.spin_for(0.3)
+        imu_pub = pub_node.create_publisher(Imu, "/imu", qos)
+        imus = [Imu() for _ in range(200)]
+        _publish_when_matched(h, imu_pub, imus, recorder.counts, "/imu")
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        status_pub = pub_node.create_publisher(String, "/trajectory/status", latched)
+        status_pub.publish(String(data='{"state": "done"}'))  # before the recorder subscribes
+        assert h.spin_until(lambda: recorder.counts().get("/trajectory/status", 0) == 1, 15.0)
+        counts = recorder.stop()
+        assert recorder.stop() == {}  # idempotent
+    assert counts == {"/odom": 1500, "/cmd_vel": 300, "/imu": 200, "/trajectory/status": 1}
+    back = _read_back(bag)
+    assert [m.pose.pose.position.x for m in back["/odom"]] == [float(i) for i in range(1500)]
+    assert [m.header.stamp.sec for m in back["/odom"]] == list(range(1500))
+    assert back["/cmd_vel"][-1].twist.linear.x == pytest.approx(2.99)
+    assert back["__types__"][0]["/cmd_vel"] == "geometry_msgs/msg/TwistStamped"
+    assert "/not_recorded" not in back
+    assert back["/trajectory/status"][0].data == '{"state": "done"}'
+
+
+def test_recorder_node_parameters_and_plain_twist(tmp_path):
+    bag = tmp_path / "bag2"
+    with ros_helpers.ros_harness() as h:
+        node = h.add(
+            RecorderNode(
+                context=h.context,
+                parameter_overrides=[
+                    Parameter("topics", value=["/cmd_vel"]),
+                    Parameter("output", value=str(bag)),
+                    Parameter("storage", value="sqlite3"),
+                    Parameter("poll_period_s", value=0.1),
+                ],
+            )
+        )
+        pub = h.node("pub").create_publisher(Twist, "/cmd_vel", 100)
+        msgs = [Twist() for _ in range(50)]
+        _publish_when_matched(h, pub, msgs, node.recorder.counts, "/cmd_vel")
+    # leaving the harness destroyed the node, which closed the bag
+    back = _read_back(bag)
+    assert len(back["/cmd_vel"]) == 50
+    assert back["__types__"][0]["/cmd_vel"] == "geometry_msgs/msg/Twist"
+    assert "sqlite3" in (bag / "metadata.yaml").read_text()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_to_mecanum_record_leaves_every_message_in_a_readable_bag(tmp_path, sig):
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mecanum_bringup.recorder_node",
+            "/odom",
+            "-o",
+            str(bag),
+            "--poll-period",
+            "0.1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        with ros_helpers.ros_harness() as h:
+            pub = h.node("pub").create_publisher(Odometry, "/odom", QoSProfile(depth=1000))
+            assert h.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), "no recorder"
+            for i in range(800):
+                m = Odometry()
+                m.pose.pose.position.y = float(i)
+                pub.publish(m)
+                if i % 100 == 0:
+                    time.sleep(0.01)
+            # reliable delivery: wait until the recorder acknowledged everything
+            assert pub.wait_for_all_acked(timeout=Duration(seconds=10.0))
+            proc.send_signal(sig)
+            _, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    assert "800 messages" in stderr
+    back = _read_back(bag)
+    assert [m.pose.pose.position.y for m in back["/odom"]] == [float(i) for i in range(800)]
+
+
+def test_mecanum_record_help():
+    done = subprocess.run(
+        [sys.executable, "-m", "mecanum_bringup.recorder_node", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 0
+    assert "--storage" in done.stdout and "--output" in done.stdout
