@@ -243,14 +243,12 @@ def _follow(
 ) -> tuple[str, float, float]:
     start = time.monotonic()
     next_poll = start
-    next_status = start
     status: dict[str, object] = tracker.core.status()
     while not tracker.done and stop.requested is None:
-        executor.spin_once(timeout_sec=0.05)
+        # Spin in the executor's own (C++) loop for a while: returning to Python after every
+        # message would cost more than some callbacks do.
+        executor.spin_until_future_complete(tracker.done_future, timeout_sec=0.05)
         now = time.monotonic()
-        if now < next_status:  # the loop turns once per message: keep its own work rare
-            continue
-        next_status = now + 0.05
         status = tracker.core.status()
         if now >= next_poll:
             recorder.poll()  # topics that appear later (its own timer runs on sim time)
