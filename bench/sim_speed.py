@@ -73,7 +73,17 @@ def node_rtf(seconds: float) -> float:
         responder = Node("responder", context=context)
         names = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
         speeds = [float(w) for w in sim_node._stepper.sim.geometry.wheel_speeds_from_twist(TWIST)]
-        pub = responder.create_publisher(JointState, "/wheel_commands", 10)
+        from rclpy.event_handler import (  # noqa: PLC0415
+            PublisherEventCallbacks,
+            SubscriptionEventCallbacks,
+        )
+
+        pub = responder.create_publisher(
+            JointState,
+            "/wheel_commands",
+            10,
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False),
+        )
         count = {"n": 0, "t0": 0.0, "t_first": None}
         command = JointState(name=names, velocity=speeds)
 
@@ -85,7 +95,13 @@ def node_rtf(seconds: float) -> float:
             command.header.stamp = msg.header.stamp
             pub.publish(command)
 
-        responder.create_subscription(JointState, "/joint_states", on_state, 10)
+        responder.create_subscription(
+            JointState,
+            "/joint_states",
+            on_state,
+            10,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+        )
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(sim_node)
         executor.add_node(responder)

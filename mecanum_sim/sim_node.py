@@ -15,6 +15,7 @@ from typing import Any
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -49,16 +50,25 @@ class MecanumSimNode(Node):
         )
         self._stepper.reset(c.initial_pose)
         qos = QoSProfile(depth=10)
-        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos)
-        self._odom_pub = self.create_publisher(Odometry, "/ground_truth/odom", qos)
-        self._imu_pub = self.create_publisher(Imu, "/imu", qos)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
+        # No QoS-event handlers: each is one more waitable the executor polls on every spin,
+        # which costs more than the physics at lockstep speed.
+        events = {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos, **events)
+        self._odom_pub = self.create_publisher(Odometry, "/ground_truth/odom", qos, **events)
+        self._imu_pub = self.create_publisher(Imu, "/imu", qos, **events)
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos, **events)
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
         self._imu_msg.header.frame_id = c.imu_frame_id
         self._clock_msg = ClockMsg()
-        self.create_subscription(JointState, "/wheel_commands", self._on_command, qos)
+        self.create_subscription(
+            JointState,
+            "/wheel_commands",
+            self._on_command,
+            qos,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+        )
         self.create_service(Trigger, "~/reset", self._on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
