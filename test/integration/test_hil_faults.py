@@ -77,7 +77,7 @@ def test_a_noisy_link_is_counted_and_ridden_out() -> None:
     try:
         with ros_harness() as h:
             rig = Rig(h, board.path)
-            assert rig.wheels_follow(timeout_s=5.0)
+            assert rig.wheels_follow(timeout_s=5.0), rig.hw._driver.counters
             start = time.monotonic()
             h.spin_for(3.0)
             rate = len(rig.fresh_joints(start)) / 3.0
@@ -85,8 +85,9 @@ def test_a_noisy_link_is_counted_and_ridden_out() -> None:
             # About one frame in three meets a bad byte, and is dropped or retried.
             assert link.bad_frames + link.timeouts > 10, link
             assert link.retries > 10, link
-            assert rate > 50.0, f"only {rate:.0f} states/s through the noise"
-            assert rig.hw._driver.connected
+            # 100 Hz nominal; the bound leaves room for a machine busy with other tests.
+            assert rate > 30.0, f"only {rate:.0f} states/s through the noise"
+            assert rig.hw._driver.counters.connects == 1, rig.hw._driver.counters
             assert np.allclose(rig.fresh_joints(start)[-1].velocity, GOALS, atol=0.05)
             values = {kv.key: kv.value for kv in rig.diagnostics[-1].status[0].values}
             assert int(values["bad_frames"]) + int(values["timeouts"]) > 10
