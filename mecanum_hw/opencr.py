@@ -146,6 +146,7 @@ class OpenCR:
         self.stats = LinkStats()
         self._clock = clock
         self._parser = StreamParser()
+        self._heartbeat = 0
 
     def close(self) -> None:
         """Close the port (errors while closing a vanished port are ignored)."""
@@ -267,8 +268,16 @@ class OpenCR:
         """Write the heartbeat and the four goal wheel speeds (rad/s, FL FR RL RR) in one packet."""
         self.write(ct.GOAL_BLOCK_ADDRESS, ct.encode_goals(wheel_speeds_rad_s, heartbeat))
 
-    def cycle(self, wheel_speeds_rad_s: ArrayLike, heartbeat: int) -> ct.BoardState:
-        """One poll cycle: write the goals, then read the board's state."""
+    def cycle(self, wheel_speeds_rad_s: ArrayLike, heartbeat: int | None = None) -> ct.BoardState:
+        """One poll cycle: write the goals with the heartbeat, then read the board's state.
+
+        Args:
+            wheel_speeds_rad_s: Shape (4,): FL, FR, RL, RR, rad/s.
+            heartbeat: Counter to send; None: one more than the last one this client sent.
+        """
+        if heartbeat is None:
+            heartbeat = self._heartbeat + 1
+        self._heartbeat = heartbeat & 0xFFFFFFFF
         self.write_goals(wheel_speeds_rad_s, heartbeat)
         return self.read_state()
 

@@ -43,6 +43,7 @@ def test_ping_and_a_full_cycle(board: FakeOpenCR, client: OpenCR) -> None:
     sent = client.stats.bytes_sent
     client.cycle(np.zeros(4), heartbeat=42)
     assert client.stats.bytes_sent - sent == (12 + 20) + 14  # WRITE of 20 bytes, READ
+    assert client.cycle(np.zeros(4)).heartbeat_echo == 43  # the client counts by itself
 
 
 def test_device_error_carries_code_and_name(board: FakeOpenCR, client: OpenCR) -> None:
