@@ -35,5 +35,6 @@ def test_link_bench_refuses_a_bad_duration() -> None:
         capture_output=True,
         text=True,
         timeout=60,
+        check=False,
     )
     assert result.returncode == 2 and "--seconds must be > 0" in result.stderr
