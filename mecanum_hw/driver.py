@@ -422,7 +422,9 @@ class HwDriver:
                 level = Level.WARN if on else Level.OK
             else:
                 level = Level.ERROR if on else Level.OK
-            if previous is None and level is Level.OK and flag is not ct.BoardStatus.TORQUE_ENABLED:
+            # On connecting, the board has usually timed out waiting for us: not news.
+            quiet_at_start = level is not Level.ERROR and flag is not ct.BoardStatus.TORQUE_ENABLED
+            if previous is None and quiet_at_start:
                 continue
             text = _STATUS_TEXT[flag][0 if on else 1]
             if flag is ct.BoardStatus.LOW_BATTERY:
