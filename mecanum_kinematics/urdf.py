@@ -11,6 +11,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
+from xml.parsers.expat import ExpatError
 
 import numpy as np
 
@@ -48,7 +49,7 @@ def urdf_text(urdf: str | Path, *, xacro_args: Mapping[str, str] | None = None) 
 
         try:
             doc = xacro.process_file(str(path), mappings=dict(xacro_args or {}))
-        except (OSError, xacro.XacroException) as err:
+        except (OSError, ValueError, ExpatError, xacro.XacroException) as err:
             msg = f"cannot expand xacro {path}: {err}"
             raise GeometryError(msg) from err
         text: str = doc.toprettyxml(indent="  ")

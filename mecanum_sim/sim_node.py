@@ -26,9 +26,7 @@ from std_srvs.srv import Trigger
 from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
-from mecanum_sim.core import MecanumSim
-from mecanum_sim.errors import SimError
-from mecanum_sim.stepper import SIM_PARAMS, SimStepper, check_period, sim_node_config_from_params
+from mecanum_sim.stepper import SIM_PARAMS, build_stepper, sim_node_config_from_params
 
 
 class MecanumSimNode(Node):
@@ -39,24 +37,20 @@ class MecanumSimNode(Node):
         self.set_parameters([Parameter("use_sim_time", value=True)])
         c = sim_node_config_from_params(declare_parameters(self, SIM_PARAMS))
         self._config = c
-        sim = MecanumSim.from_config(
-            c.config_file or None, xacro_path=c.xacro_file or None, timestep_s=c.timestep_s
-        )
-        problem = check_period(sim, c.period_s)
-        if problem is not None:
-            raise SimError(problem)
-        self._stepper = SimStepper(
-            sim, period_s=c.period_s, cmd_timeout_s=c.cmd_timeout_s, joint_names=c.joint_names
-        )
-        self._stepper.reset(c.initial_pose)
+        self._stepper = build_stepper(c)
+        sim = self._stepper.sim
         qos = QoSProfile(depth=10)
         # No QoS-event handlers: each is one more waitable the executor polls on every spin,
         # which costs more than the physics at lockstep speed.
-        events = {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
-        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos, **events)
-        self._odom_pub = self.create_publisher(Odometry, "/ground_truth/odom", qos, **events)
-        self._imu_pub = self.create_publisher(Imu, "/imu", qos, **events)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos, **events)
+        events = PublisherEventCallbacks(use_default_callbacks=False)
+        self._joint_pub = self.create_publisher(
+            JointState, "/joint_states", qos, event_callbacks=events
+        )
+        self._odom_pub = self.create_publisher(
+            Odometry, "/ground_truth/odom", qos, event_callbacks=events
+        )
+        self._imu_pub = self.create_publisher(Imu, "/imu", qos, event_callbacks=events)
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos, event_callbacks=events)
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()

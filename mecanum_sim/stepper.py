@@ -17,6 +17,7 @@ from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
 from mecanum_sim.core import ImuReading, MecanumSim
+from mecanum_sim.errors import SimError
 
 FloatArray = NDArray[np.float64]
 
@@ -213,6 +214,32 @@ class SimStepper:
         )
 
 
+def build_stepper(config: SimNodeConfig) -> SimStepper:
+    """The node's simulation, at its initial pose.
+
+    Raises:
+        RobotConfigError: The robot YAML has a bad field.
+        SimError: The model does not load, or the publishing period is not a whole number of
+            physics steps.
+    """
+    sim = MecanumSim.from_config(
+        config.config_file or None,
+        xacro_path=config.xacro_file or None,
+        timestep_s=config.timestep_s,
+    )
+    problem = check_period(sim, config.period_s)
+    if problem is not None:
+        raise SimError(problem)
+    stepper = SimStepper(
+        sim,
+        period_s=config.period_s,
+        cmd_timeout_s=config.cmd_timeout_s,
+        joint_names=config.joint_names,
+    )
+    stepper.reset(config.initial_pose)
+    return stepper
+
+
 def check_period(sim: MecanumSim, period_s: float) -> str | None:
     """Why a publishing period is not a whole number of physics steps, or None if it is."""
     steps = period_s / sim.timestep_s
@@ -229,6 +256,7 @@ __all__ = [
     "SimNodeConfig",
     "SimState",
     "SimStepper",
+    "build_stepper",
     "check_period",
     "sim_node_config_from_params",
 ]
