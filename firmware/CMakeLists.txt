@@ -51,8 +51,8 @@ gtest_discover_tests(firmware_tests)
 # libFuzzer needs clang; with another compiler the pytest test (test/firmware) builds it with
 # clang++ directly.
 if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  add_executable(fuzz_parser fuzz/fuzz_parser.cpp ${CORE_SOURCES})
-  target_include_directories(fuzz_parser PRIVATE ${CORE_DIR})
+  add_executable(fuzz_parser fuzz/fuzz_parser.cpp host/sim_xl430.cpp ${CORE_SOURCES})
+  target_include_directories(fuzz_parser PRIVATE ${CORE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/host)
   target_compile_options(fuzz_parser PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined)
   target_link_options(fuzz_parser PRIVATE -fsanitize=fuzzer,address,undefined)
 endif()

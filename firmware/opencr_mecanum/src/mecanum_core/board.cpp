@@ -21,7 +21,7 @@ void put_float(uint8_t* p, float v) {
 
 }  // namespace
 
-Board::Board(ServoBus& bus, ByteSink& out) : bus_(bus), out_(out), wheels_(bus, kServoIds) {
+Board::Board(ServoBus& bus, ByteSink& out) : out_(out), wheels_(bus, kServoIds) {
   dxl::put_u16(mem_ + table::kModelNumberAddr, table::kModelNumber);
   mem_[table::kFirmwareVersionAddr] = table::kFirmwareVersion;
   mem_[table::kIdAddr] = table::kDeviceId;

@@ -66,7 +66,6 @@ class Board {
   void refresh_registers(uint32_t now_ms);
   bool battery_low_now() const;
 
-  ServoBus& bus_;
   ByteSink& out_;
   Wheels wheels_;
   dxl::Parser parser_;
