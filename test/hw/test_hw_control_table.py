@@ -148,3 +148,19 @@ def test_the_firmware_header_has_the_same_table() -> None:
     }
     for name, bit in status_bits.items():
         assert f"k{name} = 1u << {int(bit).bit_length() - 1};" in text, name
+
+
+FIRMWARE_README = FIRMWARE_HEADER.parents[3] / "README.md"
+_README_ROW = re.compile(r"^\| (\d+) \| (\d+) \| `(\w+)(?:\[\d\])?` \| (RW|R) \|", re.MULTILINE)
+_README_BIT = re.compile(r"^\| (\d) \| `(\w+)` \|", re.MULTILINE)
+
+
+def test_the_firmware_readme_documents_the_same_table() -> None:
+    if not FIRMWARE_README.is_file():
+        pytest.fail(f"the firmware's README {FIRMWARE_README} is missing")
+    text = FIRMWARE_README.read_text()
+    documented = {(int(a), int(s), n, acc) for a, s, n, acc in _README_ROW.findall(text)}
+    ours = {(f.address, f.size, f.name, f.access.value) for f in ct.FIELDS}
+    assert documented == ours
+    bits = {int(bit): name for bit, name in _README_BIT.findall(text)}
+    assert bits == {int(f).bit_length() - 1: str(f.name).lower() for f in ct.BoardStatus}
