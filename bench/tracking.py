@@ -20,8 +20,9 @@ import time
 
 import numpy as np
 
-from mecanum_kinematics import WheelOdometry
+from mecanum_kinematics import Pose2D, WheelOdometry
 from mecanum_kinematics.drive import DriveConfig
+from mecanum_kinematics.odometry import arc_displacement
 from mecanum_sim import MecanumSim
 from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
 from mecanum_trajectory.controller import TrackerConfig
@@ -34,6 +35,31 @@ THESIS = {
     "square": (0.025511, 0.045986),
     "circle": (0.0057503, 0.016669),
 }
+
+
+class GyroWheelOdometry:
+    """Translation from the wheel encoders, heading from the simulated IMU's z gyro.
+
+    The robot's OpenCR carries this IMU; the bench uses it to show what fusing it would give.
+    """
+
+    def reset(self, plant: MecanumSim, pose: Pose2D) -> None:
+        self._pose = np.array(pose, dtype=np.float64)
+        self._wheels = plant.wheel_positions
+        self._rate = float(plant.imu.gyro[2])
+        self._geometry = plant.geometry
+
+    def update(self, plant: MecanumSim, t_s: float) -> Pose2D:
+        wheels = plant.wheel_positions
+        body = self._geometry.twist_from_wheel_speeds(wheels - self._wheels)
+        rate = float(plant.imu.gyro[2])
+        dyaw = 0.5 * (rate + self._rate) * DT_S  # trapezoid over the control step
+        self._pose = self._pose + arc_displacement((body[0], body[1], dyaw), float(self._pose[2]))
+        self._wheels, self._rate = wheels, rate
+        return Pose2D(*(float(v) for v in self._pose))
+
+
+DT_S = 0.02  # set from --rate in main
 
 
 def odometry_scale_errors(sim: MecanumSim, *, seconds: float = 5.0) -> list[tuple[str, float]]:
@@ -80,11 +106,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kp", type=float, default=None, help="position and heading gain, 1/s")
     parser.add_argument("--latency-steps", type=int, default=1, help="command latency in steps")
     parser.add_argument(
+        "--gyro", action="store_true", help="also run wheel odometry with the IMU gyro's heading"
+    )
+    parser.add_argument(
         "--calibrated",
         action="store_true",
         help="also run wheel odometry calibrated by the measured per-axis scale errors",
     )
     args = parser.parse_args(argv)
+    global DT_S  # noqa: PLW0603 (the estimator's step follows --rate)
+    DT_S = 1.0 / args.rate
 
     sim = MecanumSim.from_config()
     geometry = sim.geometry
@@ -122,14 +153,17 @@ def main(argv: list[str] | None = None) -> int:
             trajectory = make_trajectory(name, heading=heading, limits=limits, fit_to_limits=True)
             path = trajectory.path(step_s=0.01)
             peak = float(np.max(np.hypot(path.velocity[:, 0], path.velocity[:, 1])))
-            cases = [(Feedback.TRUE_POSE, False), (Feedback.WHEEL_ODOMETRY, False)]
-            cases += [(Feedback.WHEEL_ODOMETRY, True)] if args.calibrated else []
-            for feedback, calibrated in cases:
+            cases = [(Feedback.TRUE_POSE, ""), (Feedback.WHEEL_ODOMETRY, "")]
+            cases += [(Feedback.WHEEL_ODOMETRY, "odometry calib.")] if args.calibrated else []
+            cases += [(Feedback.WHEEL_ODOMETRY, "odometry+gyro")] if args.gyro else []
+            for feedback, extra in cases:
+                calibrated = extra == "odometry calib."
                 started = time.perf_counter()
                 run = run_closed_loop(
                     sim, trajectory, config, feedback=feedback, drive=drive,
                     latency_steps=args.latency_steps,
                     odometry_scale=scale if calibrated else (1.0, 1.0, 1.0),  # type: ignore[arg-type]
+                    estimator=GyroWheelOdometry() if extra == "odometry+gyro" else None,
                 )  # fmt: skip
                 wall = time.perf_counter() - started
                 e = run.errors
@@ -137,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
                 factor = 0.1 if feedback is Feedback.TRUE_POSE else 1.0
                 target_mean, target_max = factor * thesis_mean, factor * thesis_max
                 ok = e.mean_m <= target_mean and e.max_m <= target_max
-                failures += not ok and not calibrated
-                label = "odometry calib." if calibrated else feedback.value
+                failures += not ok and not extra
+                label = extra or feedback.value
                 print(
                     f"{name:10} {heading:8} {peak:7.3f} {label:15} {1e3 * e.mean_m:8.3f} "
                     f"{1e3 * e.max_m:8.3f} {1e3 * thesis_mean:11.3f} {1e3 * thesis_max:10.3f} "
@@ -148,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"({trajectory.duration_s:.1f} s simulated in {wall:.1f} s)",
                     flush=True,
                 )
-    print(f"{failures} target(s) missed (calibrated rows are extra, not counted)")
+    print(f"{failures} target(s) missed (calib./gyro rows are extra, not counted)")
     text = ", ".join(f"{label}: {value:+.2f} %" for label, value in drift)
     print(f"wheel odometry minus truth over 5 s of pure motion (limits the odometry rows): {text}")
     return 0

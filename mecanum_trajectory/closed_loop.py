@@ -108,6 +108,16 @@ class Feedback(enum.Enum):
     """Wheel odometry from the wheel angles (``/odom``), what a real robot has."""
 
 
+class PoseEstimator(Protocol):
+    """A source of the pose fed back to the controller (e.g. an odometry with a gyro)."""
+
+    def reset(self, plant: Plant, pose: Pose2D) -> None:
+        """Start at ``pose`` with the plant's current readings."""
+
+    def update(self, plant: Plant, t_s: float) -> Pose2D:
+        """Read the plant after a step ending at ``t_s`` and return the estimate."""
+
+
 @dataclass(frozen=True)
 class ClosedLoopRun:
     """Record of one closed-loop run, one row per control step.
@@ -142,6 +152,7 @@ def run_closed_loop(
     start_pose: Pose2D | None = None,
     settle_s: float = 0.0,
     odometry_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    estimator: PoseEstimator | None = None,
 ) -> ClosedLoopRun:
     """Run the controller against a plant until the trajectory ends (+ ``settle_s``).
 
@@ -157,6 +168,7 @@ def run_closed_loop(
         odometry_scale: Calibration of the wheel odometry: factors on its body-frame
             ``(dx, dy, dyaw)`` increments (applied by mapping the wheel angles through
             ``J diag(scale) J_pinv``, so the odometry itself is unchanged).
+        estimator: Another pose source to feed back instead (overrides ``feedback``).
 
     Returns:
         The record; errors are against the true pose.
@@ -171,6 +183,9 @@ def run_closed_loop(
     odometry.reset(start)
     calibration = geometry.jacobian @ np.diag(odometry_scale) @ geometry.inverse_jacobian
     odometry.update(calibration @ plant.wheel_positions, 0.0)
+    estimate = start
+    if estimator is not None:
+        estimator.reset(plant, start)
     pending: deque[FloatArray] = deque(np.zeros(4) for _ in range(latency_steps))
     steps = math.ceil((trajectory.duration_s + settle_s) / dt) + 1
     t = np.arange(steps, dtype=np.float64) * dt
@@ -179,6 +194,7 @@ def run_closed_loop(
     for k in range(steps):
         truth = plant.pose
         pose = truth if feedback is Feedback.TRUE_POSE else odometry.pose
+        pose = estimate if estimator is not None else pose
         out = controller.command(float(t[k]), pose)
         actual[k], fed[k], commands[k] = truth, pose, out.twist
         reference[k] = out.reference.pose
@@ -187,5 +203,7 @@ def run_closed_loop(
         pending.append(core.command(float(t[k])).wheel_speeds_rad_s)
         plant.step(pending.popleft(), dt)
         odometry.update(calibration @ plant.wheel_positions, float(t[k]) + dt)
+        if estimator is not None:
+            estimate = estimator.update(plant, float(t[k]) + dt)
     errors = tracking_errors(t, actual, reference, reference_path=trajectory.path(step_s=0.01).pose)
     return ClosedLoopRun(t, actual, fed, reference, commands, errors, limited / steps)

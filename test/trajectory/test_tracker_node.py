@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -171,3 +173,35 @@ def test_bad_parameter_fails_at_start_up_with_a_clear_message():
         TrajectoryTrackerNode(context=ros.context, parameter_overrides=params(trajectory="eight"))
     with ros_harness() as ros, pytest.raises(MecanumError, match="parameter 'heading'"):
         TrajectoryTrackerNode(context=ros.context, parameter_overrides=params(heading="sideways"))
+
+
+def run_tracker_process(*params, timeout_s=60.0):
+    # The module's __main__ is the console script's main().
+    command = [sys.executable, "-m", "mecanum_trajectory.tracker_node", "--ros-args"]
+    command += [a for p in params for a in ("-p", p)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout_s, check=False)
+
+
+def test_process_bad_config_is_one_line_and_exit_1():
+    result = run_tracker_process("trajectory:=eight")
+    assert result.returncode == 1
+    assert "error: unknown trajectory 'eight'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_process_exits_when_no_odometry_arrives():
+    result = run_tracker_process(
+        "exit_when_done:=true", "first_odom_timeout:=0.5", "odom_topic:=/nowhere"
+    )
+    assert result.returncode == 2
+    log = result.stdout + result.stderr
+    assert "waiting for odometry on /nowhere" in log
+    assert "no odometry on /nowhere within 0.5 s" in log
+
+
+def test_pure_modules_do_not_import_rclpy():
+    code = (
+        "import sys, mecanum_trajectory, mecanum_trajectory.tracker,"
+        " mecanum_trajectory.closed_loop; assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
