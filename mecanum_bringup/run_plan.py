@@ -164,3 +164,87 @@ def sim_node_parameters(
         "mecanum_drive": _check(DRIVE_PARAMS, drive),
         "trajectory_tracker": _check(TRACKER_PARAMS, tracker),
     }
+
+
+@dataclass(frozen=True)
+class HwRunOptions:
+    """One run on the real robot (or on ``virtual_opencr``).
+
+    Attributes:
+        trajectory: ``lemniscate``, ``circle``, ``square`` or a waypoint file (.csv/.yaml).
+        heading: ``fixed`` or ``tangent``.
+        port: Serial port of the OpenCR (a device path or a pyserial URL).
+        laps: Laps of the trajectory.
+        rate_hz: Control rate of the tracker and the drive, Hz.
+        poll_rate_hz: Serial poll rate of ``mecanum_hw``, Hz.
+        config_path: Robot YAML (None: the default robot).
+        start_delay_s: Time between the first odometry and the start of the trajectory, s.
+        storage: Bag storage, ``mcap`` or ``sqlite3``.
+        tracker_overrides: Extra ``trajectory_tracker`` parameters.
+    """
+
+    trajectory: str = "circle"
+    heading: str = "fixed"
+    port: str = "/dev/ttyACM0"
+    laps: int = 1
+    rate_hz: float = 50.0
+    poll_rate_hz: float = 100.0
+    config_path: Path | None = None
+    start_delay_s: float = 2.0
+    storage: str = "mcap"
+    tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """Short name of the run, used for its output folder."""
+        name = Path(self.trajectory).stem if _is_file(self.trajectory) else self.trajectory
+        return f"hw-{name}-{self.heading}"
+
+
+def hw_node_parameters(
+    options: HwRunOptions,
+    geometry: MecanumGeometry,
+    *,
+    max_wheel_speed_rad_s: float,
+    hw_specs: tuple[ParamSpec, ...],
+) -> NodeParameters:
+    """Parameters of ``mecanum_hw``, ``mecanum_drive`` and ``trajectory_tracker`` on the robot.
+
+    The tracker follows wheel odometry (the real robot has no ground truth) on a timer.
+
+    Raises:
+        ParameterError: An option gives a parameter a value its node refuses.
+    """
+    geometry_params: dict[str, ParamValue] = {
+        "wheel_radius": geometry.wheel_radius,
+        "lx": geometry.lx,
+        "ly": geometry.ly,
+        "max_wheel_speed": max_wheel_speed_rad_s,
+    }
+    hw: dict[str, ParamValue] = {
+        "port": options.port,
+        "rate": options.poll_rate_hz,
+        "max_wheel_speed": max_wheel_speed_rad_s,
+    }
+    drive: dict[str, ParamValue] = {
+        **geometry_params,
+        "use_stamped_cmd_vel": True,
+        "command_rate": options.rate_hz,
+    }
+    tracker: dict[str, ParamValue] = {
+        **geometry_params,
+        "trajectory": options.trajectory,
+        "heading": options.heading,
+        "laps": options.laps,
+        "odom_topic": "/odom",
+        "use_stamped_cmd_vel": True,
+        "command_on_odometry": False,
+        "control_rate": options.rate_hz,
+        "start_delay": options.start_delay_s,
+        **dict(options.tracker_overrides),
+    }
+    return {
+        "mecanum_hw": _check(hw_specs, hw),
+        "mecanum_drive": _check(DRIVE_PARAMS, drive),
+        "trajectory_tracker": _check(TRACKER_PARAMS, tracker),
+    }

@@ -16,31 +16,38 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from mecanum_bringup.analyze import BagAnalysis, analyze_bag, format_table, write_outputs
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
-from mecanum_bringup.robot_config import DEFAULT_XACRO, load_robot_config
+from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_bringup.run_plan import (
     THESIS_TRAJECTORIES,
+    HwRunOptions,
     OdomSource,
     SimRunOptions,
     default_out_dir,
+    hw_node_parameters,
     sim_node_parameters,
 )
 from mecanum_kinematics.errors import MecanumError
+from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+
+if TYPE_CHECKING:
+    from mecanum_bringup.graph import GraphSpec
 from mecanum_trajectory.trajectories import make_trajectory
 
 GROUND_TRUTH_TOPIC = "/ground_truth/odom"
+WHEEL_ODOMETRY_TOPIC = "/odom"
 
 
 @dataclass(frozen=True)
-class SimRunResult:
-    """A finished (or stopped) simulated run and where its files are."""
+class RunResult:
+    """A finished (or stopped) run and where its files are."""
 
-    options: SimRunOptions
+    label: str
     out_dir: Path
     bag: Path
     state: str
@@ -50,73 +57,49 @@ class SimRunResult:
     summary_path: Path | None
     figures: dict[str, Path]
     recorded: dict[str, int]
+    video: Path | None = None
 
 
-def _wall_timeout_s(options: SimRunOptions, duration_s: float) -> float:
+def _wall_timeout_s(duration_s: float, start_delay_s: float, *, pace: float) -> float:
     """Generous bound on the wall time of a run: a stuck graph must not hang forever."""
-    pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
-    return 60.0 + 3.0 * (duration_s + options.start_delay_s) * pace
+    return 60.0 + 3.0 * (duration_s + start_delay_s) * pace
 
 
-def _trajectory_duration_s(options: SimRunOptions) -> float:
-    return make_trajectory(
-        options.trajectory, heading=options.heading, laps=options.laps, fit_to_limits=True
-    ).duration_s
+def _trajectory_duration_s(trajectory: str, heading: str, laps: int) -> float:
+    return make_trajectory(trajectory, heading=heading, laps=laps, fit_to_limits=True).duration_s
 
 
-def run_sim(
-    options: SimRunOptions,
-    out_dir: Path,
-    *,
-    stream: TextIO = sys.stderr,
-    show_progress: bool = True,
-    figures: bool = True,
-    log_level: str = "warn",
-) -> SimRunResult:
-    """Run the simulated robot on a trajectory, record a bag, analyse it.
-
-    Args:
-        options: The run.
-        out_dir: Folder for the bag (``out_dir/bag``), summary, CSV, TUM files and figures.
-        stream: Where progress goes.
-        show_progress: Draw the progress bar.
-        figures: Write the PNG figures.
-        log_level: Least severity of the nodes' log lines shown.
-
-    Raises:
-        MecanumError: A bad option, robot file or trajectory, or a run that did not finish.
-    """
-    # Imported here: MuJoCo and rclpy load only for runs, not for --help.
-    from mecanum_bringup.graph import GraphSpec, run_graph, stop_on_signals  # noqa: PLC0415
-    from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415
-    from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415
-
-    robot = load_robot_config(options.config_path)
+def _robot_geometry(config_path: Path | None) -> tuple[RobotConfig, MecanumGeometry]:
+    robot = load_robot_config(config_path)
     # The geometry of the very URDF the simulator is built from (the one source of truth).
     geometry = geometry_from_urdf(
         urdf_text(DEFAULT_XACRO, xacro_args={"config_file": str(robot.path.resolve())})
     )
-    params = sim_node_parameters(
-        options,
-        geometry,
-        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
-        sim_specs=SIM_PARAMS,
-    )
-    duration_s = _trajectory_duration_s(options)  # for the time-out only: the tracker's own wins
+    return robot, geometry
+
+
+def _fresh_bag(out_dir: Path) -> Path:
     bag = out_dir / "bag"
     if bag.exists():
         msg = f"{bag} exists already: choose another --out (nothing was overwritten)"
         raise RunError(msg)
     out_dir.mkdir(parents=True, exist_ok=True)
-    spec = GraphSpec(
-        parameters=params,
-        robot_factory=MecanumSimNode,
-        robot_name="mecanum_sim",
-        sim_time=True,
-        bag=bag,
-        storage=options.storage,
-        wall_timeout_s=_wall_timeout_s(options, duration_s),
-    )
+    return bag
+
+
+def _run_and_analyse(
+    spec: GraphSpec,
+    *,
+    label: str,
+    out_dir: Path,
+    actual_topic: str,
+    summary: dict[str, object],
+    stream: TextIO,
+    show_progress: bool,
+    figures: bool,
+    log_level: str,
+) -> RunResult:
+    from mecanum_bringup.graph import run_graph, stop_on_signals  # noqa: PLC0415 (loads rclpy)
 
     def progress(total_s: float) -> ProgressBar:
         return ProgressBar(stream, total_s)
@@ -129,35 +112,29 @@ def run_sim(
     summary_path = None
     figure_paths: dict[str, Path] = {}
     if outcome.recorded.get("/trajectory/reference", 0) > 1:
-        analysis = analyze_bag(bag, actual_topic=GROUND_TRUTH_TOPIC)
+        analysis = analyze_bag(spec.bag, actual_topic=actual_topic)
         written = write_outputs(
             analysis,
             out_dir,
             figures=figures,
             summary_extra={
-                "trajectory": options.trajectory,
-                "heading": options.heading,
-                "odom_source": options.odom.value,
+                **summary,
                 "wall_duration_s": outcome.wall_duration_s,
-                "lockstep": options.lockstep,
-                "real_time_factor_requested": None
-                if options.lockstep
-                else options.real_time_factor,
                 "real_time_factor_achieved": analysis.sim_duration_s / outcome.wall_duration_s
                 if outcome.wall_duration_s > 0
                 else None,
                 "tracker_state": outcome.state,
                 "interrupted": outcome.interrupted,
                 "recorded_messages": outcome.recorded,
-                "bag": str(bag),
+                "bag": str(spec.bag),
             },
         )
         summary_path = written.summary
         figure_paths = written.figures
-    return SimRunResult(
-        options=options,
+    return RunResult(
+        label=label,
         out_dir=out_dir,
-        bag=bag,
+        bag=spec.bag,
         state=outcome.state,
         interrupted=outcome.interrupted,
         wall_duration_s=outcome.wall_duration_s,
@@ -168,7 +145,138 @@ def run_sim(
     )
 
 
-def _print_result(result: SimRunResult, out: TextIO) -> None:
+def run_sim(
+    options: SimRunOptions,
+    out_dir: Path,
+    *,
+    stream: TextIO = sys.stderr,
+    show_progress: bool = True,
+    figures: bool = True,
+    render: bool = False,
+    log_level: str = "warn",
+) -> RunResult:
+    """Run the simulated robot on a trajectory, record a bag, analyse it.
+
+    The errors are measured against the simulator's true pose (as in the thesis), whichever
+    odometry the tracker followed.
+
+    Args:
+        options: The run.
+        out_dir: Folder for the bag (``out_dir/bag``), summary, CSV, TUM files and figures.
+        stream: Where progress goes.
+        show_progress: Draw the progress bar.
+        figures: Write the PNG figures.
+        render: Also render the run to a video (``run.mp4``, or ``run.gif`` without ffmpeg).
+        log_level: Least severity of the nodes' log lines shown.
+
+    Raises:
+        MecanumError: A bad option, robot file or trajectory, or a run that did not finish.
+    """
+    from mecanum_bringup.graph import GraphSpec  # noqa: PLC0415 (loads rclpy)
+    from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415 (loads MuJoCo)
+    from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415
+
+    robot, geometry = _robot_geometry(options.config_path)
+    params = sim_node_parameters(
+        options,
+        geometry,
+        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
+        sim_specs=SIM_PARAMS,
+    )
+    duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
+    pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
+    spec = GraphSpec(
+        parameters=params,
+        robot_factory=MecanumSimNode,
+        robot_name="mecanum_sim",
+        sim_time=True,
+        bag=_fresh_bag(out_dir),
+        storage=options.storage,
+        wall_timeout_s=_wall_timeout_s(duration_s, options.start_delay_s, pace=pace),
+    )
+    result = _run_and_analyse(
+        spec,
+        label=options.label,
+        out_dir=out_dir,
+        actual_topic=GROUND_TRUTH_TOPIC,
+        summary={
+            "trajectory": options.trajectory,
+            "heading": options.heading,
+            "odom_source": options.odom.value,
+            "lockstep": options.lockstep,
+            "real_time_factor_requested": None if options.lockstep else options.real_time_factor,
+        },
+        stream=stream,
+        show_progress=show_progress,
+        figures=figures,
+        log_level=log_level,
+    )
+    if render and result.analysis is not None:
+        from mecanum_bringup.replay import render_bag  # noqa: PLC0415 (loads OpenGL)
+
+        video = render_bag(result.bag, options.config_path, out_dir / "run.mp4", stream=stream)
+        result = replace(result, video=video)
+    return result
+
+
+def run_hw(
+    options: HwRunOptions,
+    out_dir: Path,
+    *,
+    stream: TextIO = sys.stderr,
+    show_progress: bool = True,
+    figures: bool = True,
+    log_level: str = "warn",
+) -> RunResult:
+    """Run the real robot (``mecanum_hw`` on the OpenCR's port) on a trajectory.
+
+    The tracker follows wheel odometry, and the errors are measured against it: the real robot
+    has no ground truth. Ctrl-C stops the robot (zero command, then the board's own time-out)
+    and closes the bag.
+
+    Raises:
+        MecanumError: A bad option or robot file, or a run that did not finish.
+    """
+    from mecanum_bringup.graph import GraphSpec  # noqa: PLC0415 (loads rclpy)
+    from mecanum_hw.driver import HW_PARAMS  # noqa: PLC0415
+    from mecanum_hw.hw_node import MecanumHwNode  # noqa: PLC0415
+
+    robot, geometry = _robot_geometry(options.config_path)
+    params = hw_node_parameters(
+        options,
+        geometry,
+        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
+        hw_specs=HW_PARAMS,
+    )
+    duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
+    spec = GraphSpec(
+        parameters=params,
+        robot_factory=MecanumHwNode,
+        robot_name="mecanum_hw",
+        sim_time=False,
+        bag=_fresh_bag(out_dir),
+        storage=options.storage,
+        wall_timeout_s=_wall_timeout_s(duration_s, options.start_delay_s, pace=1.0),
+    )
+    return _run_and_analyse(
+        spec,
+        label=options.label,
+        out_dir=out_dir,
+        actual_topic=WHEEL_ODOMETRY_TOPIC,
+        summary={
+            "trajectory": options.trajectory,
+            "heading": options.heading,
+            "odom_source": "wheel",
+            "port": options.port,
+        },
+        stream=stream,
+        show_progress=show_progress,
+        figures=figures,
+        log_level=log_level,
+    )
+
+
+def _print_result(result: RunResult, out: TextIO) -> None:
     if result.interrupted:
         print(
             f"stopped by {result.interrupted}: the robot was stopped and the bag closed", file=out
@@ -182,6 +290,8 @@ def _print_result(result: SimRunResult, out: TextIO) -> None:
         print(f"summary:  {result.summary_path}", file=out)
     for name, path in result.figures.items():
         print(f"figure:   {path}  ({name})", file=out)
+    if result.video is not None:
+        print(f"video:    {result.video}", file=out)
 
 
 def _add_sim_options(parser: argparse.ArgumentParser) -> None:
@@ -246,6 +356,26 @@ def build_parser() -> argparse.ArgumentParser:
         "feedback (lockstep) and print the thesis's errors beside ours.",
     )
     _add_sim_options(bench)
+    hw = sub.add_parser(
+        "hw",
+        help="the real robot (mecanum_hw on the OpenCR's serial port) on a trajectory",
+        description="Start mecanum_hw, mecanum_drive, trajectory_tracker and the recorder in one "
+        "process; follow the trajectory on wheel odometry; analyse the bag. Ctrl-C stops the "
+        "robot and closes the bag.",
+    )
+    hw.add_argument("--trajectory", default="circle", help="as for sim (circle)")
+    hw.add_argument("--port", default="/dev/ttyACM0", help="the OpenCR's port (/dev/ttyACM0)")
+    hw.add_argument(
+        "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
+    )
+    hw.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
+    hw.add_argument("--rate", type=float, default=50.0, help="control rate, Hz (50)")
+    hw.add_argument("--start-delay", type=float, default=2.0, help="s before moving (2)")
+    hw.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
+    hw.add_argument("--out", type=Path, help="output folder (default: runs/<time>-hw-<run>)")
+    hw.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
+    hw.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    hw.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
     return parser
 
 
@@ -266,6 +396,30 @@ def _options_from_args(
     )
 
 
+def _hw(args: argparse.Namespace, out: TextIO) -> int:
+    options = HwRunOptions(
+        trajectory=args.trajectory,
+        heading=args.heading,
+        port=args.port,
+        laps=args.laps,
+        rate_hz=args.rate,
+        config_path=args.config,
+        start_delay_s=args.start_delay,
+        storage=args.storage,
+    )
+    out_dir = args.out or default_out_dir(options.label)
+    print(
+        f"mecanum-bringup: real robot on {options.port}: {options.trajectory}, heading "
+        f"{options.heading} -> {out_dir}",
+        file=sys.stderr,
+    )
+    result = run_hw(
+        options, out_dir, figures=not args.no_figures, log_level="info" if args.verbose else "warn"
+    )
+    _print_result(result, out)
+    return 0 if result.interrupted is None and result.state == "done" else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mecanum-bringup``."""
     args = build_parser().parse_args(argv)
@@ -284,11 +438,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 options,
                 out_dir,
                 figures=not args.no_figures,
+                render=args.render,
                 log_level="info" if args.verbose else "warn",
             )
             _print_result(result, out)
             return 0 if result.interrupted is None and result.state == "done" else 1
+        if args.command == "hw":
+            return _hw(args, out)
         return _benchmark(args, out)
+
     except (MecanumError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
