@@ -25,12 +25,13 @@ from mecanum_bringup.robot_config import DEFAULT_ROBOT_CONFIG
 from mecanum_sim import MecanumSim
 
 TWIST = (0.15, 0.05, 0.3)  # a bit of everything: forward, strafe, turn
+REPEATS = 3
 
 
 def raw_rtf(sim: MecanumSim, seconds: float) -> float:
     """mj_step in a Python loop, one call per physics step."""
     sim.reset()
-    sim.data.ctrl[:] = sim.geometry.wheel_speeds_from_twist(TWIST)
+    sim.set_command(sim.geometry.wheel_speeds_from_twist(TWIST))
     model, data = sim.model, sim.data
     steps = round(seconds / model.opt.timestep)
     start = time.perf_counter()
@@ -129,7 +130,7 @@ def roller_study(counts: list[int], seconds: float) -> list[dict[str, float]]:
             path = Path(tmp) / f"robot_{n}.yaml"
             path.write_text(yaml.safe_dump(base), encoding="utf-8")
             sim = MecanumSim.from_config(path)
-            speed = raw_rtf(sim, seconds)
+            speed = max(raw_rtf(sim, seconds / REPEATS) for _ in range(REPEATS))
             g = sim.geometry
             sim.reset()
             sim.step(g.wheel_speeds_from_twist((0.0, 0.15, 0.0)), 0.3)
@@ -170,8 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     sim = MecanumSim.from_config()
     print(f"default model: {sim.roller_count} rollers/wheel, step {sim.timestep_s * 1e3:g} ms")
     raw_rtf(sim, 0.5)  # warm-up: caches, lazy allocations
-    raw = raw_rtf(sim, seconds)
-    core = core_rtf(sim, seconds)
+    # Interleaved repeats, best of each (like timeit): the machine is shared, and the slowest
+    # runs measure the other processes, not the simulator.
+    raws, cores = [], []
+    for _ in range(REPEATS):
+        raws.append(raw_rtf(sim, seconds / REPEATS))
+        cores.append(core_rtf(sim, seconds / REPEATS))
+    raw, core = max(raws), max(cores)
     print(f"raw mj_step: {raw:.1f}x real time")
     print(f"pure core:   {core:.1f}x real time ({core / raw:.2f} of raw)")
     node = math.nan

@@ -173,16 +173,27 @@ class MecanumSim:
         Raises:
             SimValueError: Wrong shape, a non-finite speed, or a negative duration.
         """
+        if not seconds >= 0.0:
+            msg = f"seconds must be >= 0, got {seconds!r}"
+            raise SimValueError(msg)
+        self.set_command(wheel_speeds)
+        steps = round(seconds / self._dt)
+        if steps > 0:
+            mujoco.mj_step(self.model, self.data, nstep=steps)
+
+    def set_command(self, wheel_speeds: ArrayLike) -> None:
+        """Command the wheel servos without stepping (``step`` calls this first).
+
+        Args:
+            wheel_speeds: Commanded wheel speeds, rad/s, FL FR RL RR, shape (4,).
+
+        Raises:
+            SimValueError: Wrong shape or a non-finite speed.
+        """
         command = np.asarray(wheel_speeds, dtype=np.float64)
         if command.shape != (4,) or not np.isfinite(command).all():
             msg = f"wheel_speeds must be 4 finite numbers (rad/s), got {wheel_speeds!r}"
             raise SimValueError(msg)
-        if not seconds >= 0.0:
-            msg = f"seconds must be >= 0, got {seconds!r}"
-            raise SimValueError(msg)
-        steps = round(seconds / self._dt)
-        if steps == 0:
-            return
         data = self.data
         data.ctrl[:4] = command  # velocity loop
         data.ctrl[4:] = command  # integral ("hold") loop: its state integrates the command
@@ -192,7 +203,6 @@ class MecanumSim:
         q = data.qpos[self.index.wheel_qpos]
         lag = self.index.hold_lag_rad
         data.act[:] = q + np.clip(data.act - q, -lag, lag)
-        mujoco.mj_step(self.model, data, nstep=steps)
 
     # --- readings -------------------------------------------------------------------------
 
