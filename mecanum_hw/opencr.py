@@ -217,7 +217,10 @@ class OpenCR:
         bad_before = self._parser.bad_frames
         try:
             while (remaining := deadline - self._clock()) > 0.0:
-                self.port.timeout = remaining
+                # pyserial reconfigures the tty on every change of timeout: only change it
+                # when it is off by more than a couple of milliseconds.
+                if self.port.timeout is None or abs(self.port.timeout - remaining) > 0.002:
+                    self.port.timeout = remaining
                 chunk = self.port.read(self._parser.needed())
                 self.stats.bytes_received += len(chunk)
                 for packet in self._parser.feed(chunk):
