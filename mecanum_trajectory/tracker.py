@@ -280,6 +280,17 @@ class TrackerCore:
         """Duration of one lap, s."""
         return self.trajectory.duration_s / lap_count(self.trajectory)
 
+    def path(self, step_s: float) -> TrajectorySample:
+        """The reference path for display: two laps at most (later laps retrace them).
+
+        Args:
+            step_s: Time between poses, s (raised so that there are at most 20 000 poses).
+        """
+        laps = lap_count(self.trajectory)
+        span = self.trajectory.duration_s * min(1.0, 2.0 / laps)
+        step = max(step_s, span / 20_000)
+        return self.trajectory.sample(np.append(np.arange(0.0, span, step), span))
+
     def status(self) -> dict[str, object]:
         """The ``/trajectory/status`` object."""
         duration = self.trajectory.duration_s

@@ -147,7 +147,7 @@ class TrajectoryTrackerNode(Node):
         path = Path()
         path.header.frame_id = self._frame
         path.header.stamp = self.get_clock().now().to_msg()
-        sample = self._core.trajectory.path(step_s=self._path_step)
+        sample = self._core.path(self._path_step)
         for x, y, yaw in sample.pose:
             pose = PoseStamped()
             pose.header = path.header

@@ -1091,10 +1091,19 @@ def make_trajectory(
             "or a waypoint file (.csv, .yaml)"
         )
         raise TrajectoryError(msg)
-    traj: Trajectory = Laps(base, laps) if laps != 1 else base
-    if key in ("lemniscate", "circle") and ramp_s > 0.0:
-        traj = SoftStart(traj, ramp_s)
-    traj._finish(limits, fit_to_limits)
+
+    def repeated(n: int) -> Trajectory:
+        traj: Trajectory = Laps(base, n) if n != 1 else base
+        if key in ("lemniscate", "circle") and ramp_s > 0.0:
+            traj = SoftStart(traj, ramp_s)
+        return traj
+
+    # Two laps show every peak that N laps have (the ramps, a lap boundary), so check those and
+    # slow the N-lap trajectory by the same factor: uniform slow-down commutes with repetition.
+    proxy = repeated(min(laps, 2))
+    proxy._finish(limits, fit_to_limits)
+    traj = repeated(laps)
+    traj._time_scale = proxy.time_scale
     return traj
 
 

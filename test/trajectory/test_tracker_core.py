@@ -99,3 +99,11 @@ def test_bad_trajectory_parameter_fails_at_start_up():
         settings(trajectory="eight")
     with pytest.raises(TrajectoryError, match="cannot be followed"):
         settings(trajectory="circle", peak_speed=0.5, fit_to_limits=False)
+
+
+def test_display_path_is_bounded_for_many_laps():
+    core = TrackerCore(settings(laps=500), now_s=0.0)
+    path = core.path(0.05)
+    assert len(path.t_s) <= 20_001
+    lap = core.trajectory.duration_s / 500
+    assert path.t_s[-1] >= lap  # at least one whole lap is shown
