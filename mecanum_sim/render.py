@@ -72,6 +72,92 @@ def render_frame(
     return frame
 
 
+class FrameRecorder:
+    """Collects frames from a following camera while a simulation runs, then writes a video.
+
+    Call :meth:`capture_due` after every step (cheap when no frame is due) and :meth:`write`
+    at the end. The file type comes from the suffix: ``.mp4`` (needs imageio-ffmpeg) or
+    ``.gif``.
+
+    Args:
+        sim: The simulation to film.
+        path: Output file.
+        fps: Frames per simulated second.
+        width: Frame width, px.
+        height: Frame height, px.
+        distance_m: Camera distance from ``base_link``, m.
+
+    Raises:
+        SimError: imageio missing, a bad suffix, or no OpenGL context.
+    """
+
+    def __init__(
+        self,
+        sim: MecanumSim,
+        path: str | Path,
+        *,
+        fps: float = 25.0,
+        width: int = 320,
+        height: int = 240,
+        distance_m: float = 0.8,
+    ) -> None:
+        try:
+            import imageio.v2 as imageio  # noqa: PLC0415 (optional: the render extra)
+        except ImportError as err:
+            msg = f"writing a video needs imageio (pip install 'mecanum[render]'): {err}"
+            raise SimError(msg) from err
+        self.path = Path(path)
+        if self.path.suffix not in (".gif", ".mp4"):
+            msg = f"video file {self.path} must end in .gif or .mp4"
+            raise SimError(msg)
+        if not fps > 0.0:
+            msg = f"fps must be > 0, got {fps!r}"
+            raise SimError(msg)
+        self._imageio = imageio
+        self.sim = sim
+        self.frame_s = 1.0 / fps
+        self.frames: list[ArrayLike] = []
+        self._next_s = sim.time_s
+        self._renderer = _renderer(sim, width, height)
+        self._camera = _follow_camera(
+            sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0
+        )
+
+    def capture_due(self) -> bool:
+        """Take a frame if one is due at the simulation's current time; True if one was taken."""
+        if self.sim.time_s < self._next_s - self.frame_s:  # the simulation was reset
+            self._next_s = self.sim.time_s
+        if self.sim.time_s + 1e-9 < self._next_s:
+            return False
+        self._renderer.update_scene(self.sim.data, camera=self._camera)
+        self.frames.append(self._renderer.render().copy())
+        self._next_s += self.frame_s
+        return True
+
+    def write(self) -> Path:
+        """Write the frames taken so far and release the renderer.
+
+        Raises:
+            SimError: No frame was taken, or the file cannot be written.
+        """
+        self._renderer.close()
+        if not self.frames:
+            msg = f"no frame to write to {self.path}"
+            raise SimError(msg)
+        # GIF frame durations are in milliseconds for imageio's Pillow plugin.
+        options: dict[str, Any] = (
+            {"fps": 1.0 / self.frame_s}
+            if self.path.suffix == ".mp4"
+            else {"duration": 1000.0 * self.frame_s, "loop": 0}
+        )
+        try:
+            self._imageio.mimwrite(self.path, self.frames, **options)
+        except (OSError, ValueError, RuntimeError) as err:
+            msg = f"cannot write the video {self.path}: {err}"
+            raise SimError(msg) from err
+        return self.path
+
+
 def record_run(
     sim: MecanumSim,
     command: Callable[[float], ArrayLike],
@@ -94,28 +180,9 @@ def record_run(
     Raises:
         SimError: No OpenGL context, imageio missing, or the file cannot be written.
     """
-    try:
-        import imageio.v2 as imageio  # noqa: PLC0415 (optional dependency: the render extra)
-    except ImportError as err:
-        msg = f"writing a video needs imageio (pip install 'mecanum[render]'): {err}"
-        raise SimError(msg) from err
-    out = Path(path)
+    recorder = FrameRecorder(sim, path, fps=fps, width=width, height=height, distance_m=distance_m)
     frame_s = 1.0 / fps
-    frames = max(1, round(seconds / frame_s))
-    camera = _follow_camera(sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0)
-    frames_rgb: list[ArrayLike] = []
-    with _renderer(sim, width, height) as renderer:
-        for _ in range(frames):
-            sim.step(command(sim.time_s), frame_s)
-            renderer.update_scene(sim.data, camera=camera)
-            frames_rgb.append(renderer.render().copy())
-    # GIF frame durations are in milliseconds for imageio's Pillow plugin.
-    options: dict[str, Any] = (
-        {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000.0 * frame_s, "loop": 0}
-    )
-    try:
-        imageio.mimwrite(out, frames_rgb, **options)
-    except (OSError, ValueError, RuntimeError) as err:
-        msg = f"cannot write the video {out}: {err}"
-        raise SimError(msg) from err
-    return out
+    for _ in range(max(1, round(seconds / frame_s))):
+        sim.step(command(sim.time_s), frame_s)
+        recorder.capture_due()
+    return recorder.write()

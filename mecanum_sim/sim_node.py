@@ -26,6 +26,8 @@ from std_srvs.srv import Trigger
 from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_sim.errors import SimError
+from mecanum_sim.render import FrameRecorder
 from mecanum_sim.stepper import SIM_PARAMS, build_stepper, sim_node_config_from_params
 
 
@@ -39,6 +41,12 @@ class MecanumSimNode(Node):
         self._config = c
         self._stepper = build_stepper(c)
         sim = self._stepper.sim
+        self._recorder: FrameRecorder | None = None
+        if c.render_file:
+            width, height = c.render_size
+            self._recorder = FrameRecorder(
+                sim, c.render_file, fps=c.render_fps, width=width, height=height
+            )
         qos = QoSProfile(depth=10)
         # No QoS-event handlers: each is one more waitable the executor polls on every spin,
         # which costs more than the physics at lockstep speed.
@@ -135,6 +143,18 @@ class MecanumSimNode(Node):
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
+        if self._recorder is not None:
+            self._recorder.capture_due()
+
+    def destroy_node(self) -> None:
+        """Write the video, if one is being recorded, then destroy the node."""
+        if self._recorder is not None:
+            try:
+                self.get_logger().info(f"wrote {self._recorder.write()}")
+            except SimError as err:
+                self.get_logger().error(str(err))
+            self._recorder = None
+        super().destroy_node()
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         pose = self._config.initial_pose

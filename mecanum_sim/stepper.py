@@ -41,6 +41,10 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("initial_x", 0.0, "start (and reset) pose x, m", -1e3, 1e3),
     ParamSpec("initial_y", 0.0, "start (and reset) pose y, m", -1e3, 1e3),
     ParamSpec("initial_yaw", 0.0, "start (and reset) heading, rad", -10.0, 10.0),
+    ParamSpec("render_file", "", "write a .gif/.mp4 of the run here on shutdown (empty: off)"),
+    ParamSpec("render_fps", 25.0, "video frames per simulated second", 1.0, 120.0),
+    ParamSpec("render_width", 320, "video width, px", 16, 1280),
+    ParamSpec("render_height", 240, "video height, px", 16, 960),
     ParamSpec("odom_frame_id", "odom", "frame of the ground-truth pose"),
     ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
     ParamSpec("imu_frame_id", "imu_link", "frame of the IMU"),
@@ -61,6 +65,9 @@ class SimNodeConfig:
     lockstep_timeout_s: float
     cmd_timeout_s: float
     initial_pose: Pose2D
+    render_file: str
+    render_fps: float
+    render_size: tuple[int, int]
     odom_frame_id: str
     base_frame_id: str
     imu_frame_id: str
@@ -87,6 +94,9 @@ def sim_node_config_from_params(values: Mapping[str, ParamValue]) -> SimNodeConf
         lockstep_timeout_s=number("lockstep_timeout"),
         cmd_timeout_s=number("cmd_timeout"),
         initial_pose=Pose2D(number("initial_x"), number("initial_y"), number("initial_yaw")),
+        render_file=str(values["render_file"]),
+        render_fps=number("render_fps"),
+        render_size=(int(number("render_width")), int(number("render_height"))),
         odom_frame_id=str(values["odom_frame_id"]),
         base_frame_id=str(values["base_frame_id"]),
         imu_frame_id=str(values["imu_frame_id"]),

@@ -61,3 +61,39 @@ def test_a_run_is_written_as_a_video_with_a_following_camera(
         rows, cols = np.nonzero(orange)
         centres.append((rows.mean(), cols.mean()))
     assert np.hypot(*np.subtract(*centres)) < 0.1 * 96
+
+
+def test_the_node_writes_a_video_of_its_run_on_shutdown(tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    imageio = pytest.importorskip("imageio.v2", reason="the render extra is not installed")
+    from rclpy.parameter import Parameter  # noqa: PLC0415 (ROS only for this one test)
+    from ros_helpers import ros_harness  # noqa: PLC0415
+    from sensor_msgs.msg import JointState  # noqa: PLC0415
+
+    from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415
+
+    target = tmp_path / "node_run.gif"
+    overrides = [
+        Parameter("lockstep", value=True),
+        Parameter("render_file", value=str(target)),
+        Parameter("render_fps", value=20.0),
+        Parameter("render_width", value=64),
+        Parameter("render_height", value=48),
+    ]
+    with ros_harness() as h:
+        h.add(MecanumSimNode(context=h.context, parameter_overrides=overrides))
+        helper = h.node("responder")
+        pub = helper.create_publisher(JointState, "/wheel_commands", 10)
+        states: list[JointState] = []
+
+        def answer(msg: JointState) -> None:
+            states.append(msg)
+            cmd = JointState(name=list(msg.name), velocity=[4.0] * 4)
+            cmd.header.stamp = msg.header.stamp
+            pub.publish(cmd)
+
+        helper.create_subscription(JointState, "/joint_states", answer, 10)
+        assert h.spin_until(lambda: len(states) > 50, timeout_s=20.0)
+    # Leaving the harness destroyed the node, which wrote the video: 0.5 s at 20 frames/s.
+    frames = imageio.mimread(target)
+    assert 10 <= len(frames) <= 12
