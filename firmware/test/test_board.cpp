@@ -136,6 +136,16 @@ TEST(Board, ErrorCodes) {
   EXPECT_TRUE(rig.request(packet(200, 0x02, read_params(0, 200))).data.empty());
 }
 
+TEST(Board, ATruncatedRequestDoesNotBlockTheNextOne) {
+  BoardRig rig;
+  const Bytes ping = packet(200, 0x01);
+  rig.send(Bytes(ping.begin(), ping.end() - 3));  // cut short: no answer
+  EXPECT_TRUE(rig.sink.take().empty());
+  rig.run_ms(60);  // the master times out and retries
+  EXPECT_EQ(rig.request(ping).error, kOk);
+  EXPECT_EQ(rig.read_u32(table::kBadFrameCountAddr), 1u);
+}
+
 TEST(Board, ARejectedWriteChangesNothing) {
   BoardRig rig;
   // cmd_timeout 100, low battery 9000, mask 0, torque 7 (bad): all or nothing.

@@ -169,6 +169,20 @@ TEST(Parser, GivesUpAFrameWhoseBytesStopped) {
   EXPECT_EQ(fed.packets.size(), 1u);
 }
 
+TEST(Parser, AFrameWhoseBytesStoppedIsDroppedWholeWhenTheNextByteComes) {
+  dxl::Parser parser;
+  Bytes stream(kReadId1.begin(), kReadId1.begin() + 7);  // a header ...
+  stream[5] = 12;  // ... whose LEN (12) swallows the whole ping that follows, and waits for more
+  stream.insert(stream.end(), kPingId1.begin(), kPingId1.end());
+  EXPECT_TRUE(feed(parser, stream, 100).packets.empty());
+  // The next request comes after a pause: the old frame (and the stale ping in it) is gone.
+  Fed fed = feed(parser, kReadId1, 100 + dxl::Parser::kFrameTimeoutMs);
+  ASSERT_EQ(fed.packets.size(), 1u);
+  EXPECT_EQ(fed.packets[0].instruction, 0x02);
+  EXPECT_EQ(fed.stale, 0);
+  EXPECT_EQ(parser.bad_frame_count(), 1u);
+}
+
 TEST(Parser, ParsesBackToBackPacketsInOneBurst) {
   dxl::Parser parser;
   Bytes stream;

@@ -272,6 +272,7 @@ void Board::update(uint32_t now_ms, const Sensors& sensors) {
     last_cycle_ms_ = now_ms;
     run_cycle(now_ms);
   }
+  parser_.expire(now_ms);  // a frame whose bytes stopped counts now, not at the next byte
   refresh_registers(now_ms);
 }
 

@@ -92,7 +92,16 @@ size_t build_status(uint8_t id, Error error, const uint8_t* data, size_t size, u
                       capacity);
 }
 
+void Parser::expire(uint32_t now_ms) {
+  if (size_ == 0 || now_ms - last_byte_ms_ < kFrameTimeoutMs) return;
+  // Everything buffered is older than a frame time-out: a frame whose bytes stopped (a lone
+  // partial header is just noise). Any packet inside would be stale: drop it all.
+  if (size_ >= sizeof(kHeader)) ++bad_frames_;
+  size_ = 0;
+}
+
 void Parser::push(uint8_t byte, uint32_t now_ms) {
+  expire(now_ms);
   if (size_ == sizeof(buf_)) drop_front(1);
   buf_[size_++] = byte;
   last_byte_ms_ = now_ms;
@@ -117,6 +126,7 @@ size_t Parser::find_header(size_t from) const {
 }
 
 Parser::Result Parser::poll(uint32_t now_ms, Packet* out) {
+  expire(now_ms);
   for (;;) {
     drop_front(find_header(0));
     if (size_ == 0) return Result::kNone;
@@ -127,13 +137,7 @@ Parser::Result Parser::poll(uint32_t now_ms, Packet* out) {
       drop_front(1);
       continue;
     }
-    if (!complete_header || size_ < kHeaderSize + length) {
-      if (now_ms - last_byte_ms_ < kFrameTimeoutMs) return Result::kNone;
-      // Bytes stopped in the middle of a frame: give it up (a lone partial header is just noise).
-      if (size_ >= sizeof(kHeader)) ++bad_frames_;
-      drop_front(1);
-      continue;
-    }
+    if (!complete_header || size_ < kHeaderSize + length) return Result::kNone;
     const size_t crc_at = kHeaderSize + length - 2;
     if (crc16(0, buf_, crc_at) != get_u16(buf_ + crc_at)) {
       ++bad_frames_;
@@ -157,6 +161,7 @@ Parser::Result Parser::poll(uint32_t now_ms, Packet* out) {
       }
     }
     out->param_count = static_cast<uint16_t>(n);
+    // Fresh: completed by the newest byte (expire() has removed anything older).
     const bool fresh = kHeaderSize + length == size_;
     drop_front(kHeaderSize + length);
     return fresh ? Result::kPacket : Result::kStale;

@@ -69,10 +69,11 @@ struct Packet {
 
 // Streaming parser. Feed bytes with push(), then call poll() until it returns kNone.
 //
-// Resynchronisation: a frame that fails (impossible length, bad CRC, or bytes stopped arriving in
-// the middle of a frame for longer than the frame time-out) is counted in bad_frame_count(), and
-// the search for the next header restarts one byte after the failed header, so a good packet that
-// a truncated one swallowed is still found. Bytes outside any frame are skipped silently.
+// Resynchronisation: a frame that fails (impossible length or bad CRC) is counted in
+// bad_frame_count(), and the search for the next header restarts one byte after the failed
+// header, so a good packet that a truncated one swallowed is still found. A partial frame whose
+// bytes stopped for kFrameTimeoutMs is counted and dropped whole. Bytes outside any frame are
+// skipped silently.
 // Polled after every byte (as the board does), a packet is kPacket exactly when its last byte is
 // the newest one; one found later, inside the remains of a failed frame, is kStale: answering it
 // late would hand its master's next request the wrong status packet.
@@ -89,11 +90,13 @@ class Parser {
   // Time without a byte after which a partial frame is given up, ms.
   static constexpr uint32_t kFrameTimeoutMs = 50;
 
-  // Appends one byte received at now_ms. If the buffer is full (cannot happen with a bounded
-  // LEN, kept as a guard) the oldest byte is dropped.
+  // Appends one byte received at now_ms (after expire(now_ms)). If the buffer is full (cannot
+  // happen with a bounded LEN, kept as a guard) the oldest byte is dropped.
   void push(uint8_t byte, uint32_t now_ms);
-  // Extracts the next complete packet, if any. now_ms drives the frame time-out.
+  // Extracts the next complete packet, if any (after expire(now_ms)).
   Result poll(uint32_t now_ms, Packet* out);
+  // Gives up a partial frame whose last byte is kFrameTimeoutMs old or older (counted as bad).
+  void expire(uint32_t now_ms);
 
   uint32_t bad_frame_count() const { return bad_frames_; }
   size_t buffered() const { return size_; }
