@@ -611,8 +611,8 @@ def format_table(
         rows.append(_row(run, len(r.t_s), r.sim_duration_s, r.errors))
         if per_lap and len(r.laps) > 1:
             for lap in r.laps:
-                name = (f"  lap {lap.lap}", "", "")
-                rows.append(_row(name, lap.samples, lap.end_s - lap.start_s, lap.errors))
+                lap_run = (f"  lap {lap.lap}", "", "")
+                rows.append(_row(lap_run, lap.samples, lap.end_s - lap.start_s, lap.errors))
     if thesis:
         for name, (mean_cm, max_cm) in THESIS_ERRORS_CM.items():
             mean, mx = mean_cm / 100.0, max_cm / 100.0
