@@ -159,9 +159,11 @@ def _configure_rollers(spec: mujoco.MjSpec, config: RobotConfig) -> int:
             geom.friction = [sim.friction, 0.005, 0.0001]
             geom.rgba = [0.95, 0.55, 0.10, 1.0]
             roller_geoms += 1
-        elif geom.parent is not spec.worldbody:
+        elif geom.name != "floor":
+            # Plates and hubs: seen in renders, never in contact (the rollers carry the robot).
             geom.contype, geom.conaffinity = 0, 0
-            geom.rgba = [0.8, 0.8, 0.78, 1.0]
+            is_hub = geom.type == mujoco.mjtGeom.mjGEOM_CYLINDER
+            geom.rgba = [0.15, 0.15, 0.17, 1.0] if is_hub else [0.85, 0.85, 0.82, 1.0]
     for joint in spec.joints:
         if joint.name.startswith(ROLLER_PREFIX):
             joint.armature = sim.roller_armature_kg_m2

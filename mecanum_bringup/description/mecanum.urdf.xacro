@@ -128,6 +128,10 @@
         <geometry><cylinder radius="${hub_radius}" length="${hub_width}"/></geometry>
         <material name="hub"/>
       </visual>
+      <collision>
+        <origin rpy="${pi / 2.0} 0 0"/>
+        <geometry><cylinder radius="${hub_radius}" length="${hub_width}"/></geometry>
+      </collision>
     </link>
     <joint name="wheel_${wheel}_joint" type="continuous">
       <parent link="base_link"/>
