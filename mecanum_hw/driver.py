@@ -14,12 +14,19 @@ import contextlib
 import enum
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_hw import control_table as ct
+from mecanum_hw.diagnostics import (
+    DiagnosticItem,
+    Level,
+    board_items,
+    link_item,
+    status_changes,
+)
 from mecanum_hw.errors import DeviceError, HwError, LinkError, PortLostError
 from mecanum_hw.opencr import LinkStats, OpenCR, SerialPort, open_serial
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT, XL430_MAX_WHEEL_SPEED_RAD_S
@@ -119,15 +126,6 @@ def hw_config_from_params(values: Mapping[str, ParamValue]) -> HwConfig:
     )
 
 
-class Level(enum.IntEnum):
-    """Severity, numbered as in diagnostic_msgs/DiagnosticStatus (OK, WARN, ERROR, STALE)."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
-    STALE = 3
-
-
 @dataclass(frozen=True)
 class DriverEvent:
     """Something to log once: a change of the link or of the board's status."""
@@ -151,16 +149,6 @@ class StepResult:
     goals_rad_s: FloatArray | None
     command_stale: bool
     events: tuple[DriverEvent, ...] = ()
-
-
-@dataclass(frozen=True)
-class DiagnosticItem:
-    """One diagnostic status, free of message types: name, level, message, key/value pairs."""
-
-    name: str
-    level: Level
-    message: str
-    values: tuple[tuple[str, str], ...] = ()
 
 
 class CommandVerdict(enum.Enum):
@@ -407,29 +395,8 @@ class HwDriver:
         self._outage_reported = True  # the failed reconnects that follow stay quiet
 
     def _report_status_change(self, state: ct.BoardState, events: list[DriverEvent]) -> None:
-        previous = self._last_status
-        self._last_status = state.status
-        if previous == state.status:
-            return
-        changed = state.status if previous is None else state.status ^ previous
-        for flag in ct.BoardStatus:
-            if not flag & changed:
-                continue
-            on = bool(state.status & flag)
-            if flag is ct.BoardStatus.TORQUE_ENABLED:
-                level = Level.OK
-            elif flag is ct.BoardStatus.CMD_TIMEOUT:
-                level = Level.WARN if on else Level.OK
-            else:
-                level = Level.ERROR if on else Level.OK
-            # On connecting, the board has usually timed out waiting for us: not news.
-            quiet_at_start = level is not Level.ERROR and flag is not ct.BoardStatus.TORQUE_ENABLED
-            if previous is None and quiet_at_start:
-                continue
-            text = _STATUS_TEXT[flag][0 if on else 1]
-            if flag is ct.BoardStatus.LOW_BATTERY:
-                text += f" ({state.battery_v:.2f} V)"
-            events.append(DriverEvent(level, f"board: {text}"))
+        previous, self._last_status = self._last_status, state.status
+        events.extend(DriverEvent(level, text) for level, text in status_changes(previous, state))
 
     # -- torque and shutdown -----------------------------------------------------------------
 
@@ -459,100 +426,14 @@ class HwDriver:
     def diagnostics(self) -> list[DiagnosticItem]:
         """The link, the board status bits and each wheel's servo error, for ``/diagnostics``."""
         k = self.counters
-        link = k.link
-        values = (
-            ("port", self.config.port),
-            ("connected", str(self.connected)),
-            ("cycles", str(k.cycles)),
-            ("failed_cycles", str(k.failed_cycles)),
-            ("stale_command_cycles", str(k.stale_cycles)),
-            ("connects", str(k.connects)),
-            ("failed_connects", str(k.failed_connects)),
-            ("requests", str(link.requests)),
-            ("timeouts", str(link.timeouts)),
-            ("retries", str(link.retries)),
-            ("bad_frames", str(link.bad_frames)),
-            ("device_errors", str(link.device_errors)),
-            ("bytes_sent", str(link.bytes_sent)),
-            ("bytes_received", str(link.bytes_received)),
-        )
-        if self.connected:
-            link_item = DiagnosticItem("mecanum_hw: link", Level.OK, "connected", values)
-        else:
-            link_item = DiagnosticItem(
-                "mecanum_hw: link", Level.ERROR, f"not connected: {self.last_problem}", values
-            )
-        items = [link_item]
-        state = self.last_state
-        if state is None:
-            items.append(DiagnosticItem("mecanum_hw: board", Level.STALE, "no state"))
-            return items
-        problems = [_STATUS_TEXT[f][0] for f in ct.BoardStatus if f & state.status and f in _BAD]
-        if not state.status & ct.BoardStatus.TORQUE_ENABLED:
-            problems.append("torque off")
-        level = Level.OK
-        if problems:
-            level = Level.WARN
-        if state.status & (_BAD & ~ct.BoardStatus.CMD_TIMEOUT):
-            level = Level.ERROR
-        board_values = (
-            ("board_status", f"0x{int(state.status):04X}"),
-            ("battery_v", f"{state.battery_v:.3f}"),
-            ("millis", str(state.millis_ms)),
-            ("heartbeat_echo", str(state.heartbeat_echo)),
-            ("board_bad_frames", str(state.bad_frame_count)),
-            ("board_timeouts", str(state.timeout_count)),
-        )
-        items.append(
-            DiagnosticItem("mecanum_hw: board", level, "; ".join(problems) or "ok", board_values)
-        )
-        for name, error in zip(self.config.joint_names, state.hw_error_status, strict=True):
-            text = servo_error_text(error)
-            items.append(
-                DiagnosticItem(
-                    f"mecanum_hw: servo {name}",
-                    Level.ERROR if error else Level.OK,
-                    text,
-                    (("hardware_error_status", f"0x{error:02X}"),),
-                )
-            )
-        return items
-
-
-_STATUS_TEXT = {
-    ct.BoardStatus.TORQUE_ENABLED: ("torque on", "torque off"),
-    ct.BoardStatus.CMD_TIMEOUT: (
-        "command time-out: wheels stopped",
-        "commands flowing again",
-    ),
-    ct.BoardStatus.LOW_BATTERY: ("low battery: wheels stopped, torque off", "battery ok"),
-    ct.BoardStatus.SERVO_HW_ERROR: ("servo hardware error", "servo hardware error cleared"),
-    ct.BoardStatus.SERVO_COMM_ERROR: ("servo bus communication error", "servo bus ok"),
-    ct.BoardStatus.IMU_ERROR: ("IMU error", "IMU ok"),
-}
-_BAD = (
-    ct.BoardStatus.CMD_TIMEOUT
-    | ct.BoardStatus.LOW_BATTERY
-    | ct.BoardStatus.SERVO_HW_ERROR
-    | ct.BoardStatus.SERVO_COMM_ERROR
-    | ct.BoardStatus.IMU_ERROR
-)
-
-_SERVO_ERROR_BITS = (
-    (0x01, "input voltage error"),
-    (0x04, "overheating"),
-    (0x08, "motor encoder error"),
-    (0x10, "electrical shock"),
-    (0x20, "overload"),
-)
-
-
-def servo_error_text(error: int) -> str:
-    """Words for an XL430 Hardware Error Status byte (register 70)."""
-    if not error:
-        return "ok"
-    words = [text for bit, text in _SERVO_ERROR_BITS if error & bit]
-    unknown = error & ~sum(bit for bit, _ in _SERVO_ERROR_BITS)
-    if unknown:
-        words.append(f"unknown bits 0x{unknown:02X}")
-    return ", ".join(words)
+        counts = {
+            "cycles": k.cycles,
+            "failed_cycles": k.failed_cycles,
+            "stale_command_cycles": k.stale_cycles,
+            "connects": k.connects,
+            "failed_connects": k.failed_connects,
+            **asdict(k.link),
+        }
+        problem = None if self.connected else self.last_problem
+        items = [link_item(self.config.port, problem, counts)]
+        return items + board_items(self.last_state, self.config.joint_names)

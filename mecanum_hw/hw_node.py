@@ -19,7 +19,8 @@ from std_srvs.srv import SetBool
 
 from mecanum_hw import control_table as ct
 from mecanum_hw import driver as hw
-from mecanum_hw.driver import CommandVerdict, HwDriver, Level
+from mecanum_hw.diagnostics import Level
+from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
 from mecanum_kinematics.ros_convert import stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node

@@ -13,16 +13,15 @@ from hw_fake_opencr import FakeOpenCR
 from hw_virtual_opencr import symlink_to
 
 from mecanum_hw import control_table as ct
+from mecanum_hw.diagnostics import Level, servo_error_text
 from mecanum_hw.driver import (
     HW_PARAMS,
     CommandVerdict,
     HwConfig,
     HwDriver,
-    Level,
     command_from_joint_state,
     hw_config_from_params,
     limit_wheel_speeds,
-    servo_error_text,
 )
 from mecanum_hw.errors import HwError
 from mecanum_kinematics.params import validate_all
