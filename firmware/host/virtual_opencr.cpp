@@ -53,7 +53,8 @@ constexpr char kUsage[] =
     "  --link PATH                also make PATH a symlink to the pty (re-pointed on re-plug)\n"
     "  --drop-rate F              drop this fraction of bytes, both directions (default 0)\n"
     "  --corrupt-rate F           flip one bit in this fraction of bytes, both directions (default 0)\n"
-    "  --stop-answering-after S   stop answering S seconds after start (the board keeps running)\n"
+    "  --stop-answering-after S   the link goes dead S seconds after start: requests are ignored\n"
+    "                             and not answered (the board keeps running)\n"
     "  --battery-mv N             battery voltage, mV (default 11100)\n"
     "  --battery-drain-mv-s X     battery drain, mV per second (default 0)\n"
     "  --gyro-noise F             gyro noise, standard deviation, rad/s (default 0)\n"
@@ -361,8 +362,10 @@ int main(int argc, char** argv) {
       const ssize_t n = ::read(pty.master(), buf, sizeof(buf));
       if (n > 0) {
         rx_bytes += static_cast<unsigned long>(n);
+        // Silence is a dead link: the board neither hears nor answers (it keeps running, so
+        // its command time-out stops the wheels).
         const size_t kept = faults.apply(buf, static_cast<size_t>(n));
-        board.receive(buf, kept, now);
+        if (!sink.silent) board.receive(buf, kept, now);
       }
     }
     bus.advance_to(now);

@@ -236,15 +236,23 @@ def test_low_battery_option_trips_the_board(tmp_path: Path) -> None:
         b.close()
 
 
-def test_stop_answering_and_sigusr1_toggle() -> None:
-    b = Board("--stop-answering-after", "0.5")
+def test_stop_answering_is_a_dead_link_and_sigusr1_revives_it() -> None:
+    b = Board("--stop-answering-after", "0.6")
     try:
-        assert b.ping()[1] == sdk.COMM_SUCCESS
-        time.sleep(0.6)
+        b.drive(0.4, (2000, 2000, 2000, 2000))
+        time.sleep(0.3)
         assert b.ping()[1] != sdk.COMM_SUCCESS
+        # Goals sent into the dead link do not reach the board: its time-out stops the wheels.
+        for beat in range(40):
+            b.write(GOAL_ADDR, struct.pack("<I4i", beat, 2000, 2000, 2000, 2000))
+        time.sleep(0.6)
         b.process.send_signal(signal.SIGUSR1)
         time.sleep(0.1)
         assert b.ping()[1] == sdk.COMM_SUCCESS
+        state = b.poll()
+        assert state["status"] & STATUS_TIMEOUT
+        assert state["timeouts"] == 1
+        assert all(abs(v) < 30 for v in state["velocity"])
     finally:
         b.close()
 
