@@ -22,9 +22,10 @@ if TYPE_CHECKING:
     from mecanum_sim.core import MecanumSim
 
 
-def _follow_camera(
+def follow_camera(
     sim: MecanumSim, *, distance_m: float, azimuth_deg: float, elevation_deg: float
 ) -> mujoco.MjvCamera:
+    """A camera that tracks ``base_link`` from a fixed distance and direction (degrees)."""
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     camera.trackbodyid = sim.index.base_body
@@ -34,7 +35,8 @@ def _follow_camera(
     return camera
 
 
-def _renderer(sim: MecanumSim, width: int, height: int) -> mujoco.Renderer:
+def offscreen_renderer(sim: MecanumSim, width: int, height: int) -> mujoco.Renderer:
+    """An offscreen renderer for the sim's model, or a :class:`SimError` saying how to get GL."""
     try:
         return mujoco.Renderer(sim.model, height=height, width=width)
     except Exception as err:  # MuJoCo raises several types when no GL context can be made
@@ -44,6 +46,11 @@ def _renderer(sim: MecanumSim, width: int, height: int) -> mujoco.Renderer:
             "on a machine without a display set MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa"
         )
         raise SimError(msg) from err
+
+
+# The names other modules used before these were public.
+_follow_camera = follow_camera
+_renderer = offscreen_renderer
 
 
 def render_frame(
@@ -63,8 +70,8 @@ def render_frame(
     Raises:
         SimError: No OpenGL context can be created.
     """
-    with _renderer(sim, width, height) as renderer:
-        camera = _follow_camera(
+    with offscreen_renderer(sim, width, height) as renderer:
+        camera = follow_camera(
             sim, distance_m=distance_m, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg
         )
         renderer.update_scene(sim.data, camera=camera)
@@ -118,8 +125,8 @@ class FrameRecorder:
         self.frame_s = 1.0 / fps
         self.frames: list[ArrayLike] = []
         self._next_s = sim.time_s
-        self._renderer = _renderer(sim, width, height)
-        self._camera = _follow_camera(
+        self._renderer = offscreen_renderer(sim, width, height)
+        self._camera = follow_camera(
             sim, distance_m=distance_m, azimuth_deg=135.0, elevation_deg=-30.0
         )
 
