@@ -190,16 +190,14 @@ def run_graph(
         bar = progress(tracker.core.trajectory.duration_s) if progress is not None else None
         outcome = _follow(spec, executor, tracker, recorder, progress=bar, stop=stop)
         # Stop the robot: a zero command through the drive, whatever the tracker last said.
+        # Nodes are only destroyed once nothing spins any more: the executor may still hold
+        # events for a node it no longer serves.
         executor.remove_node(tracker)
+        _spin_for(executor, 0.05)
         zero = TwistStamped()
         zero.header.stamp = stopper.get_clock().now().to_msg()
         zero_pub.publish(zero)
         _spin_for(executor, 0.1)
-        for node in nodes[::-1]:
-            if node is not recorder_node and node is not tracker:
-                executor.remove_node(node)
-                node.destroy_node()
-        tracker.destroy_node()
         _drain(executor, recorder)
         recorded = recorder.stop()
         return GraphOutcome(
@@ -213,7 +211,7 @@ def run_graph(
     finally:
         executor.shutdown()
         for node in nodes:
-            with contextlib.suppress(Exception):  # most were destroyed above already
+            with contextlib.suppress(Exception):  # a node that failed half-way through its init
                 node.destroy_node()
         try_shutdown(context=context)
 
@@ -280,9 +278,14 @@ def _spin_for(executor: Executor, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.01)
 
 
-def _drain(executor: Executor, recorder: BagRecorder, *, quiet_s: float = 0.3) -> None:
-    """Spin until no message has reached the recorder for ``quiet_s`` (at most 5 s)."""
-    deadline = time.monotonic() + 5.0
+def _drain(
+    executor: Executor, recorder: BagRecorder, *, quiet_s: float = 0.3, max_s: float = 2.0
+) -> None:
+    """Spin until no message has reached the recorder for ``quiet_s`` (at most ``max_s``).
+
+    A hardware driver never goes quiet (it polls the board on): ``max_s`` bounds the wait.
+    """
+    deadline = time.monotonic() + max_s
     last = sum(recorder.counts().values())
     quiet_since = time.monotonic()
     while time.monotonic() < deadline:
