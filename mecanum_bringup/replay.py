@@ -69,7 +69,7 @@ def render_bag(
     import mujoco  # noqa: PLC0415 (heavy; rendering is optional)
 
     from mecanum_sim import MecanumSim  # noqa: PLC0415
-    from mecanum_sim.render import _follow_camera, _renderer  # noqa: PLC0415
+    from mecanum_sim.render import follow_camera, offscreen_renderer  # noqa: PLC0415
 
     try:
         import imageio.v2 as imageio  # noqa: PLC0415 (the render extra)
@@ -88,12 +88,12 @@ def render_bag(
     yaw = np.unwrap(odom.yaw_rad)
     frame_times = np.arange(t[0], t[-1], 1.0 / fps)
     sim = MecanumSim.from_config(config_path)
-    camera = _follow_camera(sim, distance_m=0.9, azimuth_deg=135.0, elevation_deg=-35.0)
+    camera = follow_camera(sim, distance_m=0.9, azimuth_deg=135.0, elevation_deg=-35.0)
     frames = []
     progress = ProgressBar(
         stream, float(frame_times[-1] - frame_times[0]) if len(frame_times) else 0.0
     )
-    with _renderer(sim, width, height) as renderer:
+    with offscreen_renderer(sim, width, height) as renderer:
         for ft in frame_times:
             x = float(np.interp(ft, t, odom.position[:, 0]))
             y = float(np.interp(ft, t, odom.position[:, 1]))
