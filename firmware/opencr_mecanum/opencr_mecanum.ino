@@ -17,7 +17,7 @@ namespace {
 
 constexpr uint32_t kServoBaud = 1000000;
 constexpr uint32_t kServoTimeoutMs = 3;          // per servo transaction
-constexpr uint32_t kSyncReadTimeoutMs = 5;       // all four answers, well inside the 10 ms cycle
+constexpr uint32_t kSyncReadTimeoutMs = 3;       // four answers take < 1 ms at 1 Mbps
 constexpr uint32_t kBatteryPeriodMs = 100;       // battery ADC at 10 Hz
 constexpr float kGyroFactor = 0.0010642f;        // rad/s per LSB (+-2000 deg/s), as TurtleBot3
 constexpr float kAccelFactor = 0.000598550415f;  // m/s^2 per LSB (+-2 g), as TurtleBot3

@@ -298,6 +298,33 @@ TEST(Board, ASilentServoIsACommError) {
   EXPECT_EQ(rig.status() & table::kStatusServoCommError, 0);
 }
 
+TEST(Board, TorqueComesOnWhenTheServosAppearAfterPowerUp) {
+  sim::SimXl430Bus bus;
+  testing::CaptureSink sink;
+  Board board(bus, sink);
+  Sensors sensors;
+  sensors.battery_mv = 11100;
+  for (int i = 0; i < 4; ++i) bus.set_responding(i, false);  // no 12 V on the servos yet
+  uint32_t now = 1;
+  bus.advance_to(now);
+  board.begin(now);
+  const auto run = [&](uint32_t ms) {
+    for (uint32_t t = 0; t < ms; ++t) {
+      bus.advance_to(++now);
+      board.update(now, sensors);
+    }
+  };
+  run(500);
+  EXPECT_EQ(board.board_status() & table::kStatusTorqueEnabled, 0);
+  EXPECT_NE(board.board_status() & table::kStatusServoCommError, 0);
+  for (int i = 0; i < 4; ++i) bus.set_responding(i, true);
+  run(1100);  // the next attempt, at most a second later
+  EXPECT_EQ(board.board_status() & (table::kStatusTorqueEnabled | table::kStatusServoCommError),
+            table::kStatusTorqueEnabled);
+  EXPECT_EQ(bus.reg8(3, xl430::kOperatingMode), 1);
+  EXPECT_EQ(bus.reg8(3, xl430::kTorqueEnable), 1);
+}
+
 TEST(Board, ImuFailureIsReported) {
   BoardRig rig;
   rig.sensors.imu_ok = false;

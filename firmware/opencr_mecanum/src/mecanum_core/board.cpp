@@ -37,6 +37,7 @@ void Board::begin(uint32_t now_ms) {
   // Torque on at power-up, holding zero velocity; the first cycles retry until the servos answer.
   mem_[table::kTorqueEnableAddr] = 1;
   enable_pending_ = true;
+  next_enable_try_ms_ = now_ms;
   last_goal_ms_ = now_ms;
   last_update_ms_ = now_ms;
   refresh_registers(now_ms);
@@ -206,6 +207,7 @@ dxl::Error Board::write_table(uint16_t addr, const uint8_t* data, uint16_t size,
       low_battery_ = false;
       hw_error_ = false;
       enable_pending_ = true;
+      next_enable_try_ms_ = now_ms;
       zero_goals();
     } else if (!enable_request) {
       enable_pending_ = false;
@@ -284,7 +286,7 @@ void Board::run_cycle(uint32_t now_ms) {
     torque_on_ = false;
   }
   // Torque on, on request: reboot servos with a hardware error, wait, re-configure, enable.
-  if (enable_pending_ && !rebooting_) {
+  if (enable_pending_ && !rebooting_ && static_cast<int32_t>(now_ms - next_enable_try_ms_) >= 0) {
     bool any_error = false;
     for (int i = 0; i < kWheelCount; ++i) {
       if (wheels_.hardware_error(i) != 0) {
@@ -299,6 +301,8 @@ void Board::run_cycle(uint32_t now_ms) {
     } else if (wheels_.configure() && wheels_.set_torque(true)) {
       torque_on_ = true;
       enable_pending_ = false;
+    } else {
+      next_enable_try_ms_ = now_ms + kEnableRetryMs;
     }
   } else if (rebooting_ && static_cast<int32_t>(now_ms - reboot_done_ms_) >= 0) {
     rebooting_ = false;  // configure and enable on the next cycle

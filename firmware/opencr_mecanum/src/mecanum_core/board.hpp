@@ -39,6 +39,9 @@ class Board {
   static constexpr uint32_t kLowBatteryHoldMs = 2000;      // below the threshold this long
   static constexpr uint32_t kBatteryFilterTauMs = 500;     // first-order filter of the battery
   static constexpr uint32_t kRebootWaitMs = 500;           // after a servo REBOOT
+  // Between attempts to set up and enable servos that do not answer (e.g. no 12 V yet): each
+  // attempt blocks the loop for the servo time-outs.
+  static constexpr uint32_t kEnableRetryMs = 1000;
 
   Board(ServoBus& bus, ByteSink& out);
 
@@ -89,6 +92,7 @@ class Board {
 
   // Torque: what was asked (register 13) and what the servos were last told.
   bool enable_pending_ = false;
+  uint32_t next_enable_try_ms_ = 0;
   bool rebooting_ = false;
   uint32_t reboot_done_ms_ = 0;
   bool torque_on_ = false;

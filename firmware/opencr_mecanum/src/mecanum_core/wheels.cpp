@@ -25,14 +25,15 @@ bool Wheels::configure() {
   dxl::put_u32(limit, static_cast<uint32_t>(units::kVelocityLimitUnits));
   const uint8_t watchdog_off = 0;
   const uint8_t watchdog = xl430::kBusWatchdogSetting;
-  for (int i = 0; i < kWheelCount; ++i) {
+  // Stops at the first failure: a missing servo costs one time-out, not ten.
+  for (int i = 0; ok && i < kWheelCount; ++i) {
     const uint8_t id = ids_[i];
-    ok = write_if_different(id, xl430::kReturnDelayTime, &return_delay, 1) && ok;
-    ok = write_if_different(id, xl430::kOperatingMode, &mode, 1) && ok;
-    ok = write_if_different(id, xl430::kVelocityLimit, limit, 4) && ok;
-    // A fired watchdog (-1) blocks goal writes until it is cleared to 0.
-    ok = bus_.write(id, xl430::kBusWatchdog, &watchdog_off, 1) && ok;
-    ok = bus_.write(id, xl430::kBusWatchdog, &watchdog, 1) && ok;
+    ok = write_if_different(id, xl430::kReturnDelayTime, &return_delay, 1) &&
+         write_if_different(id, xl430::kOperatingMode, &mode, 1) &&
+         write_if_different(id, xl430::kVelocityLimit, limit, 4) &&
+         // A fired watchdog (-1) blocks goal writes until it is cleared to 0.
+         bus_.write(id, xl430::kBusWatchdog, &watchdog_off, 1) &&
+         bus_.write(id, xl430::kBusWatchdog, &watchdog, 1);
   }
   return ok;
 }

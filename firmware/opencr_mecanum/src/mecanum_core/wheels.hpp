@@ -16,7 +16,8 @@ class Wheels {
 
   // Torque off, then the EEPROM items (Return Delay 0, Operating Mode 1 = velocity, Velocity
   // Limit 265; each written only if it differs, to spare the EEPROM) and the Bus Watchdog
-  // (cleared, then 10 x 20 ms). True if every servo accepted every item.
+  // (cleared, then 10 x 20 ms). True if every servo accepted every item; stops at the first
+  // failure.
   bool configure();
   // One SYNC WRITE of Torque Enable to all four servos.
   bool set_torque(bool on);
