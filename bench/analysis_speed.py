@@ -4,7 +4,8 @@ Generates a rosbag2 (MCAP) bag of a robot circling for ``--minutes`` at ``--rate
 pose on ``/trajectory/reference`` and a noisy actual pose on ``/ground_truth/odom`` with exactly
 the same header stamps (so evo's nearest-stamp association and our interpolation compare the same
 pairs), plus a 1 Hz ``/trajectory/status``. The messages are serialized once by rosbags and the
-numbers patched into copies (:func:`mecanum_bringup.bagio.encode_odometry`).
+numbers patched into copies (:func:`mecanum_bringup.bagio.encode_odometry`), and written with the
+recorder's writer (:class:`mecanum_bringup.recorder.BagSink`), whose cost per message is printed.
 
 Then, in one run, it times:
 
@@ -31,19 +32,23 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
 
 from mecanum_bringup import bagio
 from mecanum_bringup.analyze import analyze_bag
+from mecanum_bringup.recorder import BagSink, Storage
 
 RADIUS_M = 1.0
 LAP_S = 20.0
 NOISE_M = 0.005
 
 
-def generate_bag(path: Path, *, minutes: float, rate_hz: float, seed: int = 1) -> int:
-    """Write the benchmark bag; returns the number of odometry messages per topic."""
-    n = int(round(minutes * 60.0 * rate_hz))
+def generate_bag(path: Path, *, minutes: float, rate_hz: float, seed: int = 1) -> tuple[int, float]:
+    """Write the benchmark bag.
+
+    Returns:
+        Odometry messages per topic, and the recorder writer's cost per message, s.
+    """
+    n = round(minutes * 60.0 * rate_hz)
     t_rel = np.arange(n) / rate_hz
     start_ns = 1_700_000_000 * 1_000_000_000
     stamp_ns = start_ns + np.round(t_rel * 1e9).astype(np.int64)
@@ -76,36 +81,42 @@ def generate_bag(path: Path, *, minutes: float, rate_hz: float, seed: int = 1) -
     )
     store = bagio.typestore()
     string_type = store.types["std_msgs/msg/String"]
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        ref_conn = writer.add_connection(
-            "/trajectory/reference", bagio.ODOMETRY_TYPE, typestore=store
-        )
-        act_conn = writer.add_connection("/ground_truth/odom", bagio.ODOMETRY_TYPE, typestore=store)
-        status_conn = writer.add_connection(
-            "/trajectory/status", "std_msgs/msg/String", typestore=store
-        )
-        per_status = max(1, int(rate_hz))
-        laps = int(np.ceil(t_rel[-1] / LAP_S)) if n else 1
-        for i in range(n):
-            t = int(stamp_ns[i])
-            writer.write(ref_conn, t, reference[i].tobytes())
-            writer.write(act_conn, t, actual[i].tobytes())
-            if i % per_status == 0:
-                status = {
-                    "state": "running",
-                    "t_s": float(t_rel[i]),
-                    "progress": float(t_rel[i] / max(t_rel[-1], 1e-9)),
-                    "lap": int(t_rel[i] // LAP_S) + 1,
-                    "laps": laps,
-                    "lap_duration_s": LAP_S,
-                    "trajectory": "circle",
-                    "heading": "tangent",
-                }
-                data = store.serialize_cdr(
-                    string_type(data=json.dumps(status)), "std_msgs/msg/String"
-                )
-                writer.write(status_conn, t, bytes(data))
-    return n
+    per_status = max(1, int(rate_hz))
+    laps = int(np.ceil(t_rel[-1] / LAP_S)) if n else 1
+    statuses = []
+    for i in range(0, n, per_status):
+        status = {
+            "state": "running",
+            "t_s": float(t_rel[i]),
+            "progress": float(t_rel[i] / max(t_rel[-1], 1e-9)),
+            "lap": int(t_rel[i] // LAP_S) + 1,
+            "laps": laps,
+            "lap_duration_s": LAP_S,
+            "trajectory": "circle",
+            "heading": "tangent",
+        }
+        data = store.serialize_cdr(string_type(data=json.dumps(status)), "std_msgs/msg/String")
+        statuses.append(bytes(data))
+    ref_rows = [row.tobytes() for row in reference]
+    act_rows = [row.tobytes() for row in actual]
+    # Written through the recorder's own writer: the loop times its cost per message.
+    sink = BagSink(path, storage=Storage.MCAP)
+    for topic, msgtype in (
+        ("/trajectory/reference", bagio.ODOMETRY_TYPE),
+        ("/ground_truth/odom", bagio.ODOMETRY_TYPE),
+        ("/trajectory/status", "std_msgs/msg/String"),
+    ):
+        sink.add_topic(topic, msgtype)
+    start = time.perf_counter()
+    for i in range(n):
+        t = int(stamp_ns[i])
+        sink.write("/trajectory/reference", t, ref_rows[i])
+        sink.write("/ground_truth/odom", t, act_rows[i])
+        if i % per_status == 0:
+            sink.write("/trajectory/status", t, statuses[i // per_status])
+    counts = sink.close()
+    write_s = time.perf_counter() - start
+    return n, write_s / max(1, sum(counts.values()))
 
 
 def time_decode_evo(bag: Path) -> tuple[float, int]:
@@ -146,7 +157,7 @@ def run_evo_cli(bag: Path, work: Path) -> tuple[float, dict[str, float]]:
         str(results),
     ]
     start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=False, timeout=1800)  # noqa: S603
+    done = subprocess.run(command, capture_output=True, text=True, check=False, timeout=1800)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         sys.exit(f"evo_ape failed ({done.returncode}): {done.stderr.strip()[-400:]}")
@@ -168,7 +179,7 @@ def run_our_cli(bag: Path, work: Path) -> tuple[float, dict[str, float]]:
         "--no-figures",
     ]
     start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=False, timeout=1800)  # noqa: S603
+    done = subprocess.run(command, capture_output=True, text=True, check=False, timeout=1800)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         sys.exit(f"mecanum-analyze failed ({done.returncode}): {done.stderr.strip()[-400:]}")
@@ -194,9 +205,12 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     try:
         start = time.perf_counter()
-        n = generate_bag(bag, minutes=args.minutes, rate_hz=args.rate_hz)
+        n, write_s_per_msg = generate_bag(bag, minutes=args.minutes, rate_hz=args.rate_hz)
         gen_s = time.perf_counter() - start
-        print(f"generated {bag}: 2 x {n} odometry messages in {gen_s:.1f} s")
+        print(
+            f"generated {bag}: 2 x {n} odometry messages in {gen_s:.1f} s; "
+            f"recorder writer {write_s_per_msg * 1e6:.1f} us per message"
+        )
 
         evo_decode_s, evo_count = time_decode_evo(bag)
         ours_decode_s, ours_count = time_decode_ours(bag)
@@ -221,8 +235,8 @@ def main(argv: list[str] | None = None) -> int:
             "rmse": summary["rmse_m"],
         }
         agree = all(np.isclose(ours[k], evo_stats[k], rtol=1e-9, atol=1e-12) for k in ours)
-        for k in ours:
-            print(f"APE {k:>4}: evo {evo_stats[k]:.9f} m, ours {ours[k]:.9f} m")
+        for k, value in ours.items():
+            print(f"APE {k:>4}: evo {evo_stats[k]:.9f} m, ours {value:.9f} m")
         print("numbers agree" if agree else "NUMBERS DIFFER")
         figures = {
             "minutes": args.minutes,
@@ -231,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             "evo_count": evo_count,
             "samples_aligned": len(result.t_s),
             "generate_s": round(gen_s, 3),
+            "recorder_write_us_per_msg": round(write_s_per_msg * 1e6, 2),
             "evo_decode_s": round(evo_decode_s, 3),
             "ours_decode_s": round(ours_decode_s, 3),
             "decode_ratio": round(evo_decode_s / ours_decode_s, 2),
