@@ -9,6 +9,10 @@ Error = distance between the simulator's true position and the desired position 
 time, as in the thesis. Nothing here is hard-coded but the thesis's published numbers.
 
 Usage: python bench/tracking.py [--quick] [--rate HZ] [--kp K] [--latency-steps N]
+                                [--calibrated] [--gyro]
+
+--calibrated and --gyro add rows (not counted against the targets) that show what removes the
+wheel-odometry limit: odometry scaled by the measured per-axis errors, heading from the IMU gyro.
 """
 
 from __future__ import annotations
@@ -43,6 +47,9 @@ class GyroWheelOdometry:
     The robot's OpenCR carries this IMU; the bench uses it to show what fusing it would give.
     """
 
+    def __init__(self, scale_xy: tuple[float, float] = (1.0, 1.0)) -> None:
+        self._scale = np.array([scale_xy[0], scale_xy[1]])
+
     def reset(self, plant: MecanumSim, pose: Pose2D) -> None:
         self._pose = np.array(pose, dtype=np.float64)
         self._wheels = plant.wheel_positions
@@ -51,7 +58,7 @@ class GyroWheelOdometry:
 
     def update(self, plant: MecanumSim, t_s: float) -> Pose2D:
         wheels = plant.wheel_positions
-        body = self._geometry.twist_from_wheel_speeds(wheels - self._wheels)
+        body = self._geometry.twist_from_wheel_speeds(wheels - self._wheels)[:2] * self._scale
         rate = float(plant.imu.gyro[2])
         dyaw = 0.5 * (rate + self._rate) * DT_S  # trapezoid over the control step
         self._pose = self._pose + arc_displacement((body[0], body[1], dyaw), float(self._pose[2]))
@@ -156,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
             cases = [(Feedback.TRUE_POSE, ""), (Feedback.WHEEL_ODOMETRY, "")]
             cases += [(Feedback.WHEEL_ODOMETRY, "odometry calib.")] if args.calibrated else []
             cases += [(Feedback.WHEEL_ODOMETRY, "odometry+gyro")] if args.gyro else []
+            both = args.gyro and args.calibrated
+            cases += [(Feedback.WHEEL_ODOMETRY, "calib.+gyro")] if both else []
             for feedback, extra in cases:
                 calibrated = extra == "odometry calib."
                 started = time.perf_counter()
@@ -163,7 +172,9 @@ def main(argv: list[str] | None = None) -> int:
                     sim, trajectory, config, feedback=feedback, drive=drive,
                     latency_steps=args.latency_steps,
                     odometry_scale=scale if calibrated else (1.0, 1.0, 1.0),  # type: ignore[arg-type]
-                    estimator=GyroWheelOdometry() if extra == "odometry+gyro" else None,
+                    estimator=GyroWheelOdometry() if extra == "odometry+gyro"
+                    else GyroWheelOdometry(scale[:2]) if extra == "calib.+gyro"  # type: ignore[arg-type]
+                    else None,
                 )  # fmt: skip
                 wall = time.perf_counter() - started
                 e = run.errors
