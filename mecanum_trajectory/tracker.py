@@ -337,6 +337,8 @@ class TrackerCore:
             else:
                 assert self._start_s is not None
                 self._start_s += gap  # the reference resumes where the robot was stopped
+                if self._controller is not None:
+                    self._controller.reset()  # the robot is at rest; old commands are stale
                 warnings = (f"odometry resumed after a {gap:.2f} s stall: continuing",)
             self._stalled_since_s = None
         self._pose = pose
