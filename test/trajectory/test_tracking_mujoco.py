@@ -5,17 +5,16 @@ from __future__ import annotations
 import pytest
 
 from mecanum_kinematics.drive import DriveConfig
+from mecanum_sim import MecanumSim
 from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
 from mecanum_trajectory.controller import TrackerConfig
 from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import make_trajectory
 
-mecanum_sim = pytest.importorskip("mecanum_sim")
-
 
 @pytest.fixture(scope="module")
 def sim():
-    return mecanum_sim.MecanumSim.from_config()
+    return MecanumSim.from_config()
 
 
 def test_mujoco_circle_true_pose_within_a_tenth_of_the_thesis(sim):
