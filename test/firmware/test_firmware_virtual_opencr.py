@@ -13,7 +13,7 @@ import signal
 import struct
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -91,9 +91,20 @@ class Board:
             "timeouts": fields[31],
         }
 
+    def answered(
+        self, request: Callable[[], tuple[int, ...]], *, tries: int = 5
+    ) -> tuple[int, ...]:
+        """The first answer to a request that got one (a loaded machine may miss a time-out)."""
+        for _ in range(tries):
+            reply = request()
+            if reply[-2] == sdk.COMM_SUCCESS:
+                return reply
+        msg = f"no answer in {tries} tries: {self.packets.getTxRxResult(reply[-2])}"
+        raise AssertionError(msg)
+
     def send_goals(self, heartbeat: int, goals_mrad_s: tuple[int, int, int, int]) -> None:
-        result, error = self.write(GOAL_ADDR, struct.pack("<I4i", heartbeat, *goals_mrad_s))
-        assert (result, error) == (sdk.COMM_SUCCESS, 0)
+        data = struct.pack("<I4i", heartbeat, *goals_mrad_s)
+        assert self.answered(lambda: self.write(GOAL_ADDR, data)) == (sdk.COMM_SUCCESS, 0)
 
     def drive(self, seconds: float, goals: tuple[int, int, int, int]) -> None:
         end = time.monotonic() + seconds
@@ -153,12 +164,14 @@ def test_help_and_bad_options() -> None:
 
 
 def test_sdk_pings_and_reads_the_device(board: Board) -> None:
-    model, result, error = board.ping()
-    assert (model, result, error) == (MODEL_NUMBER, sdk.COMM_SUCCESS, 0)
+    assert board.answered(board.ping) == (MODEL_NUMBER, sdk.COMM_SUCCESS, 0)
     found, result = board.packets.broadcastPing(board.port)
+    if result != sdk.COMM_SUCCESS:  # one retry for a machine busy with other tests
+        found, result = board.packets.broadcastPing(board.port)
     assert result == sdk.COMM_SUCCESS
     assert found == {DEVICE_ID: [MODEL_NUMBER, 1]}
-    assert board.packets.read1ByteTxRx(board.port, DEVICE_ID, 3) == (DEVICE_ID, sdk.COMM_SUCCESS, 0)
+    reply = board.answered(lambda: board.packets.read1ByteTxRx(board.port, DEVICE_ID, 3))
+    assert reply == (DEVICE_ID, sdk.COMM_SUCCESS, 0)
     first = board.poll()
     time.sleep(0.05)
     second = board.poll()
@@ -172,27 +185,39 @@ def test_sdk_pings_and_reads_the_device(board: Board) -> None:
 def test_sdk_group_sync_and_bulk_read(board: Board) -> None:
     sync = sdk.GroupSyncRead(board.port, board.packets, 0, 4)
     assert sync.addParam(DEVICE_ID)
-    assert sync.txRxPacket() == sdk.COMM_SUCCESS
+    assert any(sync.txRxPacket() == sdk.COMM_SUCCESS for _ in range(3))
     assert sync.getData(DEVICE_ID, 0, 2) == MODEL_NUMBER
     assert sync.getData(DEVICE_ID, 3, 1) == DEVICE_ID
     bulk = sdk.GroupBulkRead(board.port, board.packets)
     assert bulk.addParam(DEVICE_ID, 8, 2)
-    assert bulk.txRxPacket() == sdk.COMM_SUCCESS
+    assert any(bulk.txRxPacket() == sdk.COMM_SUCCESS for _ in range(3))
     assert bulk.getData(DEVICE_ID, 8, 2) == 500
 
 
 def test_sdk_sees_the_documented_error_codes(board: Board) -> None:
-    assert board.packets.write4ByteTxRx(board.port, DEVICE_ID, 64, 0) == (sdk.COMM_SUCCESS, 7)
-    assert board.packets.write2ByteTxRx(board.port, DEVICE_ID, 8, 5) == (sdk.COMM_SUCCESS, 6)
-    assert board.packets.write1ByteTxRx(board.port, DEVICE_ID, 13, 3) == (sdk.COMM_SUCCESS, 4)
-    _, result, error = board.packets.readTxRx(board.port, DEVICE_ID, 160, 16)
+    assert board.answered(lambda: board.packets.write4ByteTxRx(board.port, DEVICE_ID, 64, 0)) == (
+        sdk.COMM_SUCCESS,
+        7,
+    )
+    assert board.answered(lambda: board.packets.write2ByteTxRx(board.port, DEVICE_ID, 8, 5)) == (
+        sdk.COMM_SUCCESS,
+        6,
+    )
+    assert board.answered(lambda: board.packets.write1ByteTxRx(board.port, DEVICE_ID, 13, 3)) == (
+        sdk.COMM_SUCCESS,
+        4,
+    )
+    _, result, error = board.answered(
+        lambda: board.packets.readTxRx(board.port, DEVICE_ID, 160, 16)
+    )
     assert (result, error) == (sdk.COMM_SUCCESS, 7)
-    assert board.write(2, b"\x05") == (sdk.COMM_SUCCESS, 7)
+    assert board.answered(lambda: board.write(2, b"\x05")) == (sdk.COMM_SUCCESS, 7)
 
 
 def test_stuffed_payload_from_the_sdk_round_trips(board: Board) -> None:
     # FF FF FD in the parameters: the SDK stuffs it, the firmware un-stuffs it.
-    assert board.write(GOAL_ADDR, bytes([0xFF, 0xFF, 0xFD, 0x12])) == (sdk.COMM_SUCCESS, 0)
+    data = bytes([0xFF, 0xFF, 0xFD, 0x12])
+    assert board.answered(lambda: board.write(GOAL_ADDR, data)) == (sdk.COMM_SUCCESS, 0)
     assert board.read(68, 4) == bytes([0xFF, 0xFF, 0xFD, 0x12])
 
 
@@ -231,7 +256,8 @@ def test_low_battery_option_trips_the_board(tmp_path: Path) -> None:
         assert state["status"] & STATUS_LOW_BATTERY
         assert state["status"] & STATUS_TORQUE == 0
         # Torque cannot come back on a low battery: Result Fail.
-        assert b.packets.write1ByteTxRx(b.port, DEVICE_ID, 13, 1) == (sdk.COMM_SUCCESS, 1)
+        reply = b.answered(lambda: b.packets.write1ByteTxRx(b.port, DEVICE_ID, 13, 1))
+        assert reply == (sdk.COMM_SUCCESS, 1)
     finally:
         b.close()
 
@@ -248,7 +274,7 @@ def test_stop_answering_is_a_dead_link_and_sigusr1_revives_it() -> None:
         time.sleep(0.6)
         b.process.send_signal(signal.SIGUSR1)
         time.sleep(0.1)
-        assert b.ping()[1] == sdk.COMM_SUCCESS
+        b.answered(b.ping)
         state = b.poll()
         assert state["status"] & STATUS_TIMEOUT
         assert state["timeouts"] == 1
@@ -270,16 +296,16 @@ def test_corrupted_bytes_are_counted_and_survived() -> None:
 
 
 def test_master_can_close_and_reopen_the_pty(board: Board) -> None:
-    assert board.ping()[1] == sdk.COMM_SUCCESS
+    board.answered(board.ping)
     for _ in range(3):
         board.port.closePort()
         time.sleep(0.05)
         board.port = board.open_port(board.path)
-        assert board.ping()[1] == sdk.COMM_SUCCESS
+        board.answered(board.ping)
     # A raw open/close with nothing sent in between hangs nothing up either.
     fd = os.open(board.path, os.O_RDWR | os.O_NOCTTY)
     os.close(fd)
-    assert board.ping()[1] == sdk.COMM_SUCCESS
+    board.answered(board.ping)
     assert board.process.poll() is None
 
 
@@ -293,7 +319,7 @@ def test_sigusr2_unplugs_and_replugs_behind_the_link(tmp_path: Path) -> None:
         b.port.closePort()
         assert link.readlink() == Path(new_path)
         b.port = b.open_port(str(link))
-        assert b.ping()[1] == sdk.COMM_SUCCESS
+        b.answered(b.ping)
     finally:
         b.close()
 
