@@ -52,8 +52,8 @@ class CommandSeries:
     """Commanded twists from ``/cmd_vel``.
 
     Attributes:
-        t_s: Time of each command (header stamp if stamped, else bag time), shape (M,), s,
-            relative to the analysis time origin.
+        t_s: Time of each command (header stamp if stamped and on the run's clock, else bag
+            time), shape (M,), s, relative to the analysis time origin.
         twist: (vx, vy, wz) of each command, shape (M, 3), m/s and rad/s.
     """
 
@@ -290,7 +290,11 @@ def _read_status(
 
 def _read_commands(
     reader: Any, topics: Mapping[str, bagio.TopicInfo]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+    """Header stamps (s), bag times (s) and twists (M, 3) of ``/cmd_vel``.
+
+    A plain Twist has no header: its stamps are its bag times.
+    """
     info = topics.get(COMMAND_TOPIC)
     if info is None or info.count == 0:
         return None
@@ -298,15 +302,37 @@ def _read_commands(
         return None
     raw = bagio.read_raw(reader, COMMAND_TOPIC)
     msgs = bagio.deserialize_all(raw)
-    times = raw.log_time_ns.astype(np.float64) * 1e-9
+    bag_times = raw.log_time_ns.astype(np.float64) * 1e-9
+    stamps = bag_times.copy()
     twist = np.zeros((len(msgs), 3))
     for i, m in enumerate(msgs):
         if hasattr(m, "twist"):
-            stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-            times[i] = stamp or times[i]
+            stamps[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
             m = m.twist  # noqa: PLW2901 (TwistStamped -> Twist)
         twist[i] = (m.linear.x, m.linear.y, m.angular.z)
-    return times, twist
+    return stamps, bag_times, twist
+
+
+def _command_series(
+    command_raw: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    ref_t: NDArray[np.float64],
+    t0: float,
+) -> CommandSeries:
+    """Commands on the reference's time axis.
+
+    Header stamps are used when most of them fall within the run (else the bag times, e.g. a
+    recorder on another clock); commands outside the run (a stop stamped with another clock at
+    shutdown) are dropped.
+    """
+    stamps, bag_times, twist = command_raw
+    low, high = float(ref_t[0]) - 1.0, float(ref_t[-1]) + 1.0
+
+    def inside(t: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return (t >= low) & (t <= high)
+
+    times = stamps if inside(stamps).sum() >= inside(bag_times).sum() else bag_times
+    keep = inside(times)
+    return CommandSeries(times[keep] - t0, twist[keep])
 
 
 def _monotonic(t_s: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -325,7 +351,7 @@ def _align_and_measure(
     reference: bagio.OdometryArrays,
     actual: bagio.OdometryArrays,
     status: list[tuple[float, dict[str, Any]]],
-    command_raw: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    command_raw: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None,
 ) -> BagAnalysis:
     ref_t_all, act_t_all = _times_s(reference), _times_s(actual)
     ref_i, act_i = _monotonic(ref_t_all), _monotonic(act_t_all)
@@ -357,7 +383,7 @@ def _align_and_measure(
     )
     command = None
     if command_raw is not None:
-        command = CommandSeries(command_raw[0] - t0, command_raw[1])
+        command = _command_series(command_raw, ref_t, t0)
     return BagAnalysis(
         bag=path,
         reference_topic=reference_topic,
@@ -607,7 +633,7 @@ def format_table(
         trajectory = r.trajectory or "?"
         if r.heading:
             trajectory += f" ({r.heading})"
-        run = (r.bag.name, trajectory, r.actual_topic)
+        run = (_run_label(r.bag), trajectory, r.actual_topic)
         rows.append(_row(run, len(r.t_s), r.sim_duration_s, r.errors))
         if per_lap and len(r.laps) > 1:
             for lap in r.laps:
@@ -643,6 +669,11 @@ def format_table(
     ]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def _run_label(bag: Path) -> str:
+    """The bag's name, or its folder's when the bag is just ``bag`` (as the runner names it)."""
+    return bag.parent.name if bag.name == "bag" and bag.parent.name else bag.name
 
 
 def _row(

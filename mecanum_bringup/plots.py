@@ -71,7 +71,7 @@ def plot_velocities(result: BagAnalysis, path: Path) -> Path:
             ax.plot(t[k], values[k, axis], style, color=color, lw=1.0, label=name)
         ax.set_ylabel(label)
         ax.grid(visible=True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small", ncol=len(series))
+    axes[0].legend(loc="best", fontsize="small", ncol=len(series), framealpha=0.8)
     axes[0].set_title(_title(result))
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()

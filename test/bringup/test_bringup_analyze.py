@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from bringup_bags import (
     ODOM,
+    STORE,
     circle,
     odom_msg,
     status_msg,
@@ -21,6 +22,7 @@ from bringup_bags import (
     write_bag,
 )
 from evo.tools import file_interface
+from rosbags.rosbag2 import Reader
 
 from mecanum_bringup.analyze import analyze_bag, format_table, main, write_outputs
 from mecanum_bringup.errors import AnalysisError, BagError
@@ -139,6 +141,29 @@ def test_actual_topic_falls_back_to_odom_and_is_selectable(tmp_path):
     assert result.command is not None and result.command.twist[-1] == pytest.approx([0.5, 0.1, 0.6])
     with pytest.raises(BagError, match="no messages on /ground_truth/odom"):
         analyze_bag(bag, actual_topic="/ground_truth/odom")
+
+
+def test_commands_on_another_clock_are_left_out(tmp_path):
+    bag = _run_bag(tmp_path / "bag", stamped_cmd=True)
+    with_stop = tmp_path / "with_stop"
+    messages = []
+    with Reader(bag) as reader:
+        for conn, t, data in reader.messages():
+            messages.append(
+                (conn.topic, conn.msgtype, t, STORE.deserialize_cdr(data, conn.msgtype))
+            )
+    # a stop command at shutdown stamped with the wall clock, received at the end of the run
+    wall_ns = 1_797_000_000 * 1_000_000_000
+    end_ns = messages[-1][2]
+    stop = twist_stamped_msg(wall_ns, 0.0, 0.0, 0.0)
+    messages.append(("/cmd_vel", "geometry_msgs/msg/TwistStamped", end_ns, stop))
+    result = analyze_bag(write_bag(with_stop, messages))
+    assert result.command is not None
+    # every command is on the run's time axis; the stop shows where it was received
+    assert result.command.t_s.min() == pytest.approx(0.0)
+    assert result.command.t_s.max() == pytest.approx(20.0)
+    assert len(result.command.t_s) >= 1001
+    assert result.command.twist[-1] == pytest.approx([0.0, 0.0, 0.0])
 
 
 def test_outputs_summary_csv_tum_and_figures(tmp_path):
