@@ -78,6 +78,16 @@ def _robot_geometry(config_path: Path | None) -> tuple[RobotConfig, MecanumGeome
     return robot, geometry
 
 
+def _usable_wheel_speed_rad_s(robot: RobotConfig) -> float:
+    """The fastest a wheel really turns: the velocity limit, or the motor's no-load speed.
+
+    At 11.1 V the XL430 tops out at 57 rpm (5.97 rad/s), below its 6.36 rad/s velocity limit; a
+    drive allowed up to the limit would ask for speeds the servo cannot give, and a motion
+    combining driving and turning would then come out bent.
+    """
+    return min(robot.servo.velocity_limit_rad_s, robot.servo.no_load_speed_rad_s)
+
+
 def _fresh_bag(out_dir: Path) -> Path:
     bag = out_dir / "bag"
     if bag.exists():
@@ -180,7 +190,7 @@ def run_sim(
     params = sim_node_parameters(
         options,
         geometry,
-        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
+        max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
         sim_specs=SIM_PARAMS,
     )
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
@@ -245,7 +255,7 @@ def run_hw(
     params = hw_node_parameters(
         options,
         geometry,
-        max_wheel_speed_rad_s=robot.servo.velocity_limit_rad_s,
+        max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
         hw_specs=HW_PARAMS,
     )
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
