@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 import subprocess
 import sys
@@ -256,16 +255,20 @@ def test_one_bad_bag_among_good_ones_still_reports_the_good(tmp_path):
     assert "/ground_truth/odom" in done.stdout
 
 
-def test_help_needs_no_ros():
+def test_analysis_needs_no_ros(tmp_path):
+    bag = _run_bag(tmp_path / "bag")
     code = (
-        "import sys, runpy; sys.argv = ['mecanum-analyze', '--help'];"
-        "\ntry:\n    runpy.run_module('mecanum_bringup.analyze', run_name='__main__')"
-        "\nexcept SystemExit:\n    pass"
-        "\nassert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules), 'rclpy'"
+        "import sys\n"
+        "from mecanum_bringup.analyze import main\n"
+        f"assert main([{str(bag)!r}, '-o', {str(tmp_path / 'out')!r}]) == 0\n"
+        "loaded = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')]\n"
+        "assert not loaded, loaded\n"
     )
     done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
     )
     assert done.returncode == 0, done.stderr
-    assert "--actual" in done.stdout and "--thesis" in done.stdout
-    assert math.isfinite(1.0)
+    assert (tmp_path / "out" / "xy.png").exists()
+    help_text = _cli("--help")
+    assert help_text.returncode == 0
+    assert "--actual" in help_text.stdout and "--thesis" in help_text.stdout
