@@ -99,7 +99,7 @@ class RawMessages:
 
     @classmethod
     def from_list(
-        cls, msgtype: str, messages: Sequence[bytes], log_time_ns: Sequence[int]
+        cls, msgtype: str, messages: Sequence[bytes], log_time_ns: Sequence[int] | NDArray[np.int64]
     ) -> RawMessages:
         """Pack a list of serialized messages (e.g. from the ``rosbags`` reader)."""
         sizes = np.fromiter((len(m) for m in messages), dtype=np.int64, count=len(messages))
@@ -242,12 +242,17 @@ def _read_storage(storage: Any, topic: str, msgtype: str) -> RawMessages | None:
 def _read_sqlite3(path: Path, topic: str, msgtype: str) -> RawMessages:
     uri = f"file:{path}?mode=ro&immutable=1"
     with sqlite3.connect(uri, uri=True) as db:
+        # Rows in insertion order (no sort in SQL: the timestamp index would not help).
         rows = db.execute(
-            "SELECT m.timestamp, m.data FROM messages AS m JOIN topics AS t ON m.topic_id = t.id"
-            " WHERE t.name = ? ORDER BY m.timestamp",
+            "SELECT timestamp, data FROM messages"
+            " WHERE topic_id IN (SELECT id FROM topics WHERE name = ?) ORDER BY id",
             (topic,),
         ).fetchall()
-    return RawMessages.from_list(msgtype, [r[1] for r in rows], [r[0] for r in rows])
+    times = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+    order = np.argsort(times, kind="stable")
+    if np.all(order == np.arange(order.size)):
+        return RawMessages.from_list(msgtype, [r[1] for r in rows], times)
+    return RawMessages.from_list(msgtype, [rows[i][1] for i in order], times[order])
 
 
 def _read_mcap(storage: Any, topic: str, msgtype: str) -> RawMessages | None:
