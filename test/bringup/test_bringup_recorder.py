@@ -222,3 +222,22 @@ def test_mecanum_record_help():
     )
     assert done.returncode == 0
     assert "--storage" in done.stdout and "--output" in done.stdout
+
+
+def test_topic_of_a_type_unknown_to_the_typestore_is_skipped(tmp_path, monkeypatch):
+    known = BagSink.knows_type
+    monkeypatch.setattr(
+        BagSink, "knows_type", staticmethod(lambda t: t != "sensor_msgs/msg/Imu" and known(t))
+    )
+    with ros_helpers.ros_harness() as h:
+        node = h.node("recorder_host")
+        recorder = BagRecorder(node, ["/imu", "/odom"], tmp_path / "bag", poll_period_s=0.1)
+        pub = h.node("pub")
+        imu_pub = pub.create_publisher(Imu, "/imu", 10)
+        odom_pub = pub.create_publisher(Odometry, "/odom", 10)
+        recorder.start()
+        _publish_when_matched(h, odom_pub, [Odometry() for _ in range(5)], recorder.counts, "/odom")
+        h.spin_for(0.5)  # several graph polls
+        assert imu_pub.get_subscription_count() == 0
+        counts = recorder.stop()
+    assert counts == {"/odom": 5}
