@@ -1,5 +1,7 @@
 // libFuzzer target: the Protocol 2.0 parser and the whole device answer path on arbitrary bytes.
 //
+// Three passes over each input: the raw bytes into the parser, the raw bytes into a board, and
+// valid packets built from the bytes into a board (so the CRC does not hide the handlers).
 // Oracles besides the sanitizers (ASan, UBSan):
 //  * every packet the parser accepts re-encodes and re-parses to the same packet;
 //  * everything the board sends back is a well-formed status packet of ID 200 with a good CRC.
@@ -110,6 +112,34 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     now += 3;
     bus->advance_to(now);
     board->update(now, sensors);
+  }
+  // 3. Valid packets built from the input, so the CRC does not hide the handlers and the
+  //    un-stuffing from the fuzzer: each chunk is (id selector, instruction, length, params).
+  sim::SimXl430Bus bus2;
+  CheckingSink sink2;
+  Board board2(bus2, sink2);
+  now = 1;
+  bus2.advance_to(now);
+  board2.begin(now);
+  static const uint8_t kIds[4] = {table::kDeviceId, dxl::kBroadcastId, 1, table::kDeviceId};
+  static const uint8_t kInstructions[8] = {0x01, 0x02, 0x03, 0x82, 0x83, 0x92, 0x93, 0x08};
+  i = 0;
+  while (i + 3 <= size) {
+    g_packet.id = kIds[data[i] & 3];
+    g_packet.instruction = (data[i] & 4) ? data[i + 1] : kInstructions[data[i + 1] & 7];
+    size_t n = data[i + 2];
+    i += 3;
+    if (n > size - i) n = size - i;
+    memcpy(g_packet.params, data + i, n);
+    g_packet.param_count = static_cast<uint16_t>(n);
+    i += n;
+    round_trip(g_packet);  // arbitrary parameters, stuffing included, survive the wire
+    const size_t len = dxl::build_packet(g_packet.id, g_packet.instruction, g_packet.params, n,
+                                         nullptr, 0, g_frame, sizeof(g_frame));
+    board2.receive(g_frame, len, now);
+    now += 4;
+    bus2.advance_to(now);
+    board2.update(now, sensors);
   }
   return 0;
 }
