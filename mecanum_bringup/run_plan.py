@@ -155,6 +155,9 @@ def sim_node_parameters(
         "odom_topic": options.odom.topic,
         "use_stamped_cmd_vel": True,
         "command_on_odometry": lockstep,
+        # Lockstep applies the command for state t_k from t_k on: no latency to compensate.
+        # Paced, the command arrives about one control period after the state it answers.
+        "latency": 0.0 if lockstep else 1.0 / options.rate_hz,
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),
@@ -239,6 +242,7 @@ def hw_node_parameters(
         "odom_topic": "/odom",
         "use_stamped_cmd_vel": True,
         "command_on_odometry": False,
+        "latency": 1.0 / options.rate_hz,
         "control_rate": options.rate_hz,
         "start_delay": options.start_delay_s,
         **dict(options.tracker_overrides),
