@@ -184,14 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "topics",
         nargs="*",
-        default=list(DEFAULT_TOPICS),
         help=f"topics to record (default: {' '.join(DEFAULT_TOPICS)})",
     )
-    parser.add_argument("-o", "--output", default="", metavar="DIR", help="bag directory to create")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    parser.add_argument(
-        "--poll-period", type=float, default=0.5, metavar="S", help="graph poll period, s"
-    )
+    parser.add_argument("-o", "--output", metavar="DIR", help="bag directory to create")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), help="bag format (mcap)")
+    parser.add_argument("--poll-period", type=float, metavar="S", help="graph poll period, s (0.5)")
     return parser
 
 
@@ -202,12 +199,15 @@ def main(args: list[str] | None = None) -> int:
     if options.output and Path(options.output).exists():
         print(f"error: {options.output} exists already", file=sys.stderr)
         return 1
-    overrides = [
-        Parameter("topics", value=list(options.topics)),
-        Parameter("output", value=str(options.output)),
-        Parameter("storage", value=options.storage),
-        Parameter("poll_period_s", value=float(options.poll_period)),
-    ]
+    # Only options given on the command line override: overrides win over ``--ros-args -p``, so
+    # overriding every parameter would silently ignore (and never validate) the ROS arguments.
+    given = {
+        "topics": list(options.topics) or None,
+        "output": options.output,
+        "storage": options.storage,
+        "poll_period_s": options.poll_period,
+    }
+    overrides = [Parameter(name, value=value) for name, value in given.items() if value is not None]
 
     return spin_node(lambda: RecorderNode(parameter_overrides=overrides), argv)
 
