@@ -8,6 +8,7 @@ collects the figures of every reliability test into one table.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 
 def report(name: str, figure: str) -> None:
@@ -16,5 +17,5 @@ def report(name: str, figure: str) -> None:
     print(line, flush=True)
     log = os.environ.get("MECANUM_RELIABILITY_LOG")
     if log:
-        with open(log, "a", encoding="utf-8") as stream:
+        with Path(log).open("a", encoding="utf-8") as stream:
             stream.write(line + "\n")

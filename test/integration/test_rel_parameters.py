@@ -124,7 +124,7 @@ def _refusal(context: Context, node: NodeUnderTest, spec: ParamSpec, value: obje
         if re.search(rf"\b{re.escape(spec.name)}\b", str(err)):
             return None
         return f"ParameterError not naming it: {err}"
-    except Exception as err:  # noqa: BLE001 (the finding is any other exception)
+    except Exception as err:  # the finding is any other exception
         return f"{type(err).__name__}: {err}"
     started.destroy_node()
     return "started"
