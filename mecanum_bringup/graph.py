@@ -178,7 +178,13 @@ def run_graph(
                 context=context,
             )
         )
-        stopper = add(Node("mecanum_bringup", context=context))
+        stopper = add(
+            Node(
+                "mecanum_bringup",
+                parameter_overrides=_overrides({}, sim_time=spec.sim_time),
+                context=context,
+            )
+        )
         zero_pub = stopper.create_publisher(TwistStamped, "/cmd_vel", 10)
         _wait_for_topics(executor, recorder, drive, timeout_s=10.0)
         add(
