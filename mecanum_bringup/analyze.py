@@ -452,40 +452,10 @@ def _laps(
         rows = np.flatnonzero(lap_index == lap)
         if rows.size < 2:
             continue
-        errors = _subset(whole, rows)
+        errors = whole.subset(rows)
         start = float(t_rel[rows[0]]) if lap_s is None else start_rel + (int(lap) - 1) * lap_s
         laps.append(LapResult(int(lap), start, float(t_rel[rows[-1]]), int(rows.size), errors))
     return lap_index, tuple(laps)
-
-
-def _subset(errors: TrackingErrors, rows: NDArray[np.int64]) -> TrackingErrors:
-    """The statistics of some samples of a run, from its per-sample errors.
-
-    Same definitions as :func:`mecanum_trajectory.metrics.tracking_errors`, without computing
-    the cross-track distances again.
-    """
-    position = errors.position_error_m[rows]
-    cross = errors.cross_track_error_m[rows]
-    heading = errors.heading_error_rad[rows]
-    abs_heading = np.abs(heading)
-    return TrackingErrors(
-        t_s=errors.t_s[rows],
-        position_error_m=position,
-        cross_track_error_m=cross,
-        heading_error_rad=heading,
-        mean_m=float(np.mean(position)),
-        max_m=float(np.max(position)),
-        min_m=float(np.min(position)),
-        median_m=float(np.median(position)),
-        rmse_m=float(np.sqrt(np.mean(position**2))),
-        std_m=float(np.std(position)),
-        cross_track_mean_m=float(np.mean(cross)),
-        cross_track_max_m=float(np.max(cross)),
-        cross_track_rmse_m=float(np.sqrt(np.mean(cross**2))),
-        heading_mean_rad=float(np.mean(abs_heading)),
-        heading_max_rad=float(np.max(abs_heading)),
-        heading_rmse_rad=float(np.sqrt(np.mean(heading**2))),
-    )
 
 
 def _lap_timing(

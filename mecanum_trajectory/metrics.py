@@ -71,6 +71,45 @@ class TrackingErrors:
     heading_max_rad: float
     heading_rmse_rad: float
 
+    @classmethod
+    def from_samples(
+        cls,
+        t_s: FloatArray,
+        position_error_m: FloatArray,
+        cross_track_error_m: FloatArray,
+        heading_error_rad: FloatArray,
+    ) -> TrackingErrors:
+        """The statistics of per-sample errors (all arrays shape (N,), N >= 1)."""
+        position, cross, heading = position_error_m, cross_track_error_m, heading_error_rad
+        abs_heading = np.abs(heading)
+        return cls(
+            t_s=t_s,
+            position_error_m=position,
+            cross_track_error_m=cross,
+            heading_error_rad=heading,
+            mean_m=float(np.mean(position)),
+            max_m=float(np.max(position)),
+            min_m=float(np.min(position)),
+            median_m=float(np.median(position)),
+            rmse_m=float(np.sqrt(np.mean(position**2))),
+            std_m=float(np.std(position)),
+            cross_track_mean_m=float(np.mean(cross)),
+            cross_track_max_m=float(np.max(cross)),
+            cross_track_rmse_m=float(np.sqrt(np.mean(cross**2))),
+            heading_mean_rad=float(np.mean(abs_heading)),
+            heading_max_rad=float(np.max(abs_heading)),
+            heading_rmse_rad=float(np.sqrt(np.mean(heading**2))),
+        )
+
+    def subset(self, rows: NDArray[np.intp] | NDArray[np.int64]) -> TrackingErrors:
+        """The statistics of some of the samples (e.g. one lap), without recomputing them."""
+        return TrackingErrors.from_samples(
+            self.t_s[rows],
+            self.position_error_m[rows],
+            self.cross_track_error_m[rows],
+            self.heading_error_rad[rows],
+        )
+
     @property
     def n_samples(self) -> int:
         """Number of samples."""
@@ -134,25 +173,7 @@ def tracking_errors(
     position = np.hypot(actual[:, 0] - reference[:, 0], actual[:, 1] - reference[:, 1])
     cross = distance_to_polyline(actual[:, :2], path[:, :2])
     heading = wrap_angle(actual[:, 2] - reference[:, 2])
-    abs_heading = np.abs(heading)
-    return TrackingErrors(
-        t_s=t,
-        position_error_m=position,
-        cross_track_error_m=cross,
-        heading_error_rad=heading,
-        mean_m=float(np.mean(position)),
-        max_m=float(np.max(position)),
-        min_m=float(np.min(position)),
-        median_m=float(np.median(position)),
-        rmse_m=float(np.sqrt(np.mean(position**2))),
-        std_m=float(np.std(position)),
-        cross_track_mean_m=float(np.mean(cross)),
-        cross_track_max_m=float(np.max(cross)),
-        cross_track_rmse_m=float(np.sqrt(np.mean(cross**2))),
-        heading_mean_rad=float(np.mean(abs_heading)),
-        heading_max_rad=float(np.max(abs_heading)),
-        heading_rmse_rad=float(np.sqrt(np.mean(heading**2))),
-    )
+    return TrackingErrors.from_samples(t, position, cross, heading)
 
 
 def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> FloatArray:
