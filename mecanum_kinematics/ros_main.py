@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -12,21 +13,38 @@ from rclpy.utilities import try_shutdown
 
 from mecanum_kinematics.errors import MecanumError
 
+N = TypeVar("N", bound=Node)
 
-def spin_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Initialise rclpy, build the node, spin until Ctrl-C or shutdown, clean up.
+
+def _spin_forever(node: Node) -> int:
+    rclpy.spin(node)
+    return 0
+
+
+def spin_node(
+    factory: Callable[[], N],
+    args: Sequence[str] | None = None,
+    *,
+    run: Callable[[N], int] = _spin_forever,
+) -> int:
+    """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
 
     A configuration error while building the node (a bad parameter, a model that fails to
     load) is printed as one line on stderr and gives exit status 1, not a traceback.
+
+    Args:
+        factory: Builds the node.
+        args: Command-line arguments (ROS arguments after ``--ros-args``).
+        run: Spins the node and returns the exit status (default: spin until shutdown, 0).
 
     Returns:
         The process exit status.
     """
     rclpy.init(args=list(args) if args is not None else None)
-    node: Node | None = None
+    node: N | None = None
     try:
         node = factory()
-        rclpy.spin(node)
+        return run(node)
     except MecanumError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

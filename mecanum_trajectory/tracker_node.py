@@ -15,14 +15,11 @@ from typing import Any
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
-from rclpy.utilities import try_shutdown
 from std_msgs.msg import String
 
-from mecanum_kinematics.errors import MecanumError
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.ros_convert import (
     fill_odometry,
@@ -30,6 +27,7 @@ from mecanum_kinematics.ros_convert import (
     stamp_to_seconds,
     yaw_from_quaternion,
 )
+from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
 from mecanum_trajectory.tracker import (
     TRACKER_PARAMS,
@@ -157,28 +155,21 @@ class TrajectoryTrackerNode(Node):
         self._path_pub.publish(path)
 
 
+def _run_until_done(node: TrajectoryTrackerNode) -> int:
+    if not node.exit_when_done:
+        rclpy.spin(node)
+        return 0
+    rclpy.spin_until_future_complete(node, node.done_future)
+    for _ in range(4):  # let the final zero command and status go out
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return 2 if node.core.state is TrackerState.ABORTED else 0
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
-    rclpy.init(args=args if args is not None else sys.argv)
-    node: TrajectoryTrackerNode | None = None
-    try:
-        node = TrajectoryTrackerNode()
-        if node.exit_when_done:
-            rclpy.spin_until_future_complete(node, node.done_future)
-            for _ in range(4):  # let the final zero command and status go out
-                rclpy.spin_once(node, timeout_sec=0.05)
-            return 2 if node.core.state is TrackerState.ABORTED else 0
-        rclpy.spin(node)
-    except MecanumError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        try_shutdown()
-    return 0
+    return spin_node(
+        TrajectoryTrackerNode, args if args is not None else sys.argv, run=_run_until_done
+    )
 
 
 if __name__ == "__main__":
