@@ -178,7 +178,8 @@ def open_bag(path: Path | str) -> Iterator[Reader]:
 
 
 def _describe_open_error(err: Exception) -> str:
-    text = str(err).strip() or type(err).__name__
+    # One line: a CLI prints this as its one error line (YAML errors span several lines).
+    text = " ".join(str(err).split()) or type(err).__name__
     if "end magic" in text or "footer" in text.lower():
         return f"truncated or corrupt MCAP file: {text}"
     if isinstance(err, FileNotFoundError):

@@ -823,6 +823,9 @@ def _read_waypoint_rows(file: Path) -> list[dict[str, object]]:
     except OSError as err:
         msg = f"{file}: cannot read waypoint file: {err.strerror or err}"
         raise WaypointFileError(msg) from err
+    except UnicodeDecodeError as err:
+        msg = f"{file}: not a text file (byte {err.start} is not UTF-8)"
+        raise WaypointFileError(msg) from err
     suffix = file.suffix.lower()
     if suffix == ".csv":
         reader = csv.DictReader(line for line in text.splitlines() if line.strip())
