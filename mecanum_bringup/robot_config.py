@@ -8,7 +8,7 @@ the field and the file instead of a broken model further down.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -92,6 +92,19 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class OdometryConfig:
+    """Calibration of the wheel odometry (optional ``odometry:`` section; default 1.0 each).
+
+    Factors of true motion over wheel-odometry motion per body axis, as measured by
+    ``mecanum-bringup calibrate`` (simulation) or by measured runs (see ``docs/odometry.md``).
+    """
+
+    scale_x: float = 1.0
+    scale_y: float = 1.0
+    scale_yaw: float = 1.0
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """The whole robot YAML.
 
@@ -104,6 +117,7 @@ class RobotConfig:
         servo: Wheel servo limits and loop.
         simulation: MuJoCo settings.
         path: The file this was read from.
+        odometry: Wheel odometry calibration (1.0 each without the section).
     """
 
     name: str
@@ -114,6 +128,7 @@ class RobotConfig:
     servo: ServoConfig
     simulation: SimulationConfig
     path: Path
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
 
 
 class _Reader:
@@ -252,6 +267,14 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         solver_iterations=m.integer("solver_iterations", 1, 1000),
         cone=m.text("cone", ("pyramidal", "elliptic")),
     )
+    odometry = OdometryConfig()
+    if "odometry" in root.data:
+        o = root.section_reader("odometry")
+        odometry = OdometryConfig(
+            scale_x=o.number("scale_x", 0.5, 1.5),
+            scale_y=o.number("scale_y", 0.5, 1.5),
+            scale_yaw=o.number("scale_yaw", 0.5, 1.5),
+        )
     return RobotConfig(
         name=root.text("name"),
         chassis=chassis,
@@ -261,4 +284,5 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         servo=servo,
         simulation=simulation,
         path=file,
+        odometry=odometry,
     )

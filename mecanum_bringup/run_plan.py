@@ -16,6 +16,7 @@ from pathlib import Path
 
 from mecanum_kinematics.drive import DRIVE_PARAMS
 from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_trajectory.tracker import TRACKER_PARAMS
 
@@ -104,12 +105,24 @@ def _check(specs: tuple[ParamSpec, ...], values: dict[str, ParamValue]) -> dict[
     return values
 
 
+def _odometry_params(calibration: OdometryCalibration | None) -> dict[str, ParamValue]:
+    """The drive's odometry: calibrated per axis, heading from the IMU (sim and robot have one)."""
+    c = calibration or OdometryCalibration()
+    return {
+        "odom_scale_x": c.scale_x,
+        "odom_scale_y": c.scale_y,
+        "odom_scale_yaw": c.scale_yaw,
+        "use_imu_heading": True,
+    }
+
+
 def sim_node_parameters(
     options: SimRunOptions,
     geometry: MecanumGeometry,
     *,
     max_wheel_speed_rad_s: float,
     sim_specs: tuple[ParamSpec, ...],
+    odometry_calibration: OdometryCalibration | None = None,
 ) -> NodeParameters:
     """Parameters of ``mecanum_sim``, ``mecanum_drive`` and ``trajectory_tracker`` for a run.
 
@@ -122,6 +135,7 @@ def sim_node_parameters(
         max_wheel_speed_rad_s: The servos' velocity limit from the robot YAML.
         sim_specs: The simulator node's parameter table (passed in so that this module does not
             import MuJoCo).
+        odometry_calibration: The wheel odometry's factors (the robot YAML's ``odometry:``).
 
     Raises:
         ParameterError: An option gives a parameter a value its node refuses.
@@ -145,6 +159,7 @@ def sim_node_parameters(
         "use_stamped_cmd_vel": True,
         # In lockstep every command answers one state; repeats would only be ignored.
         "command_rate": 0.0 if lockstep else options.rate_hz,
+        **_odometry_params(odometry_calibration),
     }
     tracker: dict[str, ParamValue] = {
         **geometry_params,
@@ -210,6 +225,7 @@ def hw_node_parameters(
     *,
     max_wheel_speed_rad_s: float,
     hw_specs: tuple[ParamSpec, ...],
+    odometry_calibration: OdometryCalibration | None = None,
 ) -> NodeParameters:
     """Parameters of ``mecanum_hw``, ``mecanum_drive`` and ``trajectory_tracker`` on the robot.
 
@@ -233,6 +249,7 @@ def hw_node_parameters(
         **geometry_params,
         "use_stamped_cmd_vel": True,
         "command_rate": options.rate_hz,
+        **_odometry_params(odometry_calibration),
     }
     tracker: dict[str, ParamValue] = {
         **geometry_params,

@@ -33,6 +33,7 @@ from mecanum_bringup.run_plan import (
 )
 from mecanum_kinematics.errors import MecanumError
 from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
 
 if TYPE_CHECKING:
@@ -86,6 +87,12 @@ def _usable_wheel_speed_rad_s(robot: RobotConfig) -> float:
     combining driving and turning would then come out bent.
     """
     return min(robot.servo.velocity_limit_rad_s, robot.servo.no_load_speed_rad_s)
+
+
+def _odometry_calibration(robot: RobotConfig) -> OdometryCalibration:
+    """The robot YAML's ``odometry:`` factors (``mecanum-bringup calibrate --write``)."""
+    o = robot.odometry
+    return OdometryCalibration(o.scale_x, o.scale_y, o.scale_yaw)
 
 
 def _fresh_bag(out_dir: Path) -> Path:
@@ -192,6 +199,7 @@ def run_sim(
         geometry,
         max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
         sim_specs=SIM_PARAMS,
+        odometry_calibration=_odometry_calibration(robot),
     )
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
     pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
@@ -257,6 +265,7 @@ def run_hw(
         geometry,
         max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
         hw_specs=HW_PARAMS,
+        odometry_calibration=_odometry_calibration(robot),
     )
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
     spec = GraphSpec(
@@ -386,6 +395,18 @@ def build_parser() -> argparse.ArgumentParser:
     hw.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
     hw.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     hw.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
+    cal = sub.add_parser(
+        "calibrate",
+        help="measure the wheel odometry's per-axis factors in the simulator",
+        description="Drive forward, sideways and on the spot in the MuJoCo simulation (no ROS), "
+        "compare wheel odometry with the true motion and print the factors; --write stores "
+        "them in the robot YAML's odometry: section, which runs pass to mecanum_drive.",
+    )
+    cal.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
+    cal.add_argument("--write", action="store_true", help="store the factors in the robot YAML")
+    cal.add_argument("--speed", type=float, default=0.15, help="m/s forward and sideways (0.15)")
+    cal.add_argument("--yaw-rate", type=float, default=0.5, help="rad/s on the spot (0.5)")
+    cal.add_argument("--seconds", type=float, default=5.0, help="measured s per motion (5)")
     return parser
 
 
@@ -455,6 +476,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0 if result.interrupted is None and result.state == "done" else 1
         if args.command == "hw":
             return _hw(args, out)
+        if args.command == "calibrate":
+            from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
+
+            run_calibrate(
+                args.config,
+                write=args.write,
+                speed_m_s=args.speed,
+                yaw_rate_rad_s=args.yaw_rate,
+                seconds=args.seconds,
+                out=out,
+            )
+            return 0
         return _benchmark(args, out)
 
     except (MecanumError, ValueError, OSError) as err:

@@ -11,12 +11,13 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue
 
 FloatArray = NDArray[np.float64]
@@ -36,6 +37,10 @@ class DriveConfig:
         max_angular_speed_rad_s: Largest |wz|.
         cmd_timeout_s: With no valid command for this long the wheels are commanded to zero.
         max_abs_component: A command component above this (in SI units) is refused as absurd.
+        odometry_calibration: Per-axis factors of the wheel odometry.
+        use_imu_heading: Take the odometry's heading from the IMU's z gyro.
+        imu_timeout_s: Longest wait (wall clock) for the gyro sample covering a wheel sample
+            before the wheels' heading is used, s.
     """
 
     geometry: MecanumGeometry
@@ -44,6 +49,9 @@ class DriveConfig:
     max_angular_speed_rad_s: float = 2.84
     cmd_timeout_s: float = 0.5
     max_abs_component: float = 1e3
+    odometry_calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
+    use_imu_heading: bool = False
+    imu_timeout_s: float = 0.5
 
 
 class CommandVerdict(enum.Enum):
@@ -157,6 +165,26 @@ DRIVE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("odom_frame_id", "odom", "frame of the odometry pose"),
     ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
     ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
+    ParamSpec(
+        "odom_scale_x",
+        1.0,
+        "wheel odometry: factor on the forward increment (mecanum-bringup calibrate)",
+        0.5,
+        1.5,
+    ),
+    ParamSpec("odom_scale_y", 1.0, "wheel odometry: factor on the sideways increment", 0.5, 1.5),
+    ParamSpec(
+        "odom_scale_yaw", 1.0, "wheel odometry: factor on the wheels' heading increment", 0.5, 1.5
+    ),
+    ParamSpec("use_imu_heading", False, "odometry heading from the IMU's z gyro (imu_topic)"),
+    ParamSpec("imu_topic", "/imu", "sensor_msgs/Imu topic for use_imu_heading"),
+    ParamSpec(
+        "imu_timeout",
+        0.5,
+        "use_imu_heading: wall seconds to wait for the gyro before using the wheels' heading",
+        1e-3,
+        10.0,
+    ),
 )
 
 
@@ -179,4 +207,9 @@ def drive_config_from_params(values: Mapping[str, ParamValue]) -> DriveConfig:
         max_linear_speed_m_s=number("max_linear_speed"),
         max_angular_speed_rad_s=number("max_angular_speed"),
         cmd_timeout_s=number("cmd_timeout"),
+        odometry_calibration=OdometryCalibration(
+            number("odom_scale_x"), number("odom_scale_y"), number("odom_scale_yaw")
+        ),
+        use_imu_heading=bool(values["use_imu_heading"]),
+        imu_timeout_s=number("imu_timeout"),
     )

@@ -1,4 +1,8 @@
-"""``mecanum_drive``: /cmd_vel -> /wheel_commands, and /joint_states -> /odom (+ TF).
+"""``mecanum_drive``: /cmd_vel -> /wheel_commands, and /joint_states (+ /imu) -> /odom (+ TF).
+
+With ``use_imu_heading`` the heading of /odom comes from the IMU's z gyro: /odom for the joint
+state at t_k goes out once the gyro has reached t_k (or after ``imu_timeout`` wall seconds, with
+the wheels' heading; see :class:`~mecanum_kinematics.odometry.GyroWheelOdometry`).
 
 A thin adapter: the logic lives in :mod:`mecanum_kinematics.drive` and
 :mod:`mecanum_kinematics.odometry`.
@@ -7,14 +11,17 @@ A thin adapter: the logic lives in :mod:`mecanum_kinematics.drive` and
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import TransformStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from mecanum_kinematics.drive import (
@@ -23,7 +30,13 @@ from mecanum_kinematics.drive import (
     DriveCore,
     drive_config_from_params,
 )
-from mecanum_kinematics.odometry import OdometryUpdate, WheelOdometry
+from mecanum_kinematics.odometry import (
+    GyroWheelOdometry,
+    HeadingSource,
+    OdometrySample,
+    OdometryUpdate,
+    WheelOdometry,
+)
 from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
@@ -42,13 +55,20 @@ class MecanumDriveNode(Node):
         super().__init__("mecanum_drive", **node_kwargs)
         p = declare_parameters(self, DRIVE_PARAMS)
         self._core = DriveCore(drive_config_from_params(p))
+        c = self._core.config
         self._odometry = WheelOdometry(
-            self._core.config.geometry, max_wheel_speed=self._core.config.max_wheel_speed_rad_s
+            c.geometry,
+            max_wheel_speed=c.max_wheel_speed_rad_s,
+            calibration=c.odometry_calibration,
         )
+        self._fused: GyroWheelOdometry | None = None
+        if c.use_imu_heading:
+            self._fused = GyroWheelOdometry(self._odometry, gyro_timeout_s=c.imu_timeout_s)
         self._joint_names = [str(n) for n in p["wheel_joint_names"]]  # type: ignore[union-attr]
         self._odom_frame = str(p["odom_frame_id"])
         self._base_frame = str(p["base_frame_id"])
         self._stamped = bool(p["use_stamped_cmd_vel"])
+        self._imu_topic = str(p["imu_topic"])
         qos = QoSProfile(depth=10)
         self._wheel_pub = self.create_publisher(JointState, "/wheel_commands", qos)
         self._odom_pub = self.create_publisher(Odometry, "/odom", qos)
@@ -56,6 +76,11 @@ class MecanumDriveNode(Node):
         self.create_subscription(cmd_type, "/cmd_vel", self._on_cmd_vel, qos)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, qos)
         self.create_service(Trigger, "~/reset_odometry", self._on_reset)
+        if self._fused is not None:
+            self.create_subscription(Imu, self._imu_topic, self._on_imu, qos)
+            # Wall clock: simulated time stands still while a lockstep simulation waits.
+            period = min(0.05, c.imu_timeout_s / 2.0)
+            self.create_timer(period, self._poll_imu, clock=Clock(clock_type=ClockType.STEADY_TIME))
         rate = float(p["command_rate"])  # type: ignore[arg-type]
         if rate > 0.0:
             self.create_timer(1.0 / rate, self._publish_wheels)
@@ -102,35 +127,69 @@ class MecanumDriveNode(Node):
             )
             return
         stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()
+        if self._fused is not None:
+            self._publish_odometry(self._fused.on_wheels(positions, stamp, now_s=time.monotonic()))
+            return
         result = self._odometry.update(positions, stamp)
-        if result not in (OdometryUpdate.UPDATED, OdometryUpdate.INITIALIZED):
+        o = self._odometry
+        self._publish_odometry(
+            [
+                OdometrySample(
+                    stamp, result, HeadingSource.WHEELS, o.pose, o.twist,
+                    o.pose_covariance, o.twist_covariance,
+                )
+            ]
+        )  # fmt: skip
+
+    def _on_imu(self, msg: Imu) -> None:
+        assert self._fused is not None
+        stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()
+        self._publish_odometry(self._fused.on_gyro(stamp, msg.angular_velocity.z))
+
+    def _poll_imu(self) -> None:
+        assert self._fused is not None
+        lost_before = self._fused.gyro_lost
+        samples = self._fused.poll(time.monotonic())
+        if samples and not lost_before:
             self.get_logger().warning(
-                f"odometry sample skipped: {result.value}", throttle_duration_sec=1.0
+                f"no {self._imu_topic} covering the joint states within "
+                f"{self._fused.gyro_timeout_s:g} s: odometry heading from the wheels until it "
+                "comes back",
+                throttle_duration_sec=5.0,
             )
-        odom = fill_odometry(
-            Odometry(),
-            stamp=msg.header.stamp
-            if stamp_to_seconds(msg.header.stamp)
-            else seconds_to_stamp(stamp),
-            frame_id=self._odom_frame,
-            child_frame_id=self._base_frame,
-            pose_xyyaw=self._odometry.pose.as_array(),
-            twist_body=self._odometry.twist,
-            pose_covariance=self._odometry.pose_covariance,
-            twist_covariance=self._odometry.twist_covariance,
-        )
-        self._odom_pub.publish(odom)
-        if self._tf is not None:
-            t = TransformStamped()
-            t.header = odom.header
-            t.child_frame_id = self._base_frame
-            t.transform.translation.x = odom.pose.pose.position.x
-            t.transform.translation.y = odom.pose.pose.position.y
-            t.transform.rotation = odom.pose.pose.orientation
-            self._tf.sendTransform(t)
+        self._publish_odometry(samples)
+
+    def _publish_odometry(self, samples: list[OdometrySample]) -> None:
+        for sample in samples:
+            if sample.result not in (OdometryUpdate.UPDATED, OdometryUpdate.INITIALIZED):
+                self.get_logger().warning(
+                    f"odometry sample skipped: {sample.result.value}", throttle_duration_sec=1.0
+                )
+            odom = fill_odometry(
+                Odometry(),
+                stamp=seconds_to_stamp(sample.stamp_s),
+                frame_id=self._odom_frame,
+                child_frame_id=self._base_frame,
+                pose_xyyaw=sample.pose.as_array(),
+                twist_body=sample.twist,
+                pose_covariance=sample.pose_covariance,
+                twist_covariance=sample.twist_covariance,
+            )
+            self._odom_pub.publish(odom)
+            if self._tf is not None:
+                t = TransformStamped()
+                t.header = odom.header
+                t.child_frame_id = self._base_frame
+                t.transform.translation.x = odom.pose.pose.position.x
+                t.transform.translation.y = odom.pose.pose.position.y
+                t.transform.rotation = odom.pose.pose.orientation
+                self._tf.sendTransform(t)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._odometry.reset()
+        if self._fused is not None:
+            self._fused.reset()
+        else:
+            self._odometry.reset()
         response.success = True
         response.message = "odometry reset to (0, 0, 0)"
         return response

@@ -86,3 +86,11 @@ simulation:
   # Newton solver with a pyramidal cone and few iterations: exact enough for rolling contact, fast.
   solver_iterations: 20
   cone: pyramidal
+
+# Wheel odometry calibration: true over wheel-odometry motion per body axis, measured in the
+# MuJoCo simulation by `mecanum-bringup calibrate --write` on 2026-12-14 01:01 UTC.
+# On a real robot, replace them with factors from measured runs (docs/odometry.md).
+odometry:
+  scale_x: 1.00444    # forward
+  scale_y: 0.98629    # sideways
+  scale_yaw: 0.99638  # turning (wheel heading only)

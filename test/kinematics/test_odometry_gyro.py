@@ -1,0 +1,184 @@
+"""Calibrated wheel odometry, gyro heading, and pairing wheel samples with their gyro data."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mecanum_kinematics import MecanumGeometry, OdometryUpdate, Pose2D, WheelOdometry
+from mecanum_kinematics.odometry import (
+    GyroIntegrator,
+    GyroWheelOdometry,
+    HeadingSource,
+    OdometryCalibration,
+)
+
+G = MecanumGeometry(wheel_radius=0.04, lx=0.10, ly=0.12)
+RATE_HZ = 50.0
+
+
+def wheel_positions(twist: tuple[float, float, float], t_s: float) -> np.ndarray:
+    """Encoder angles after driving a constant twist from zero for ``t_s``."""
+    return G.wheel_speeds_from_twist(twist) * t_s
+
+
+def test_calibration_scales_each_axis_of_the_increment() -> None:
+    calibration = OdometryCalibration(scale_x=1.02, scale_y=0.9, scale_yaw=0.5)
+    odom = WheelOdometry(G, calibration=calibration)
+    for k in range(51):
+        odom.update(wheel_positions((0.1, 0.1, 0.0), k / RATE_HZ), k / RATE_HZ)
+    assert odom.pose == pytest.approx(Pose2D(0.102, 0.09, 0.0), abs=1e-12)
+    np.testing.assert_allclose(odom.twist, [0.102, 0.09, 0.0], atol=1e-12)
+    odom.reset()
+    for k in range(51):
+        odom.update(wheel_positions((0.0, 0.0, 1.0), k / RATE_HZ), k / RATE_HZ)
+    assert odom.pose.yaw == pytest.approx(0.5, abs=1e-12)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_calibration_refuses_non_positive_or_non_finite_factors(bad: float) -> None:
+    with pytest.raises(ValueError, match="scale_y must be a finite number > 0"):
+        OdometryCalibration(scale_y=bad)
+
+
+def test_gyro_increment_replaces_the_wheels_heading() -> None:
+    # The wheels say "straight on" (slip hides the turn); the gyro says 0.4 rad/s: the pose is
+    # the arc of (0.2, 0, 0.4), the same as odometry of wheels that did see the turn.
+    with_gyro = WheelOdometry(G, calibration=OdometryCalibration(scale_yaw=1.3))
+    reference = WheelOdometry(G)
+    for k in range(101):
+        t = k / RATE_HZ
+        increment = None if k == 0 else 0.4 / RATE_HZ
+        with_gyro.update(wheel_positions((0.2, 0.0, 0.0), t), t, yaw_increment_rad=increment)
+        reference.update(wheel_positions((0.2, 0.0, 0.4), t), t)
+    assert with_gyro.pose == pytest.approx(reference.pose, abs=1e-12)
+    assert with_gyro.twist[2] == pytest.approx(0.4, abs=1e-12)
+    # A non-finite increment falls back to the wheels (scaled by scale_yaw).
+    t = 101 / RATE_HZ
+    q = wheel_positions((0.0, 0.0, 1.0), 1.0 / RATE_HZ) + wheel_positions((0.2, 0.0, 0.0), t)
+    yaw = with_gyro.pose.yaw
+    assert with_gyro.update(q, t, yaw_increment_rad=math.nan) is OdometryUpdate.UPDATED
+    assert with_gyro.pose.yaw - yaw == pytest.approx(1.3 / RATE_HZ, abs=1e-12)
+
+
+def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
+    wheels_only = WheelOdometry(G)
+    with_gyro = WheelOdometry(G)
+    for k in range(251):
+        t = k / RATE_HZ
+        q = wheel_positions((0.2, 0.0, 1.0), t)
+        wheels_only.update(q, t)
+        with_gyro.update(q, t, yaw_increment_rad=None if k == 0 else 1.0 / RATE_HZ)
+    yaw_var_wheels = wheels_only.pose_covariance[2, 2]
+    yaw_var_gyro = with_gyro.pose_covariance[2, 2]
+    # 5 rad turned at 1e-3 rad^2/rad plus 1 m at 1e-4 rad^2/m, against 5 s at 1e-6 rad^2/s.
+    assert yaw_var_wheels == pytest.approx(5e-3 + 1e-4, rel=1e-9)
+    assert yaw_var_gyro == pytest.approx(5e-6, rel=1e-9)
+    assert with_gyro.twist_covariance[2, 2] < wheels_only.twist_covariance[2, 2]
+    assert with_gyro.pose_covariance[0, 0] < wheels_only.pose_covariance[0, 0]
+
+
+def test_gyro_integrator_is_the_trapezoid_of_the_samples() -> None:
+    gyro = GyroIntegrator()
+    for k in range(11):  # a ramp 0 -> 1 rad/s over 1 s: exactly integrated by trapezoids
+        assert gyro.add(0.1 * k, 0.1 * k)
+    assert gyro.increment(0.0, 1.0) == pytest.approx(0.5, abs=1e-12)
+    assert gyro.increment(0.2, 0.4) == pytest.approx(0.06, abs=1e-12)
+    # Ends between samples are interpolated.
+    assert gyro.increment(0.25, 0.35) == pytest.approx(0.03, abs=1e-12)
+    assert gyro.increment(0.5, 1.1) is None  # not covered yet
+    assert gyro.increment(-0.1, 0.5) is None  # before the first sample
+    gyro.discard_before(0.45)
+    assert gyro.increment(0.45, 1.0) == pytest.approx(0.5 - 0.45**2 / 2, abs=1e-12)
+    assert gyro.increment(0.3, 0.45) is None  # discarded
+    assert not gyro.add(1.1, math.nan)
+    # A stamp that goes back (a simulation reset) starts the buffer over.
+    assert gyro.add(0.0, 2.0)
+    assert gyro.latest_stamp_s == 0.0
+    assert gyro.increment(0.0, 1.0) is None
+
+
+def feed(
+    fused: GyroWheelOdometry, *, gyro_first: bool, steps: int
+) -> list[tuple[float, HeadingSource]]:
+    """Wheels of a constant twist and a gyro showing 0.5 rad/s, in either order per stamp."""
+    out = []
+    for k in range(steps):
+        t = 10.0 + k / RATE_HZ
+        q = wheel_positions((0.1, 0.05, 0.45), k / RATE_HZ)  # wheels see a bit less turn
+        if gyro_first:
+            out += fused.on_gyro(t, 0.5)
+            out += fused.on_wheels(q, t, now_s=0.0)
+        else:
+            samples = fused.on_wheels(q, t, now_s=0.0)
+            assert samples == [] or k == 0  # waits for the gyro (not for the first sample)
+            out += samples
+            out += fused.on_gyro(t, 0.5)
+    return [(s.stamp_s, s.heading) for s in out]
+
+
+@pytest.mark.parametrize("gyro_first", [True, False])
+def test_each_wheel_sample_gets_its_gyro_whatever_the_arrival_order(gyro_first: bool) -> None:
+    fused = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5)
+    out = feed(fused, gyro_first=gyro_first, steps=51)
+    assert [s for s, _ in out] == pytest.approx([10.0 + k / RATE_HZ for k in range(51)])
+    assert [h for _, h in out[1:]] == [HeadingSource.GYRO] * 50
+    # One second at 0.5 rad/s from the gyro, whatever the wheels say.
+    assert fused.odometry.pose.yaw == pytest.approx(0.5, abs=1e-12)
+    assert fused.pending_count == 0 and fused.wheel_heading_count == 0
+
+
+def test_arrival_order_does_not_change_the_result() -> None:
+    a = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5)
+    b = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5)
+    feed(a, gyro_first=True, steps=40)
+    feed(b, gyro_first=False, steps=40)
+    assert a.odometry.pose == b.odometry.pose
+    np.testing.assert_array_equal(a.odometry.pose_covariance, b.odometry.pose_covariance)
+
+
+def test_lost_gyro_times_out_to_the_wheels_heading_and_comes_back() -> None:
+    fused = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.2)
+    feed(fused, gyro_first=True, steps=10)
+    t = 10.0 + 10 / RATE_HZ
+    q = wheel_positions((0.1, 0.05, 0.45), 10 / RATE_HZ)
+    assert fused.on_wheels(q, t, now_s=100.0) == []  # waits for the gyro
+    assert fused.poll(100.1) == []  # still within the time-out
+    released = fused.poll(100.2)
+    assert [(s.stamp_s, s.heading) for s in released] == [(t, HeadingSource.WHEELS)]
+    assert fused.gyro_lost
+    # While the gyro is lost, wheel samples go through at once: /odom never stalls.
+    t2 = t + 1 / RATE_HZ
+    q2 = wheel_positions((0.1, 0.05, 0.45), 11 / RATE_HZ)
+    now = fused.on_wheels(q2, t2, now_s=100.3)
+    assert [(s.stamp_s, s.heading, s.result) for s in now] == [
+        (t2, HeadingSource.WHEELS, OdometryUpdate.UPDATED)
+    ]
+    assert fused.wheel_heading_count == 2
+    # The gyro is back: the next sample waits for it again and takes its heading.
+    t3 = t2 + 1 / RATE_HZ
+    assert fused.on_gyro(t2, 0.5) == []
+    assert not fused.gyro_lost
+    assert fused.on_wheels(wheel_positions((0.1, 0.05, 0.45), 12 / RATE_HZ), t3, now_s=101) == []
+    back = fused.on_gyro(t3, 0.5)
+    assert [(s.stamp_s, s.heading) for s in back] == [(t3, HeadingSource.GYRO)]
+    assert back[0].pose == fused.odometry.pose
+
+
+def test_too_many_waiting_samples_release_the_oldest_with_the_wheels_heading() -> None:
+    fused = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=10.0, max_pending=3)
+    fused.on_gyro(10.0, 0.0)
+    out = []
+    for k in range(6):
+        out += fused.on_wheels(
+            wheel_positions((0.1, 0.0, 0.0), k / RATE_HZ), 10 + k / RATE_HZ, now_s=0
+        )
+    assert [s.heading for s in out] == [HeadingSource.WHEELS] * 3
+    assert fused.pending_count == 3
+
+
+def test_refuses_a_bad_time_out() -> None:
+    with pytest.raises(ValueError, match="gyro_timeout_s must be > 0"):
+        GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.0)
