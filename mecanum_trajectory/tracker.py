@@ -375,9 +375,13 @@ class TrackerCore:
         assert self._controller is not None
         warnings: tuple[str, ...] = ()
         if self._stalled_since_s is None:
-            self._stalled_since_s = now_s
+            # The stall began when the odometry had been missing for odom_timeout, not when
+            # this watchdog noticed: on sim time across a dead link the clock stops with the
+            # odometry and jumps ahead when both come back.
+            self._stalled_since_s = self._pose_received_s + self.settings.odom_timeout_s
             if self._start_s is not None:  # the reference will resume from here
-                self._t_s = min(max(0.0, now_s - self._start_s), self.trajectory.duration_s)
+                since = self._stalled_since_s - self._start_s
+                self._t_s = min(max(0.0, since), self.trajectory.duration_s)
             warnings = (
                 f"no odometry on {self.settings.odom_topic} for {age:.2f} s "
                 f"(> {self.settings.odom_timeout_s:g} s): robot stopped",

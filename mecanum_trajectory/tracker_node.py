@@ -98,6 +98,14 @@ class TrajectoryTrackerNode(Node):
             return
         stamp = stamp_to_seconds(msg.header.stamp)
         first = not self._core.has_odometry
+        if first and self._cmd_pub.get_subscription_count() == 0:
+            # On two hosts the odometry may be discovered before /cmd_vel is: starting now
+            # would run the reference ahead of a robot that gets no command.
+            self.get_logger().info(
+                "odometry arrives but nothing subscribes to /cmd_vel yet: waiting",
+                throttle_duration_sec=2.0,
+            )
+            return
         for line in self._core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s()):
             self.get_logger().warning(line)
         if first:

@@ -71,7 +71,8 @@ def test_stall_stops_robot_and_resume_follows_policy(policy):
     assert core.state is TrackerState.RUNNING
     stalled = core.step(0.98 + 0.6)  # 0.6 s without odometry > odom_timeout 0.5 s
     t_stopped = core.status()["t_s"]
-    assert t_stopped == pytest.approx(1.58)
+    # The stall is dated odom_timeout after the last odometry (0.98 + 0.5), not when noticed.
+    assert t_stopped == pytest.approx(1.48)
     assert np.all(stalled.twist == 0.0)
     assert "robot stopped" in stalled.warnings[0]
     warnings = core.on_odometry(Pose2D(0, 0, 0), stamp_s=3.0, now_s=3.0)
