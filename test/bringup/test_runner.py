@@ -65,7 +65,13 @@ def test_lockstep_run_writes_bag_summary_and_is_deterministic(tmp_path: Path) ->
 def test_wheel_odometry_feedback_run(tmp_path: Path) -> None:
     summary = short_run(tmp_path, "wheel", OdomSource.WHEEL)
     assert summary["odom_source"] == "wheel"
-    assert summary["mean_error_m"] < 0.02
+    # Calibrated wheel odometry with the gyro's heading: within the thesis's circle (Table IV).
+    assert summary["mean_error_m"] < 0.00575
+    assert summary["max_error_m"] < 0.01667
+    # Pairing each joint state with its gyro sample keeps lockstep runs reproducible.
+    again = short_run(tmp_path, "wheel-again", OdomSource.WHEEL)
+    for key in ("mean_error_m", "max_error_m", "rmse_m", "sim_duration_s"):
+        assert again[key] == summary[key], key
 
 
 def test_existing_output_is_not_overwritten(
