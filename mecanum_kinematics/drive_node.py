@@ -32,7 +32,6 @@ from mecanum_kinematics.drive import (
 )
 from mecanum_kinematics.odometry import (
     GyroWheelOdometry,
-    HeadingSource,
     OdometrySample,
     OdometryUpdate,
     WheelOdometry,
@@ -131,15 +130,7 @@ class MecanumDriveNode(Node):
             self._publish_odometry(self._fused.on_wheels(positions, stamp, now_s=time.monotonic()))
             return
         result = self._odometry.update(positions, stamp)
-        o = self._odometry
-        self._publish_odometry(
-            [
-                OdometrySample(
-                    stamp, result, HeadingSource.WHEELS, o.pose, o.twist,
-                    o.pose_covariance, o.twist_covariance,
-                )
-            ]
-        )  # fmt: skip
+        self._publish_odometry([self._odometry.sample(stamp, result)])
 
     def _on_imu(self, msg: Imu) -> None:
         assert self._fused is not None
@@ -151,11 +142,9 @@ class MecanumDriveNode(Node):
         lost_before = self._fused.gyro_lost
         samples = self._fused.poll(time.monotonic())
         if samples and not lost_before:
+            timeout = self._fused.gyro_timeout_s
             self.get_logger().warning(
-                f"no {self._imu_topic} covering the joint states within "
-                f"{self._fused.gyro_timeout_s:g} s: odometry heading from the wheels until it "
-                "comes back",
-                throttle_duration_sec=5.0,
+                f"no {self._imu_topic} for {timeout:g} s: odometry heading from the wheels for now"
             )
         self._publish_odometry(samples)
 

@@ -205,6 +205,20 @@ class WheelOdometry:
         wz_var = n.gyro_wz_var if self._gyro_heading else n.twist_var
         return np.diag([n.twist_var, n.twist_var, wz_var])
 
+    def sample(
+        self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
+    ) -> OdometrySample:
+        """The current state as an :class:`OdometrySample` (to publish after an update)."""
+        return OdometrySample(
+            stamp_s=stamp_s,
+            result=result,
+            heading=heading if heading is not None else HeadingSource.WHEELS,
+            pose=self.pose,
+            twist=self.twist,
+            pose_covariance=self.pose_covariance,
+            twist_covariance=self.twist_covariance,
+        )
+
     def update(
         self,
         wheel_positions_rad: ArrayLike,
@@ -491,13 +505,4 @@ class GyroWheelOdometry:
         heading = HeadingSource.GYRO if increment is not None else HeadingSource.WHEELS
         if result is OdometryUpdate.UPDATED and increment is None and latest is not None:
             self.wheel_heading_count += 1
-        o = self.odometry
-        return OdometrySample(
-            stamp_s=pending.stamp_s,
-            result=result,
-            heading=heading,
-            pose=o.pose,
-            twist=o.twist,
-            pose_covariance=o.pose_covariance,
-            twist_covariance=o.twist_covariance,
-        )
+        return self.odometry.sample(pending.stamp_s, result, heading)
