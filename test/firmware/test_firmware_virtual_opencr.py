@@ -324,13 +324,14 @@ def test_sigusr2_unplugs_and_replugs_behind_the_link(tmp_path: Path) -> None:
         b.close()
 
 
-def test_keeps_up_with_200_full_poll_cycles_per_second(board: Board) -> None:
-    cycles = 0
+def test_answers_every_cycle_of_a_long_poll_run(board: Board) -> None:
+    # The rate itself is measured by bench/link.py (a timed assertion here would only measure
+    # how busy the CI machine is); this checks that back-to-back full cycles are all answered.
+    cycles = 500
     start = time.perf_counter()
-    while time.perf_counter() - start < 1.0:
-        board.send_goals(cycles, (0, 0, 0, 0))
-        board.read(POLL_ADDR, POLL_SIZE)
-        cycles += 1
+    for beat in range(cycles):
+        board.send_goals(beat, (0, 0, 0, 0))
+        block = board.read(POLL_ADDR, POLL_SIZE, tries=2)
+        assert struct.unpack_from("<I", block, 4)[0] == beat  # heartbeat echo: this cycle's
     rate = cycles / (time.perf_counter() - start)
     print(f"virtual_opencr: {rate:.0f} full poll cycles/s (write goals + read poll block, SDK)")
-    assert rate >= 200
