@@ -193,6 +193,9 @@ def run_graph(
                 context=context,
             )
         )
+        # Subscribe to the robot's topics now, before anything spins: its first state goes out
+        # as soon as the drive listens, long before the recorder's next graph poll.
+        recorder.poll()
         bar = progress(tracker.core.trajectory.duration_s) if progress is not None else None
         outcome = _follow(spec, executor, tracker, recorder, progress=bar, stop=stop)
         # Stop the robot: a zero command through the drive, whatever the tracker last said.

@@ -69,10 +69,13 @@ class MecanumDriveNode(Node):
         self._stamped = bool(p["use_stamped_cmd_vel"])
         self._imu_topic = str(p["imu_topic"])
         qos = QoSProfile(depth=10)
-        self._wheel_pub = self.create_publisher(JointState, "/wheel_commands", qos)
+        # Commands queue for 0.1 s at 1 kHz: a stall of this process (a busy machine) delays
+        # them instead of dropping them (test/integration/test_rel_load.py).
+        command_qos = QoSProfile(depth=100)
+        self._wheel_pub = self.create_publisher(JointState, "/wheel_commands", command_qos)
         self._odom_pub = self.create_publisher(Odometry, "/odom", qos)
         cmd_type = TwistStamped if self._stamped else Twist
-        self.create_subscription(cmd_type, "/cmd_vel", self._on_cmd_vel, qos)
+        self.create_subscription(cmd_type, "/cmd_vel", self._on_cmd_vel, command_qos)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, qos)
         self.create_service(Trigger, "~/reset_odometry", self._on_reset)
         if self._fused is not None:
