@@ -74,6 +74,7 @@ class MecanumSimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
+        self._timed_out = False
         self._created_wall = time.monotonic()
         if c.lockstep:
             self.create_timer(
@@ -115,6 +116,16 @@ class MecanumSimNode(Node):
     def _step_and_publish(self) -> None:
         self._stepper.advance()
         self._publish()
+        timed_out = self._stepper.command_timed_out
+        if timed_out != self._timed_out:
+            self._timed_out = timed_out
+            if timed_out:
+                self.get_logger().warning(
+                    f"no /wheel_commands for {self._stepper.cmd_timeout_s:g} s: wheels stopped, "
+                    "waiting for commands"
+                )
+            else:
+                self.get_logger().info("/wheel_commands again: driving")
 
     def _publish(self) -> None:
         s = self._stepper.state()

@@ -202,9 +202,15 @@ class SimStepper:
     def command_in_force(self) -> FloatArray:
         """The wheel command for the next step: the last one, or zeros after the time-out."""
         received = self._command_time_s
-        if received is None or self.time_s - received > self.cmd_timeout_s + 1e-9:
+        if received is None or self.command_timed_out:
             return np.zeros(4)
         return self._command
+
+    @property
+    def command_timed_out(self) -> bool:
+        """True when commands came, then none for longer than ``cmd_timeout_s`` (sim time)."""
+        received = self._command_time_s
+        return received is not None and self.time_s - received > self.cmd_timeout_s + 1e-9
 
     def advance(self) -> None:
         """Simulate one period under the command in force."""

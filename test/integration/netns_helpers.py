@@ -9,7 +9,8 @@ the link; :meth:`TwoHosts.close` does that even when a test failed.
 
 Also a script: ``python netns_helpers.py probe SECONDS`` prints, as one JSON line, the topics the
 graph of its ``ROS_DOMAIN_ID`` shows after SECONDS (used to check that domains stay apart);
-``wait-odom SECONDS`` exits 0 once the drive publishes wheel odometry from the sim's states.
+``wait-odom SECONDS`` exits 0 once the drive publishes wheel odometry from the sim's states;
+``publish TOPIC RATE SECONDS`` publishes numbered messages (see :func:`publish_sequence`).
 
 Run as root (CI is). Every wait here is bounded.
 """
@@ -27,6 +28,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 BIN = Path(sys.executable).parent  # the venv's console scripts
 
@@ -42,6 +44,7 @@ DDS_ENV: dict[str, str] = {
 }
 
 RELIABILITY_PREFIX = "RELIABILITY: "
+HELPER = Path(__file__).resolve()
 
 
 def report(name: str, figure: str) -> str:
@@ -174,9 +177,8 @@ class Graph:
 
     def wait_robot_ready(self, host: Host | None, timeout_s: float = 30.0) -> None:
         """Block until the drive turns the sim's states into /odom (see wait_for_wheel_odometry)."""
-        here = Path(__file__).resolve()
         probe = self.start_command(
-            "readiness", [sys.executable, str(here), "wait-odom", str(timeout_s)], host=host
+            "readiness", [sys.executable, str(HELPER), "wait-odom", str(timeout_s)], host=host
         )
         status = probe.wait(timeout_s + 15.0)
         if status != 0:
@@ -262,6 +264,20 @@ def two_hosts(tag: int) -> Iterator[TwoHosts]:
             _run("ip", "netns", "del", host.netns, check=False)
 
 
+def bag_series(bag: Path, topic: str) -> tuple[Any, list[Any]]:
+    """Receive times (the recorder's wall clock, s; a NumPy array) and messages of ``topic``."""
+    import numpy as np  # noqa: PLC0415
+    from rosbags.highlevel import AnyReader  # noqa: PLC0415
+
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        rows = [
+            (t * 1e-9, reader.deserialize(raw, c.msgtype))
+            for c, t, raw in reader.messages(connections)
+        ]
+    return np.array([t for t, _ in rows]), [m for _, m in rows]
+
+
 @contextmanager
 def lone_host(tag: int) -> Iterator[Host]:
     """A namespace with loopback only: one host, out of reach of any other graph on the machine."""
@@ -318,7 +334,46 @@ def wait_for_wheel_odometry(timeout_s: float) -> bool:
         try_shutdown()
 
 
+def publish_sequence(topic: str, rate_hz: float, seconds: float) -> int:
+    """Publish Odometry messages numbered 0, 1, ... (in ``pose.position.y``) on ``topic``.
+
+    Waits (up to 30 s) for a subscriber, publishes at ``rate_hz`` for ``seconds`` over a
+    reliable keep-last-1000 publisher, then waits up to 2 s for every message to be acknowledged.
+
+    Returns:
+        How many were published.
+    """
+    import rclpy  # noqa: PLC0415
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+    from rclpy.duration import Duration  # noqa: PLC0415
+    from rclpy.utilities import try_shutdown  # noqa: PLC0415
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node("sequence_publisher")
+        pub = node.create_publisher(Odometry, topic, 1000)
+        deadline = time.monotonic() + 30.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        count = 0
+        start = time.monotonic()
+        while time.monotonic() - start < seconds:
+            msg = Odometry()
+            msg.pose.pose.position.y = float(count)
+            pub.publish(msg)
+            count += 1
+            time.sleep(max(0.0, start + count / rate_hz - time.monotonic()))
+        pub.wait_for_all_acked(Duration(seconds=2.0))
+        return count
+    finally:
+        try_shutdown()
+
+
 if __name__ == "__main__":
+    if len(sys.argv) == 5 and sys.argv[1] == "publish":
+        n = publish_sequence(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
+        print(f"published {n}", flush=True)
+        sys.exit(0)
     if len(sys.argv) == 3 and sys.argv[1] == "probe":
         print(json.dumps(probe_topics(float(sys.argv[2]))), flush=True)
         sys.exit(0)
