@@ -106,13 +106,18 @@ def _check(specs: tuple[ParamSpec, ...], values: dict[str, ParamValue]) -> dict[
 
 
 def _odometry_params(calibration: OdometryCalibration | None) -> dict[str, ParamValue]:
-    """The drive's odometry: calibrated per axis, heading from the IMU (sim and robot have one)."""
+    """The drive's odometry: calibrated per axis, heading from the IMU (sim and robot have one).
+
+    The heading changes come from the IMU's orientation, which the OpenCR (and the simulator)
+    integrate on board at their own rate: better than the trapezoid of the 50 Hz gyro samples.
+    """
     c = calibration or OdometryCalibration()
     return {
         "odom_scale_x": c.scale_x,
         "odom_scale_y": c.scale_y,
         "odom_scale_yaw": c.scale_yaw,
         "use_imu_heading": True,
+        "imu_heading": "orientation",
     }
 
 

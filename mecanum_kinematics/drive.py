@@ -22,6 +22,16 @@ from mecanum_kinematics.params import ParamSpec, ParamValue
 
 FloatArray = NDArray[np.float64]
 
+
+class ImuHeading(enum.Enum):
+    """What of the IMU's message gives the odometry's heading changes (``imu_heading``)."""
+
+    GYRO_RATE = "gyro_rate"
+    """``angular_velocity.z`` integrated by stamps (trapezoid between messages)."""
+    ORIENTATION = "orientation"
+    """Change of the yaw of ``orientation``, which the IMU integrated on board at its own rate."""
+
+
 XL430_MAX_WHEEL_SPEED_RAD_S = 265 * 0.229 * 2.0 * math.pi / 60.0
 """The XL430-W250-T's Velocity Limit (register 44, default 265 units of 0.229 rpm), rad/s."""
 
@@ -38,7 +48,8 @@ class DriveConfig:
         cmd_timeout_s: With no valid command for this long the wheels are commanded to zero.
         max_abs_component: A command component above this (in SI units) is refused as absurd.
         odometry_calibration: Per-axis factors of the wheel odometry.
-        use_imu_heading: Take the odometry's heading from the IMU's z gyro.
+        use_imu_heading: Take the odometry's heading from the IMU.
+        imu_heading: Which part of the IMU's message gives it.
         imu_timeout_s: Longest wait (wall clock) for the gyro sample covering a wheel sample
             before the wheels' heading is used, s.
     """
@@ -51,6 +62,7 @@ class DriveConfig:
     max_abs_component: float = 1e3
     odometry_calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
     use_imu_heading: bool = False
+    imu_heading: ImuHeading = ImuHeading.GYRO_RATE
     imu_timeout_s: float = 0.5
 
 
@@ -179,6 +191,12 @@ DRIVE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("use_imu_heading", False, "odometry heading from the IMU's z gyro (imu_topic)"),
     ParamSpec("imu_topic", "/imu", "sensor_msgs/Imu topic for use_imu_heading"),
     ParamSpec(
+        "imu_heading",
+        ImuHeading.GYRO_RATE.value,
+        "use_imu_heading: heading changes from the gyro rate or the IMU's own orientation",
+        choices=tuple(h.value for h in ImuHeading),
+    ),
+    ParamSpec(
         "imu_timeout",
         0.5,
         "use_imu_heading: wall seconds to wait for the gyro before using the wheels' heading",
@@ -211,5 +229,6 @@ def drive_config_from_params(values: Mapping[str, ParamValue]) -> DriveConfig:
             number("odom_scale_x"), number("odom_scale_y"), number("odom_scale_yaw")
         ),
         use_imu_heading=bool(values["use_imu_heading"]),
+        imu_heading=ImuHeading(str(values["imu_heading"])),
         imu_timeout_s=number("imu_timeout"),
     )

@@ -28,15 +28,23 @@ from mecanum_kinematics.drive import (
     DRIVE_PARAMS,
     CommandVerdict,
     DriveCore,
+    ImuHeading,
     drive_config_from_params,
 )
 from mecanum_kinematics.odometry import (
+    GyroIntegrator,
     GyroWheelOdometry,
+    ImuYawTrack,
     OdometrySample,
     OdometryUpdate,
     WheelOdometry,
 )
-from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_convert import (
+    fill_odometry,
+    seconds_to_stamp,
+    stamp_to_seconds,
+    yaw_from_quaternion,
+)
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
 
@@ -61,8 +69,13 @@ class MecanumDriveNode(Node):
             calibration=c.odometry_calibration,
         )
         self._fused: GyroWheelOdometry | None = None
+        self._orientation = False
         if c.use_imu_heading:
-            self._fused = GyroWheelOdometry(self._odometry, gyro_timeout_s=c.imu_timeout_s)
+            self._orientation = c.imu_heading is ImuHeading.ORIENTATION
+            track = ImuYawTrack() if self._orientation else GyroIntegrator()
+            self._fused = GyroWheelOdometry(
+                self._odometry, gyro_timeout_s=c.imu_timeout_s, track=track
+            )
         self._joint_names = [str(n) for n in p["wheel_joint_names"]]  # type: ignore[union-attr]
         self._odom_frame = str(p["odom_frame_id"])
         self._base_frame = str(p["base_frame_id"])
@@ -138,7 +151,12 @@ class MecanumDriveNode(Node):
     def _on_imu(self, msg: Imu) -> None:
         assert self._fused is not None
         stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()
-        self._publish_odometry(self._fused.on_gyro(stamp, msg.angular_velocity.z))
+        if self._orientation:
+            q = msg.orientation
+            yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+            self._publish_odometry(self._fused.on_orientation(stamp, yaw))
+        else:
+            self._publish_odometry(self._fused.on_gyro(stamp, msg.angular_velocity.z))
 
     def _poll_imu(self) -> None:
         assert self._fused is not None

@@ -362,10 +362,76 @@ class GyroIntegrator:
             self._rates.popleft()
 
 
+class ImuYawTrack:
+    """Time-stamped IMU orientation yaw, for heading changes over any covered interval.
+
+    An IMU that fuses its gyro on board at a high rate (the OpenCR's filter, the simulator's
+    orientation sensor) knows the heading change between two messages better than the trapezoid
+    of two rate samples, which misses fast changes of the rate between them (a quick turn at
+    the start of a run leaves ~0.5 deg at 50 Hz). Yaw is unwrapped as it comes and interpolated
+    linearly between samples.
+
+    Args:
+        max_samples: Samples kept at most (the oldest go first).
+    """
+
+    def __init__(self, *, max_samples: int = 1000) -> None:
+        if max_samples < 2:
+            msg = f"max_samples must be >= 2, got {max_samples!r}"
+            raise ValueError(msg)
+        self._stamps: deque[float] = deque(maxlen=max_samples)
+        self._yaws: deque[float] = deque(maxlen=max_samples)
+
+    def clear(self) -> None:
+        """Forget every sample."""
+        self._stamps.clear()
+        self._yaws.clear()
+
+    @property
+    def latest_stamp_s(self) -> float | None:
+        """Stamp of the newest sample, s; None when empty."""
+        return self._stamps[-1] if self._stamps else None
+
+    def add(self, stamp_s: float, yaw_rad: float) -> bool:
+        """Add an orientation yaw sample (rad); False if not finite (ignored).
+
+        A stamp not after the newest one means the clock restarted: the buffer starts over.
+        """
+        if not (math.isfinite(stamp_s) and math.isfinite(yaw_rad)):
+            return False
+        if self._stamps and stamp_s <= self._stamps[-1]:
+            self.clear()
+        if self._yaws:
+            yaw_rad = self._yaws[-1] + math.remainder(yaw_rad - self._yaws[-1], 2.0 * math.pi)
+        self._stamps.append(stamp_s)
+        self._yaws.append(yaw_rad)
+        return True
+
+    def covers(self, start_s: float, end_s: float) -> bool:
+        """Whether the samples span ``[start_s, end_s]``."""
+        return bool(self._stamps) and self._stamps[0] <= start_s and end_s <= self._stamps[-1]
+
+    def increment(self, start_s: float, end_s: float) -> float | None:
+        """Heading change over ``[start_s, end_s]``, rad; None if the samples do not cover it."""
+        if not self.covers(start_s, end_s) or end_s < start_s:
+            return None
+        stamps = np.fromiter(self._stamps, dtype=np.float64)
+        yaws = np.fromiter(self._yaws, dtype=np.float64)
+        ends = np.interp([start_s, end_s], stamps, yaws)
+        return float(ends[1] - ends[0])
+
+    def discard_before(self, stamp_s: float) -> None:
+        """Drop samples no longer needed for intervals starting at ``stamp_s`` or later."""
+        while len(self._stamps) > 1 and self._stamps[1] <= stamp_s:
+            self._stamps.popleft()
+            self._yaws.popleft()
+
+
 class HeadingSource(enum.Enum):
     """Where the heading change of an odometry sample came from."""
 
     GYRO = "gyro"
+    """The IMU: its gyro rate or its orientation, whichever track the odometry was given."""
     WHEELS = "wheels"
 
 
@@ -412,6 +478,8 @@ class GyroWheelOdometry:
 
     Args:
         odometry: The wheel odometry to drive (its calibration applies to the translation).
+        track: Where heading changes come from: :class:`GyroIntegrator` (default; feed it with
+            :meth:`on_gyro`) or :class:`ImuYawTrack` (feed it with :meth:`on_orientation`).
         gyro_timeout_s: Longest wait for the gyro, in the caller's clock of arrival (use a wall
             clock: simulated time stands still while a lockstep simulation waits), s.
         max_pending: Wheel samples held at most while waiting; an older one is then processed
@@ -419,7 +487,12 @@ class GyroWheelOdometry:
     """
 
     def __init__(
-        self, odometry: WheelOdometry, *, gyro_timeout_s: float, max_pending: int = 10
+        self,
+        odometry: WheelOdometry,
+        *,
+        gyro_timeout_s: float,
+        track: GyroIntegrator | ImuYawTrack | None = None,
+        max_pending: int = 10,
     ) -> None:
         if not (math.isfinite(gyro_timeout_s) and gyro_timeout_s > 0.0):
             msg = f"gyro_timeout_s must be > 0 s, got {gyro_timeout_s!r}"
@@ -428,7 +501,7 @@ class GyroWheelOdometry:
             msg = f"max_pending must be >= 1, got {max_pending!r}"
             raise ValueError(msg)
         self.odometry = odometry
-        self.gyro = GyroIntegrator()
+        self.gyro = track if track is not None else GyroIntegrator()
         self.gyro_timeout_s = gyro_timeout_s
         self.max_pending = max_pending
         self.gyro_lost = False
@@ -460,7 +533,20 @@ class GyroWheelOdometry:
 
     def on_gyro(self, stamp_s: float, rate_rad_s: float) -> list[OdometrySample]:
         """Take a z-gyro sample (rad/s); return the wheel samples it completes."""
-        if self.gyro.add(stamp_s, rate_rad_s):
+        if not isinstance(self.gyro, GyroIntegrator):
+            msg = "on_gyro needs a GyroIntegrator track; this odometry follows the orientation"
+            raise TypeError(msg)
+        return self._on_imu(stamp_s, rate_rad_s)
+
+    def on_orientation(self, stamp_s: float, yaw_rad: float) -> list[OdometrySample]:
+        """Take an IMU orientation yaw (rad); return the wheel samples it completes."""
+        if not isinstance(self.gyro, ImuYawTrack):
+            msg = "on_orientation needs an ImuYawTrack; this odometry integrates the gyro rate"
+            raise TypeError(msg)
+        return self._on_imu(stamp_s, yaw_rad)
+
+    def _on_imu(self, stamp_s: float, value: float) -> list[OdometrySample]:
+        if self.gyro.add(stamp_s, value):
             self.gyro_lost = False
         return self._drain()
 

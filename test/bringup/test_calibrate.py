@@ -110,6 +110,7 @@ def test_runs_pass_the_factors_and_the_gyro_heading_to_the_drive() -> None:
         0.99,
     )
     assert drive["use_imu_heading"] is True
+    assert drive["imu_heading"] == "orientation"
 
 
 def test_command_prints_and_writes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -103,3 +103,22 @@ def test_without_the_gyro_odom_goes_on_with_the_wheels_heading_after_the_time_ou
         probe.wheels(1.2, w * 0.2)
         assert h.spin_until(lambda: len(probe.odom) == 3, timeout_s=0.15)
         assert yaw_of(probe.odom[-1]) == pytest.approx(0.2, abs=1e-9)
+
+
+def test_heading_can_come_from_the_imu_orientation() -> None:
+    with ros_harness() as h:
+        node(h, imu_heading="orientation")
+        probe = Probe(h)
+        w = G.wheel_speeds_from_twist([0.1, 0.0, 0.0])
+        for k in range(11):
+            t = 2.0 + 0.02 * k
+            yaw = 3.0 + 0.05 * k  # through +-pi
+            msg = Imu()
+            msg.header.stamp = seconds_to_stamp(t)
+            msg.orientation.z, msg.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+            msg.angular_velocity.z = 100.0  # ignored in this mode
+            probe.imu.publish(msg)
+            probe.wheels(t, w * 0.02 * k)
+            assert h.spin_until(lambda k=k: len(probe.odom) == k + 1)
+        assert yaw_of(probe.odom[-1]) == pytest.approx(0.5, abs=1e-9)
+        assert probe.odom[-1].twist.twist.angular.z == pytest.approx(2.5, abs=1e-9)

@@ -12,6 +12,7 @@ from mecanum_kinematics.odometry import (
     GyroIntegrator,
     GyroWheelOdometry,
     HeadingSource,
+    ImuYawTrack,
     OdometryCalibration,
 )
 
@@ -182,3 +183,28 @@ def test_too_many_waiting_samples_release_the_oldest_with_the_wheels_heading() -
 def test_refuses_a_bad_time_out() -> None:
     with pytest.raises(ValueError, match="gyro_timeout_s must be > 0"):
         GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.0)
+
+
+def test_orientation_track_gives_yaw_changes_across_the_wrap() -> None:
+    track = ImuYawTrack()
+    for k in range(11):  # from 3.0 rad up through pi to 3.0 + 1.0 rad (wrapped)
+        yaw = math.remainder(3.0 + 0.1 * k, 2 * math.pi)
+        assert track.add(0.02 * k, yaw)
+    assert track.increment(0.0, 0.2) == pytest.approx(1.0, abs=1e-12)
+    assert track.increment(0.01, 0.03) == pytest.approx(0.1, abs=1e-12)  # interpolated ends
+    assert track.increment(0.1, 0.3) is None
+    assert not track.add(0.3, math.nan)
+
+
+def test_odometry_can_follow_the_imu_orientation_instead_of_the_rate() -> None:
+    fused = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5, track=ImuYawTrack())
+    out = []
+    for k in range(51):
+        t = 10.0 + k / RATE_HZ
+        out += fused.on_wheels(wheel_positions((0.1, 0.0, 0.0), k / RATE_HZ), t, now_s=0.0)
+        # A turn whose rate changes between samples: the orientation knows the exact angle.
+        out += fused.on_orientation(t, 0.3 * (k / RATE_HZ) ** 2)
+    assert [s.heading for s in out[1:]] == [HeadingSource.GYRO] * 50
+    assert fused.odometry.pose.yaw == pytest.approx(0.3, abs=1e-12)
+    with pytest.raises(TypeError, match="on_gyro needs a GyroIntegrator"):
+        fused.on_gyro(12.0, 0.0)
