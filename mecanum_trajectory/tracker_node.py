@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from typing import Any
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
@@ -66,6 +69,13 @@ class TrajectoryTrackerNode(Node):
         # In lockstep mode the timer only watches for an odometry stall.
         self.create_timer(1.0 / float(p["control_rate"]), self._on_timer)  # type: ignore[arg-type]
         self.create_timer(0.5, self._publish_status)
+        # On sim time the clock stops with the odometry (a dead link, a killed simulator), and
+        # the watchdog with it: this wall-clock check only says what the tracker waits for.
+        self._odom_topic = odom_topic
+        self._odom_wall_s = time.monotonic()
+        self._last_stamp_s = -math.inf
+        self._silent = False
+        self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
         self.get_logger().info(
@@ -97,6 +107,17 @@ class TrajectoryTrackerNode(Node):
             )
             return
         stamp = stamp_to_seconds(msg.header.stamp)
+        if self._silent:
+            gap = time.monotonic() - self._odom_wall_s
+            self.get_logger().info(f"odometry on {self._odom_topic} again after {gap:.1f} s")
+            self._silent = False
+        if stamp < self._last_stamp_s:
+            self.get_logger().warning(
+                f"odometry stamps went back from {self._last_stamp_s:.3f} s to {stamp:.3f} s: "
+                "its source restarted"
+            )
+        self._last_stamp_s = stamp
+        self._odom_wall_s = time.monotonic()
         first = not self._core.has_odometry
         if first and self._cmd_pub.get_subscription_count() == 0:
             # On two hosts the odometry may be discovered before /cmd_vel is: starting now
@@ -114,6 +135,16 @@ class TrajectoryTrackerNode(Node):
                 self._publish_path()
         if self._on_odometry_mode:
             self._handle(self._core.step(stamp, fresh_odometry=True))
+
+    def _report_silence(self) -> None:
+        age = time.monotonic() - self._odom_wall_s
+        waiting = self._core.has_odometry and not self._core.finished
+        if waiting and age > self._core.settings.odom_timeout_s:
+            if not self._silent:
+                self.get_logger().warning(
+                    f"no odometry on {self._odom_topic} for {age:.1f} s: waiting for it"
+                )
+            self._silent = True
 
     def _on_timer(self) -> None:
         now = self._now_s()

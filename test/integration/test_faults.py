@@ -164,6 +164,41 @@ def test_restarting_the_drive_stops_the_robot_and_the_run_resumes(
     assert speed[gap & (t > killed_at + stop_s)].max() < 0.03
 
 
+def test_restarting_the_sim_the_others_wait_say_so_and_resume(host: Host, tmp_path: Path) -> None:
+    graph = Graph(_domain(12), tmp_path)
+    try:
+        _start_robot(graph, host, tmp_path / "bag")
+        tracker = graph.start("tracker", "trajectory_tracker", host=host, **CIRCLE)
+        assert tracker.wait_for_log("started '", 40.0), tracker.log()
+        time.sleep(1.5)
+        sim = graph.processes[1]
+        assert sim.name == "sim"
+        sim.popen.kill()
+        sim.wait(10.0)
+        time.sleep(1.5)
+        restarted_at = time.time()
+        _start_sim(graph, host, "sim_again")
+        status = tracker.wait(40.0)
+        drive_log = graph.processes[2].log()
+    finally:
+        graph.close()
+    log = tracker.log()
+    assert status == 0, log
+    # The tracker's sim clock stopped with the sim; its wall-clock check says what it waits for.
+    assert "no odometry on /ground_truth/odom for" in log, log
+    assert "odometry on /ground_truth/odom again after" in log, log
+    assert "its source restarted" in log, log  # the new sim's time starts again at 0
+    assert "done 'circle'" in log, log
+    assert "time did not increase" in drive_log, drive_log  # the drive restarts its odometry
+    t, _ = bag_series(tmp_path / "bag", "/odom")
+    back = t[t > restarted_at]
+    assert back.size > 50, "the drive's odometry did not come back with the new sim"
+    report(
+        "sim killed and restarted: wheel odometry back after",
+        f"{back[0] - restarted_at:.2f} s (from the restart, incl. the sim's start-up); run done",
+    )
+
+
 def _contiguous_stamps(stamps_s: np.ndarray, period_s: float) -> bool:
     steps = np.diff(stamps_s)
     return bool(steps.size) and bool(np.allclose(steps, period_s, atol=1e-6))
