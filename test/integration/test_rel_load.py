@@ -51,6 +51,7 @@ LOAD_RATE_HZ = 1000.0
 WARM_UP_S = min(5.0, LOAD_SECONDS / 4)
 MAX_RSS_GROWTH_MB = 10.0
 MAX_P99_LATENCY_MS = 50.0
+MAX_SENDER_LAG_S = 0.01
 SOAK_SIM_SECONDS = float(os.environ.get("MECANUM_SOAK_SIM_SECONDS", "600"))
 SOAK_RATE_HZ = 100
 
@@ -94,6 +95,7 @@ class Publisher(threading.Thread):
         self.count = int(rate_hz * seconds)
         self.sent = 0
         self.sent_ns: list[int] = []
+        self.resyncs = 0
         self.started_s = 0.0
         self.finished_s = 0.0
 
@@ -101,10 +103,17 @@ class Publisher(threading.Thread):
         msg = TwistStamped()
         msg.twist.linear.x = 0.1
         self.started_s = time.monotonic()
+        schedule_s = self.started_s
         for k in range(self.count):
-            delay = self.started_s + k * self.period_s - time.monotonic()
+            schedule_s += self.period_s
+            delay = schedule_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            elif delay < -MAX_SENDER_LAG_S:
+                # This thread was held up (a busy machine): go on at 1 kHz from now rather than
+                # fire the missed commands in one burst, which no real 1 kHz source does.
+                schedule_s = time.monotonic()
+                self.resyncs += 1
             now_ns = time.time_ns()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
             msg.twist.angular.z = 0.001 * (k % 100)
@@ -188,7 +197,8 @@ def test_drive_keeps_up_with_1khz_commands_with_bounded_latency_and_memory() -> 
     report(
         "load cmd_vel -> wheel_commands latency",
         f"p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.1f} ms "
-        f"({sent} commands at {rate:.0f} Hz for {LOAD_SECONDS:g} s, separate drive process)",
+        f"({sent} commands at {rate:.0f} Hz for {LOAD_SECONDS:g} s, separate drive process, "
+        f"sender held up {sender.resyncs} times)",
     )
     report("load messages lost", f"{sent - received} of {sent}")
     report(
