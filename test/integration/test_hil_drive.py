@@ -18,9 +18,11 @@ import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from geometry_msgs.msg import Twist
 from hw_virtual_opencr import VirtualOpenCR, symlink_to
+from netns_helpers import report
 from rclpy.parameter import Parameter
 from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import JointState
@@ -158,6 +160,10 @@ def test_the_firmware_timeout_stops_the_wheels_when_the_pi_goes_silent(
                 time.sleep(0.005)
         finally:
             observer.close()
+        report(
+            "Pi silent: the board's own time-out stopped the wheels after",
+            f"{elapsed:.2f} s (board cmd_timeout {board_timeout_s} s)",
+        )
         assert state.status & ct.BoardStatus.CMD_TIMEOUT
         assert elapsed >= board_timeout_s - 0.05, f"stopped after {elapsed:.2f} s: too early"
         assert state.timeout_count >= 1
