@@ -157,13 +157,18 @@ def test_drive_keeps_up_with_1khz_commands_with_bounded_latency_and_memory() -> 
 
             probe.create_subscription(JointState, wheel_topic, on_wheels, 1000)
             pub = probe.create_publisher(TwistStamped, cmd_topic, 1000)
-            connected = h.spin_until(
-                lambda: (
-                    pub.get_subscription_count() > 0 and probe.count_publishers(wheel_topic) > 0
-                ),
-                timeout_s=30.0,
-            )
-            assert connected, f"mecanum_drive did not connect within 30 s: {drive.poll()}"
+            # Discovery is done when a command comes back as a wheel command: seeing the other
+            # side in the graph is not yet being matched with it.
+            ping = TwistStamped()
+            deadline = time.monotonic() + 30.0
+            while not latencies_ns and time.monotonic() < deadline:
+                ping.header.stamp = probe.get_clock().now().to_msg()
+                pub.publish(ping)
+                h.spin_for(0.05)
+            assert latencies_ns, f"mecanum_drive did not answer within 30 s: {drive.poll()}"
+            h.spin_for(0.5)
+            latencies_ns.clear()
+            received_ns.clear()
             sender = Publisher(pub, rate_hz=LOAD_RATE_HZ, seconds=LOAD_SECONDS)
             cpu_start_s = cpu_seconds(drive.pid)
             sender.start()
