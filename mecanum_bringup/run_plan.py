@@ -18,7 +18,7 @@ from mecanum_kinematics.drive import DRIVE_PARAMS
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
-from mecanum_trajectory.tracker import TRACKER_PARAMS
+from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
 
 NodeParameters = dict[str, dict[str, ParamValue]]
 
@@ -97,6 +97,13 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
     """``runs/<UTC time>-<label>``: a new folder per run, so nothing is overwritten."""
     stamp = (now or datetime.now(timezone.utc)).strftime("%Y%m%d-%H%M%S")
     return root / f"{stamp}-{label}"
+
+
+def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:
+    """``initial_x/y/yaw`` of the start of the tracker's trajectory."""
+    sample = settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory.sample(0.0)
+    x, y, yaw = (float(v) for v in sample.pose)
+    return {"initial_x": x, "initial_y": y, "initial_yaw": yaw}
 
 
 def _check(specs: tuple[ParamSpec, ...], values: dict[str, ParamValue]) -> dict[str, ParamValue]:
@@ -182,6 +189,12 @@ def sim_node_parameters(
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),
     }
+    # The robot starts where the reference starts, facing its way (as a robot put down at the
+    # start of a course would): a tangent-heading lemniscate starts 45 degrees off the x axis.
+    # The odometry starts there too, so that the odometry frame is the world frame.
+    start = _start_pose(tracker)
+    sim.update(start)
+    drive.update(start)
     return {
         "mecanum_sim": _check(sim_specs, sim),
         "mecanum_drive": _check(DRIVE_PARAMS, drive),
@@ -269,6 +282,9 @@ def hw_node_parameters(
         "start_delay": options.start_delay_s,
         **dict(options.tracker_overrides),
     }
+    # The robot is put down at the start of the course, facing its way: its odometry starts
+    # at the reference's start pose.
+    drive.update(_start_pose(tracker))
     return {
         "mecanum_hw": _check(hw_specs, hw),
         "mecanum_drive": _check(DRIVE_PARAMS, drive),

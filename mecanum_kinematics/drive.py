@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_kinematics.geometry import MecanumGeometry
-from mecanum_kinematics.odometry import OdometryCalibration
+from mecanum_kinematics.odometry import OdometryCalibration, Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
 
 FloatArray = NDArray[np.float64]
@@ -50,6 +50,7 @@ class DriveConfig:
         odometry_calibration: Per-axis factors of the wheel odometry.
         use_imu_heading: Take the odometry's heading from the IMU.
         imu_heading: Which part of the IMU's message gives it.
+        initial_pose: Pose of the odometry at start and after a reset, m and rad.
         imu_timeout_s: Longest wait (wall clock) for the gyro sample covering a wheel sample
             before the wheels' heading is used, s.
     """
@@ -64,6 +65,7 @@ class DriveConfig:
     use_imu_heading: bool = False
     imu_heading: ImuHeading = ImuHeading.GYRO_RATE
     imu_timeout_s: float = 0.5
+    initial_pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
 
 
 class CommandVerdict(enum.Enum):
@@ -174,6 +176,9 @@ DRIVE_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("use_stamped_cmd_vel", False, "subscribe geometry_msgs/TwistStamped, not Twist"),
     ParamSpec("publish_tf", True, "broadcast odom -> base_link when tf2_ros is available"),
+    ParamSpec("initial_x", 0.0, "odometry pose at start and after a reset: x, m", -1e3, 1e3),
+    ParamSpec("initial_y", 0.0, "odometry pose at start and after a reset: y, m", -1e3, 1e3),
+    ParamSpec("initial_yaw", 0.0, "odometry pose at start and after a reset: yaw, rad", -7.0, 7.0),
     ParamSpec("odom_frame_id", "odom", "frame of the odometry pose"),
     ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
     ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
@@ -231,4 +236,5 @@ def drive_config_from_params(values: Mapping[str, ParamValue]) -> DriveConfig:
         use_imu_heading=bool(values["use_imu_heading"]),
         imu_heading=ImuHeading(str(values["imu_heading"])),
         imu_timeout_s=number("imu_timeout"),
+        initial_pose=Pose2D(number("initial_x"), number("initial_y"), number("initial_yaw")),
     )

@@ -68,6 +68,7 @@ class MecanumDriveNode(Node):
             max_wheel_speed=c.max_wheel_speed_rad_s,
             calibration=c.odometry_calibration,
         )
+        self._odometry.reset(c.initial_pose)
         self._fused: GyroWheelOdometry | None = None
         self._orientation = False
         if c.use_imu_heading:
@@ -196,12 +197,13 @@ class MecanumDriveNode(Node):
                 self._tf.sendTransform(t)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        pose = self._core.config.initial_pose
         if self._fused is not None:
-            self._fused.reset()
+            self._fused.reset(pose)
         else:
-            self._odometry.reset()
+            self._odometry.reset(pose)
         response.success = True
-        response.message = "odometry reset to (0, 0, 0)"
+        response.message = f"odometry reset to ({pose.x:g}, {pose.y:g}, {pose.yaw:g})"
         return response
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 
 import pytest
 
@@ -16,6 +17,9 @@ SIM_SPECS = (
     ParamSpec("lockstep", False, ""),
     ParamSpec("real_time_factor", 1.0, "", 0.01, 1000.0),
     ParamSpec("config_file", "", ""),
+    ParamSpec("initial_x", 0.0, "", -1e3, 1e3),
+    ParamSpec("initial_y", 0.0, "", -1e3, 1e3),
+    ParamSpec("initial_yaw", 0.0, "", -10.0, 10.0),
 )
 G = MecanumGeometry(0.05, 0.11, 0.13)
 
@@ -44,6 +48,17 @@ def test_paced_mode_uses_timers() -> None:
     assert params["trajectory_tracker"]["odom_topic"] == "/ground_truth/odom"
     assert params["mecanum_drive"]["command_rate"] == 50.0
     assert params["mecanum_sim"]["real_time_factor"] == 2.0
+
+
+def test_the_robot_starts_at_the_start_of_the_reference_facing_its_way() -> None:
+    fixed = sim_node_parameters(SimRunOptions(), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
+    assert fixed["mecanum_sim"]["initial_yaw"] == 0.0
+    tangent = sim_node_parameters(
+        SimRunOptions(heading="tangent"), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+    )
+    # x = a sin(wt), y = b sin(2wt) leaves the origin along (a, 2b) = (1, 1): 45 degrees.
+    assert tangent["mecanum_sim"]["initial_yaw"] == pytest.approx(math.pi / 4)
+    assert tangent["mecanum_sim"]["initial_x"] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_a_bad_option_is_refused_before_ros_starts() -> None:
