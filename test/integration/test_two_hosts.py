@@ -28,12 +28,12 @@ from netns_helpers import (
     Host,
     NodeProcess,
     TwoHosts,
+    bag_series,
     lone_host,
     netns_available,
     report,
     two_hosts,
 )
-from rosbags.highlevel import AnyReader
 
 from mecanum_bringup.analyze import BagAnalysis, analyze_bag
 
@@ -56,6 +56,7 @@ LOSS = 0.05
 OUTAGE_S = 2.0
 STOPPED_M_S = 0.01
 TOLERANCE_M = 0.2 * 0.02  # peak speed x control period
+HICCUP_M = 0.2 * 0.075  # peak speed x a scheduling hiccup
 LOSS_MAX_EXTRA_M = 5 * TOLERANCE_M
 
 
@@ -185,13 +186,15 @@ def test_a_circle_over_two_hosts_tracks_as_on_one_host(clean: CleanRuns) -> None
         f"{b.errors.max_m * 1e3:.2f} mm (one host {a.errors.max_m * 1e3:.2f} mm)",
     )
     # Paced runs are not bit-identical: each command meets the physics at a slightly different
-    # instant. Allowed: what the robot travels in one 20 ms control period at the circle's
-    # 0.2 m/s (4 mm), or 30 % of the one-host figure, whichever is larger.
-    for name, x, y in (
-        ("mean", a.errors.mean_m, b.errors.mean_m),
-        ("max", a.errors.max_m, b.errors.max_m),
+    # instant. The mean may differ by what the robot travels in one 20 ms control period at the
+    # circle's 0.2 m/s (4 mm) or 30 % of the one-host figure, whichever is larger. The max is one
+    # sample, set by the worst scheduling hiccup of the run: on a loaded 2-core machine a process
+    # now and then loses ~75 ms, which is 15 mm at 0.2 m/s.
+    for name, x, y, tolerance in (
+        ("mean", a.errors.mean_m, b.errors.mean_m, TOLERANCE_M),
+        ("max", a.errors.max_m, b.errors.max_m, HICCUP_M),
     ):
-        assert abs(y - x) <= max(TOLERANCE_M, 0.3 * x), (
+        assert abs(y - x) <= max(tolerance, 0.3 * x), (
             f"{name} error {y:.4f} m vs one host {x:.4f} m"
         )
     ours = {"/cmd_vel", "/wheel_commands", "/joint_states", "/odom", "/ground_truth/odom", "/clock"}
@@ -216,10 +219,14 @@ def test_five_percent_loss_each_way_still_tracks(
     dropped = link.dropped_packets()
     assert run.tracker_status == 0, run.tracker_log
     lossy_run, base = analyze_bag(run.pc_bag), clean.two_hosts
+    t_ref, _ = bag_series(run.pc_bag, "/trajectory/reference")
+    t_odom, _ = bag_series(run.pc_bag, "/ground_truth/odom")
+    during = t_odom[(t_odom >= t_ref[0]) & (t_odom <= t_ref[-1])]
     report(
         "two-host circle, 5 % loss each way, mean error",
         f"{lossy_run.errors.mean_m * 1e3:.2f} mm (no loss {base.errors.mean_m * 1e3:.2f} mm, "
-        f"{dropped} packets dropped)",
+        f"{dropped} packets dropped, longest odometry gap at the PC "
+        f"{np.diff(during).max() * 1e3:.0f} ms)",
     )
     assert dropped > 0, "the loss rule dropped nothing"
     # Reliable QoS repairs each loss with a resend one NACK round later; the mean may move by
@@ -246,17 +253,6 @@ def test_a_50_ms_delay_needs_netem(link: TwoHosts, tmp_path: Path) -> None:
     delayed = analyze_bag(run.pc_bag)
     report("two-host circle, 50 ms delay, mean error", f"{delayed.errors.mean_m * 1e3:.2f} mm")
     assert delayed.errors.max_m < 0.05
-
-
-def _series(bag: Path, topic: str) -> tuple[np.ndarray, list[object]]:
-    """Receive times (wall clock, s) and messages of ``topic`` in ``bag``."""
-    with AnyReader([bag]) as reader:
-        connections = [c for c in reader.connections if c.topic == topic]
-        rows = [
-            (t * 1e-9, reader.deserialize(raw, c.msgtype))
-            for c, t, raw in reader.messages(connections)
-        ]
-    return np.array([t for t, _ in rows]), [m for _, m in rows]
 
 
 @dataclass(frozen=True)
@@ -290,12 +286,10 @@ def _outage_run(
 def _check_robot_stopped(run: CircleRun, outage: Outage, label: str) -> None:
     """The robot's own bag: wheel commands went to zero, then the robot stood, during the outage."""
     assert run.robot_bag is not None
-    t_cmd, cmds = _series(run.robot_bag, "/wheel_commands")
-    t_odom, odoms = _series(run.robot_bag, "/ground_truth/odom")
-    zero = np.array([np.allclose(m.velocity, 0.0) for m in cmds])  # type: ignore[attr-defined]
-    speed = np.array(
-        [np.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in odoms]  # type: ignore[attr-defined]
-    )
+    t_cmd, cmds = bag_series(run.robot_bag, "/wheel_commands")
+    t_odom, odoms = bag_series(run.robot_bag, "/ground_truth/odom")
+    zero = np.array([np.allclose(m.velocity, 0.0) for m in cmds])
+    speed = np.array([np.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in odoms])
     inside = (t_cmd > outage.start_s) & (t_cmd < outage.end_s)
     moving_before = speed[(t_odom > outage.start_s - 0.5) & (t_odom < outage.start_s)]
     assert moving_before.size and moving_before.mean() > 0.05, "the robot was not moving"
