@@ -14,10 +14,12 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_kinematics.drive import DRIVE_PARAMS
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
+from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
 from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
 
 NodeParameters = dict[str, dict[str, ParamValue]]
@@ -290,3 +292,61 @@ def hw_node_parameters(
         "mecanum_drive": _check(DRIVE_PARAMS, drive),
         "trajectory_tracker": _check(TRACKER_PARAMS, tracker),
     }
+
+
+def robot_description(config_path: Path | None) -> tuple[RobotConfig, MecanumGeometry]:
+    """The robot YAML and the geometry of the URDF the simulator is built from.
+
+    Raises:
+        RobotConfigError: The YAML is missing or has a bad field.
+        GeometryError: The description does not expand or describes no Mecanum base.
+    """
+    robot = load_robot_config(config_path)
+    # The geometry of the very URDF the simulator is built from (the one source of truth).
+    geometry = geometry_from_urdf(
+        urdf_text(DEFAULT_XACRO, xacro_args={"config_file": str(robot.path.resolve())})
+    )
+    return robot, geometry
+
+
+def usable_wheel_speed_rad_s(robot: RobotConfig) -> float:
+    """The fastest a wheel really turns: the velocity limit, or the motor's no-load speed.
+
+    At 11.1 V the XL430 tops out at 57 rpm (5.97 rad/s), below its 6.36 rad/s velocity limit; a
+    drive allowed up to the limit would ask for speeds the servo cannot give, and a motion
+    combining driving and turning would then come out bent.
+    """
+    return min(robot.servo.velocity_limit_rad_s, robot.servo.no_load_speed_rad_s)
+
+
+def odometry_calibration_of(robot: RobotConfig) -> OdometryCalibration:
+    """The robot YAML's ``odometry:`` factors (``mecanum-bringup calibrate --write``)."""
+    o = robot.odometry
+    return OdometryCalibration(o.scale_x, o.scale_y, o.scale_yaw)
+
+
+def plan_sim_run(options: SimRunOptions, *, sim_specs: tuple[ParamSpec, ...]) -> NodeParameters:
+    """Node parameters of a simulated run of the robot described by ``options.config_path``.
+
+    Used by the runner and by ``launch/sim.launch.py``, so both start the same graph.
+    """
+    robot, geometry = robot_description(options.config_path)
+    return sim_node_parameters(
+        options,
+        geometry,
+        max_wheel_speed_rad_s=usable_wheel_speed_rad_s(robot),
+        sim_specs=sim_specs,
+        odometry_calibration=odometry_calibration_of(robot),
+    )
+
+
+def plan_hw_run(options: HwRunOptions, *, hw_specs: tuple[ParamSpec, ...]) -> NodeParameters:
+    """Node parameters of a run on the real robot (runner and ``launch/robot.launch.py``)."""
+    robot, geometry = robot_description(options.config_path)
+    return hw_node_parameters(
+        options,
+        geometry,
+        max_wheel_speed_rad_s=usable_wheel_speed_rad_s(robot),
+        hw_specs=hw_specs,
+        odometry_calibration=odometry_calibration_of(robot),
+    )

@@ -21,24 +21,20 @@ from typing import TYPE_CHECKING, TextIO
 from mecanum_bringup.analyze import BagAnalysis, analyze_bag, format_table, write_outputs
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
-from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_bringup.run_plan import (
     THESIS_TRAJECTORIES,
     HwRunOptions,
     OdomSource,
     SimRunOptions,
     default_out_dir,
-    hw_node_parameters,
-    sim_node_parameters,
+    plan_hw_run,
+    plan_sim_run,
 )
 from mecanum_kinematics.errors import MecanumError
-from mecanum_kinematics.geometry import MecanumGeometry
-from mecanum_kinematics.odometry import OdometryCalibration
-from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_trajectory.trajectories import make_trajectory
 
 if TYPE_CHECKING:
     from mecanum_bringup.graph import GraphSpec
-from mecanum_trajectory.trajectories import make_trajectory
 
 GROUND_TRUTH_TOPIC = "/ground_truth/odom"
 WHEEL_ODOMETRY_TOPIC = "/odom"
@@ -68,31 +64,6 @@ def _wall_timeout_s(duration_s: float, start_delay_s: float, *, pace: float) -> 
 
 def _trajectory_duration_s(trajectory: str, heading: str, laps: int) -> float:
     return make_trajectory(trajectory, heading=heading, laps=laps, fit_to_limits=True).duration_s
-
-
-def _robot_geometry(config_path: Path | None) -> tuple[RobotConfig, MecanumGeometry]:
-    robot = load_robot_config(config_path)
-    # The geometry of the very URDF the simulator is built from (the one source of truth).
-    geometry = geometry_from_urdf(
-        urdf_text(DEFAULT_XACRO, xacro_args={"config_file": str(robot.path.resolve())})
-    )
-    return robot, geometry
-
-
-def _usable_wheel_speed_rad_s(robot: RobotConfig) -> float:
-    """The fastest a wheel really turns: the velocity limit, or the motor's no-load speed.
-
-    At 11.1 V the XL430 tops out at 57 rpm (5.97 rad/s), below its 6.36 rad/s velocity limit; a
-    drive allowed up to the limit would ask for speeds the servo cannot give, and a motion
-    combining driving and turning would then come out bent.
-    """
-    return min(robot.servo.velocity_limit_rad_s, robot.servo.no_load_speed_rad_s)
-
-
-def _odometry_calibration(robot: RobotConfig) -> OdometryCalibration:
-    """The robot YAML's ``odometry:`` factors (``mecanum-bringup calibrate --write``)."""
-    o = robot.odometry
-    return OdometryCalibration(o.scale_x, o.scale_y, o.scale_yaw)
 
 
 def _fresh_bag(out_dir: Path) -> Path:
@@ -193,14 +164,7 @@ def run_sim(
     from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415 (loads MuJoCo)
     from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415
 
-    robot, geometry = _robot_geometry(options.config_path)
-    params = sim_node_parameters(
-        options,
-        geometry,
-        max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
-        sim_specs=SIM_PARAMS,
-        odometry_calibration=_odometry_calibration(robot),
-    )
+    params = plan_sim_run(options, sim_specs=SIM_PARAMS)
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
     pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
     spec = GraphSpec(
@@ -259,14 +223,7 @@ def run_hw(
     from mecanum_hw.driver import HW_PARAMS  # noqa: PLC0415
     from mecanum_hw.hw_node import MecanumHwNode  # noqa: PLC0415
 
-    robot, geometry = _robot_geometry(options.config_path)
-    params = hw_node_parameters(
-        options,
-        geometry,
-        max_wheel_speed_rad_s=_usable_wheel_speed_rad_s(robot),
-        hw_specs=HW_PARAMS,
-        odometry_calibration=_odometry_calibration(robot),
-    )
+    params = plan_hw_run(options, hw_specs=HW_PARAMS)
     duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
     spec = GraphSpec(
         parameters=params,

@@ -9,8 +9,8 @@ odometry), ``trajectory_tracker`` on wheel odometry (``/odom``: the real robot h
 truth) and, with ``record:=true`` (the default), ``mecanum_record``. Give ``start:=false`` to
 bring up the driver and the drive only (e.g. to drive the robot with a teleop node on /cmd_vel).
 
-The wheel radius and spacing come from the URDF (``description/mecanum.urdf.xacro`` expanded
-with the robot YAML), the servo velocity limit from the robot YAML.
+The node parameters are those of ``mecanum-bringup hw`` (``mecanum_bringup.run_plan``): the wheel
+radius and spacing from the URDF, the servo limits and odometry calibration from the robot YAML.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 import mecanum_bringup
-from mecanum_bringup.robot_config import load_robot_config
-from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_bringup.run_plan import HwRunOptions, plan_hw_run
+from mecanum_hw.driver import HW_PARAMS
 
 # Launch arguments: name, default, description.
 ARGUMENTS = (
@@ -35,14 +35,14 @@ ARGUMENTS = (
     ("heading", "fixed", "fixed or tangent"),
     ("laps", "1", "laps of the trajectory"),
     ("start", "true", "start the trajectory tracker"),
-    ("rate", "100.0", "driver poll and control rate, Hz"),
+    ("rate", "50.0", "control rate of the tracker and the drive, Hz"),
+    ("poll_rate", "100.0", "serial poll rate of mecanum_hw, Hz"),
     ("config", "", "robot YAML (default: the package's config/robot.yaml)"),
     ("record", "true", "record the run to a bag with mecanum_record"),
     ("bag", "", "bag directory (default: ./mecanum_<UTC date-time>)"),
 )
 
-ROBOT_CONFIG = "config/robot.yaml"  # relative to the mecanum_bringup package
-ROBOT_XACRO = "description/mecanum.urdf.xacro"
+ROBOT_CONFIG = "config/robot.yaml"  # the default robot, relative to the mecanum_bringup package
 
 
 def _true(text: str) -> bool:
@@ -53,40 +53,33 @@ def _nodes(context: Any) -> list[Any]:
     def arg(name: str) -> str:
         return str(LaunchConfiguration(name).perform(context))
 
-    package_dir = Path(mecanum_bringup.__file__).parent
-    config = Path(arg("config") or package_dir / ROBOT_CONFIG).resolve()
-    robot = load_robot_config(config)
-    geometry = geometry_from_urdf(
-        urdf_text(package_dir / ROBOT_XACRO, xacro_args={"config_file": str(config)})
+    config = Path(arg("config") or Path(mecanum_bringup.__file__).parent / ROBOT_CONFIG)
+    options = HwRunOptions(
+        trajectory=arg("trajectory"),
+        heading=arg("heading"),
+        port=arg("port"),
+        laps=int(arg("laps")),
+        rate_hz=float(arg("rate")),
+        poll_rate_hz=float(arg("poll_rate")),
+        config_path=config.resolve(),
     )
-    rate_hz = float(arg("rate"))
-    shapes = {
-        "wheel_radius": geometry.wheel_radius,
-        "lx": geometry.lx,
-        "ly": geometry.ly,
-        "max_wheel_speed": robot.servo.velocity_limit_rad_s,
-    }
+    # The same parameters as `mecanum-bringup hw` (one plan for both; see run_plan.py).
+    params = plan_hw_run(options, hw_specs=HW_PARAMS)
+    params["mecanum_hw"]["baud_rate"] = int(arg("baud_rate"))
     nodes = [
         Node(
             package="mecanum_hw",
             executable="mecanum_hw",
             name="mecanum_hw",
             output="screen",
-            parameters=[
-                {
-                    "port": arg("port"),
-                    "baud_rate": int(arg("baud_rate")),
-                    "rate": rate_hz,
-                    "max_wheel_speed": robot.servo.velocity_limit_rad_s,
-                }
-            ],
+            parameters=[params["mecanum_hw"]],
         ),
         Node(
             package="mecanum_kinematics",
             executable="mecanum_drive",
             name="mecanum_drive",
             output="screen",
-            parameters=[{**shapes, "use_stamped_cmd_vel": True, "command_rate": rate_hz}],
+            parameters=[params["mecanum_drive"]],
         ),
     ]
     if _true(arg("start")):
@@ -96,17 +89,7 @@ def _nodes(context: Any) -> list[Any]:
                 executable="trajectory_tracker",
                 name="trajectory_tracker",
                 output="screen",
-                parameters=[
-                    {
-                        **shapes,
-                        "trajectory": arg("trajectory"),
-                        "heading": arg("heading"),
-                        "laps": int(arg("laps")),
-                        "odom_topic": "/odom",
-                        "use_stamped_cmd_vel": True,
-                        "control_rate": rate_hz,
-                    }
-                ],
+                parameters=[params["trajectory_tracker"]],
             )
         )
     if _true(arg("record")):
