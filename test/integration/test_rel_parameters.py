@@ -10,7 +10,6 @@ with a bad ``--ros-args -p`` value: one line ``error: ...`` on stderr, exit stat
 from __future__ import annotations
 
 import math
-import os
 import re
 import subprocess
 import sys
@@ -130,8 +129,10 @@ def _refusal(context: Context, node: NodeUnderTest, spec: ParamSpec, value: obje
     return "started"
 
 
-def test_every_bad_parameter_value_refuses_to_start_naming_it(tmp_path: Path) -> None:
-    os.chdir(tmp_path)  # a recorder that wrongly started would create its bag here
+def test_every_bad_parameter_value_refuses_to_start_naming_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # a recorder that wrongly started would create its bag here
     failures: list[str] = []
     with ros_harness() as h:
         for node, spec, why, value in CASES:
