@@ -18,7 +18,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-from mecanum_bringup.analyze import BagAnalysis, analyze_bag, format_table, write_outputs
+from mecanum_bringup.analyze import (
+    THESIS_ERRORS_CM,
+    BagAnalysis,
+    analyze_bag,
+    format_table,
+    write_outputs,
+)
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.run_plan import (
@@ -270,16 +276,25 @@ def _print_result(result: RunResult, out: TextIO) -> None:
         print(f"video:    {result.video}", file=out)
 
 
-def _add_sim_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
-    )
-    parser.add_argument(
-        "--odom",
-        choices=[s.value for s in OdomSource],
-        default=OdomSource.GROUND_TRUTH.value,
-        help="odometry the tracker follows: the sim's true pose or wheel odometry (ground-truth)",
-    )
+def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False) -> None:
+    if benchmark:
+        parser.add_argument(
+            "--heading",
+            choices=("fixed", "tangent", "both"),
+            default="both",
+            help="heading mode(s) to run (both)",
+        )
+    else:
+        parser.add_argument(
+            "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
+        )
+        parser.add_argument(
+            "--odom",
+            choices=[s.value for s in OdomSource],
+            default=OdomSource.GROUND_TRUTH.value,
+            help="odometry the tracker follows: the sim's true pose or wheel odometry "
+            "(ground-truth)",
+        )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(
         "--lockstep",
@@ -300,9 +315,10 @@ def _add_sim_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
-    parser.add_argument(
-        "--render", action="store_true", help="also render the run to an MP4/GIF (slow)"
-    )
+    if not benchmark:
+        parser.add_argument(
+            "--render", action="store_true", help="also render the run to an MP4/GIF (slow)"
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -331,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run lemniscate, square and circle with ground-truth and wheel odometry "
         "feedback (lockstep) and print the thesis's errors beside ours.",
     )
-    _add_sim_options(bench)
+    _add_sim_options(bench, benchmark=True)
     hw = sub.add_parser(
         "hw",
         help="the real robot (mecanum_hw on the OpenCR's serial port) on a trajectory",
@@ -368,12 +384,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _options_from_args(
-    args: argparse.Namespace, trajectory: str, odom: OdomSource
+    args: argparse.Namespace, trajectory: str, odom: OdomSource, heading: str | None = None
 ) -> SimRunOptions:
     rtf = args.real_time_factor
     return SimRunOptions(
         trajectory=trajectory,
-        heading=args.heading,
+        heading=heading or args.heading,
         odom=odom,
         lockstep=rtf is None,
         real_time_factor=1.0 if rtf is None else rtf,
@@ -454,32 +470,57 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
     root = args.out or default_out_dir("benchmark")
-    results: list[BagAnalysis] = []
+    headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
+    rows: list[tuple[SimRunOptions, BagAnalysis]] = []
     start = time.monotonic()
     failed = 0
     for odom in OdomSource:
         for trajectory in THESIS_TRAJECTORIES:
-            options = _options_from_args(args, trajectory, odom)
-            print(f"== {options.label}", file=sys.stderr)
-            result = run_sim(
-                options,
-                root / options.label,
-                figures=not args.no_figures,
-                log_level="info" if args.verbose else "warn",
-            )
-            if result.interrupted is not None:
-                print(f"stopped by {result.interrupted}", file=sys.stderr)
-                return 1
-            if result.analysis is None or result.state != "done":
-                failed += 1
-                continue
-            results.append(replace(result.analysis, odom_source=odom.value))
-    print(format_table(results, thesis=True, per_lap=False), file=out)
+            for heading in headings:
+                options = _options_from_args(args, trajectory, odom, heading)
+                print(f"== {options.label}", file=sys.stderr)
+                result = run_sim(
+                    options,
+                    root / options.label,
+                    figures=not args.no_figures,
+                    log_level="info" if args.verbose else "warn",
+                )
+                if result.interrupted is not None:
+                    print(f"stopped by {result.interrupted}", file=sys.stderr)
+                    return 1
+                if result.analysis is None or result.state != "done":
+                    failed += 1
+                    continue
+                rows.append((options, result.analysis))
+    print(comparison_table(rows), file=out)
     print(
-        f"{len(results)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
+        f"{len(rows)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
         file=out,
     )
     return 0 if failed == 0 else 1
+
+
+def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
+    """Ours beside the thesis's Tables II-IV: mean and max position error, mm.
+
+    The error is always that of the simulator's true pose (the thesis's definition), whichever
+    odometry the tracker followed.
+    """
+    head = (
+        f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ours mean':>10}{'ours max':>10}"
+        f"{'thesis mean':>13}{'thesis max':>12}{'mean ratio':>12}"
+    )
+    lines = [head + "   [mm]", "-" * len(head)]
+    for options, analysis in rows:
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
+        mean_mm, max_mm = analysis.errors.mean_m * 1e3, analysis.errors.max_m * 1e3
+        lines.append(
+            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
+            f"{mean_mm:>10.3f}{max_mm:>10.3f}"
+            f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
+            f"{thesis_mean_cm * 10 / mean_mm:>11.0f}x"
+        )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
