@@ -37,6 +37,7 @@ class ProgressBar:
         self._last_decile = -1
         self._tty = bool(getattr(stream, "isatty", lambda: False)())
         self._drawn = False
+        self._last_line = ""
 
     def line(self, sim_s: float, state: str) -> str:
         """The text of the progress line for ``sim_s`` simulated seconds."""
@@ -61,12 +62,15 @@ class ProgressBar:
             if decile <= self._last_decile:
                 return
             self._last_decile = decile
-            self._stream.write(self.line(sim_s, state) + "\n")
+            self._last_line = self.line(sim_s, state)
+            self._stream.write(self._last_line + "\n")
         self._stream.flush()
         self._last_draw = now
 
     def finish(self, sim_s: float, state: str) -> None:
         """Draw the final state and end the line."""
         text = self.line(sim_s, state)
+        if not self._tty and text == self._last_line:
+            return  # the last 10 % line said it already
         self._stream.write(("\r" + text + "\n") if self._tty else (text + "\n"))
         self._stream.flush()
