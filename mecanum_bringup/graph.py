@@ -28,6 +28,7 @@ from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.utilities import try_shutdown
 
 from mecanum_bringup.errors import RunError
@@ -47,12 +48,18 @@ class StopRequest:
 
     def __init__(self) -> None:
         self.requested: str | None = None
+        # Completed by a request: the EventsExecutor's spin_until_future_complete does not
+        # return on its time-out while messages keep coming (lockstep never idles), so the run
+        # loop waits on this future too, else a signal would be seen only at the end of the run.
+        self.wake: Future | None = None
 
     def __call__(self, signum: int, _frame: FrameType | None) -> None:
         """The signal handler."""
         if self.requested is not None and signum == signal.SIGINT:
             raise KeyboardInterrupt
         self.requested = signal.Signals(signum).name
+        if self.wake is not None and not self.wake.done():
+            self.wake.set_result(self.requested)
 
 
 @contextmanager
@@ -251,10 +258,13 @@ def _follow(
     start = time.monotonic()
     next_poll = start
     status: dict[str, object] = tracker.core.status()
+    wake = Future()  # done when the tracker is done or a stop is requested
+    stop.wake = wake
+    tracker.done_future.add_done_callback(lambda _f: wake.done() or wake.set_result("done"))
     while not tracker.done and stop.requested is None:
         # Spin in the executor's own (C++) loop for a while: returning to Python after every
         # message would cost more than some callbacks do.
-        executor.spin_until_future_complete(tracker.done_future, timeout_sec=0.05)
+        executor.spin_until_future_complete(wake, timeout_sec=0.05)
         now = time.monotonic()
         status = tracker.core.status()
         if now >= next_poll:

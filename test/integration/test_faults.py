@@ -209,6 +209,7 @@ def test_signals_to_the_runner_at_random_moments_leave_a_readable_bag(
 ) -> None:
     rng = random.Random(SEED)
     survived = 0
+    slowest_exit_s = 0.0
     for k in range(MOMENTS):
         sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
         moment_s = rng.uniform(0.2, 3.0)
@@ -222,12 +223,19 @@ def test_signals_to_the_runner_at_random_moments_leave_a_readable_bag(
         )  # fmt: skip
         try:
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (out / "bag").exists():
+            while time.monotonic() < deadline and proc.poll() is None:
+                if (out / "bag").exists():
+                    break
                 time.sleep(0.05)
-            assert (out / "bag").exists(), "the runner never started its bag"
+            if not (out / "bag").exists():
+                proc.kill()
+                stdout, stderr = proc.communicate(timeout=30)
+                pytest.fail(f"run {k}: the runner never started its bag: {stdout} {stderr}")
             time.sleep(moment_s)
             proc.send_signal(sig)
+            signalled = time.monotonic()
             stdout, stderr = proc.communicate(timeout=60)
+            exit_s = time.monotonic() - signalled
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -246,12 +254,19 @@ def test_signals_to_the_runner_at_random_moments_leave_a_readable_bag(
         stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in odoms])
         # Lockstep at 50 Hz: every state from the first to the last is in the bag, none missing.
         assert _contiguous_stamps(stamps, 0.02), f"{label}: states missing in the bag"
-        summary = json.loads((out / "summary.json").read_text())
-        assert summary["interrupted"] == sig.name, label
+        # Stopped at the signal, not at the end of the 65 s lemniscate (about 8 s of wall time).
+        assert exit_s < 5.0, f"{label}: exited {exit_s:.1f} s after the signal"
+        if "/trajectory/reference" in read and read["/trajectory/reference"] > 1:
+            summary = json.loads((out / "summary.json").read_text())
+            assert summary["interrupted"] == sig.name, label
+            assert summary["tracker_state"] != "done", f"{label}: the run went on to the end"
+        else:
+            assert "too little data for an analysis" in stdout + stderr, label
+        slowest_exit_s = max(slowest_exit_s, exit_s)
         survived += 1
     report(
         "runner SIGINT/SIGTERM at random moments: readable, complete bags",
-        f"{survived}/{MOMENTS}",
+        f"{survived}/{MOMENTS} (exit {slowest_exit_s:.1f} s after the signal at worst)",
     )
 
 
