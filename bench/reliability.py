@@ -9,7 +9,7 @@ reads them back and prints one table: faults survived, bad inputs tried and reje
 (must be 0), latency under load, memory growth. The last line of the output is a JSON object with
 the test outcomes and every figure. Exit status 1 if a test failed or a message was lost.
 
-    .venv/bin/python bench/reliability.py            # full: 60 s load, 10 min (sim) soak, ~8 min
+    .venv/bin/python bench/reliability.py            # full: 60 s load, 10 min (sim) soak: ~11 min
     .venv/bin/python bench/reliability.py --quick    # 10 s load, 1 min soak, 5 s fuzzing
 """
 
@@ -31,8 +31,12 @@ REPO = Path(__file__).resolve().parents[1]
 INTEGRATION = REPO / "test" / "integration"
 PREFIX = "RELIABILITY: "
 # Bad-input tests that live with their packages (they pass or fail; the fuzzer prints its count).
-FAULT_FILES = frozenset({"test_two_hosts.py", "test_faults.py"})
 PACKAGE_TESTS = ("test/firmware/test_firmware_fuzz.py", "test/hw/test_hw_protocol.py")
+FAULT_FILES = frozenset({"test_two_hosts.py", "test_faults.py"})
+# The other test_rel_* files are about faults too (e.g. test_rel_serial.py: the port vanishing).
+NOT_FAULT_FILES = frozenset(
+    {"test_rel_bad_input.py", "test_rel_parameters.py", "test_rel_load.py", *PACKAGE_TESTS}
+)
 QUICK_ENV = {
     "MECANUM_LOAD_SECONDS": "10",
     "MECANUM_SOAK_SIM_SECONDS": "60",
@@ -143,11 +147,12 @@ def format_table(figures: list[tuple[str, str]], outcomes: list[Outcome]) -> str
     rows: dict[str, list[tuple[str, str]]] = {title: [] for title in DISPLAY}
     for name, figure in figures:
         rows[section_of(name)].append((name, figure))
-    fault_tests = [o for o in outcomes if o.file in FAULT_FILES]
+    not_faults = {Path(f).name for f in NOT_FAULT_FILES}
+    fault_tests = [o for o in outcomes if o.file.startswith("test_") and o.file not in not_faults]
     if fault_tests:
         survived = sum(o.status == "passed" for o in fault_tests)
         rows["Faults survived"].insert(
-            0, ("fault and two-host tests passed", f"{survived}/{len(fault_tests)}")
+            0, ("fault, serial and two-host tests passed", f"{survived}/{len(fault_tests)}")
         )
     lines = ["| | figure | measured |", "|---|---|---|"]
     for title in DISPLAY:
