@@ -124,6 +124,7 @@ class Publisher(threading.Thread):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(120 + LOAD_SECONDS)
 def test_drive_keeps_up_with_1khz_commands_with_bounded_latency_and_memory() -> None:
     suffix = f"{os.getpid()}_{random.SystemRandom().randrange(1 << 30)}"
     cmd_topic, wheel_topic = f"/cmd_vel_load_{suffix}", f"/wheel_commands_load_{suffix}"
@@ -258,6 +259,7 @@ def soak_laps(sim_seconds: float) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(120 + SOAK_SIM_SECONDS * 2)  # the run's own bound below, plus the checks
 def test_ten_minute_recorded_run_holds_every_published_message(tmp_path: Path) -> None:
     laps = soak_laps(SOAK_SIM_SECONDS)
     out = tmp_path / "soak"
