@@ -8,8 +8,9 @@ from typing import TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.utilities import try_shutdown
+from rclpy.utilities import ok, try_shutdown
 
 from mecanum_kinematics.errors import MecanumError
 
@@ -50,6 +51,11 @@ def spin_node(
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGINT/SIGTERM shut the context down while the executor was building its wait set:
+        # that is the shutdown asked for, not an error. Anything else is raised.
+        if ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

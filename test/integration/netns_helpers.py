@@ -50,8 +50,12 @@ HELPER = Path(__file__).resolve()
 def report(name: str, figure: str) -> str:
     """Print ``RELIABILITY: <name>: <figure>`` and append it to ``$MECANUM_RELIABILITY_LOG``.
 
-    ``bench/reliability.py`` collects these lines from the tests' output.
+    ``bench/reliability.py`` collects these lines, splitting at the first ": ": ``name`` must
+    not contain one.
     """
+    if ": " in name:
+        msg = f"a figure's name must not contain ': ': {name!r}"
+        raise ValueError(msg)
     line = f"{RELIABILITY_PREFIX}{name}: {figure}"
     print(line, flush=True)
     log = os.environ.get("MECANUM_RELIABILITY_LOG")

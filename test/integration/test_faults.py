@@ -112,7 +112,7 @@ def test_killing_the_tracker_mid_run_zeroes_the_wheel_commands(host: Host, tmp_p
     last_moving = t[after & moving]
     stop_s = (last_moving[-1] - killed_at) if last_moving.size else 0.0
     report(
-        "tracker killed mid-run: wheel commands zero after",
+        "tracker killed mid-run, wheel commands zero after",
         f"{stop_s:.2f} s (cmd_timeout {CMD_TIMEOUT_S} s)",
     )
     assert stop_s <= CMD_TIMEOUT_S + 0.3, f"wheel commands went on {stop_s:.2f} s after the kill"
@@ -156,7 +156,7 @@ def test_restarting_the_drive_stops_the_robot_and_the_run_resumes(
     assert moving_again.size, "the robot never moved again after the drive restarted"
     resume_s = moving_again[0] - restarted_at
     report(
-        "drive killed and restarted: robot at rest after",
+        "drive killed and restarted, robot at rest after",
         f"{stop_s:.2f} s (sim cmd_timeout {CMD_TIMEOUT_S} s), moving again {resume_s:.2f} s "
         "after the restart",
     )
@@ -194,7 +194,7 @@ def test_restarting_the_sim_the_others_wait_say_so_and_resume(host: Host, tmp_pa
     back = t[t > restarted_at]
     assert back.size > 50, "the drive's odometry did not come back with the new sim"
     report(
-        "sim killed and restarted: wheel odometry back after",
+        "sim killed and restarted, wheel odometry back after",
         f"{back[0] - restarted_at:.2f} s (from the restart, incl. the sim's start-up); run done",
     )
 
@@ -265,7 +265,7 @@ def test_signals_to_the_runner_at_random_moments_leave_a_readable_bag(
         slowest_exit_s = max(slowest_exit_s, exit_s)
         survived += 1
     report(
-        "runner SIGINT/SIGTERM at random moments: readable, complete bags",
+        "runner SIGINT/SIGTERM at random moments, readable complete bags",
         f"{survived}/{MOMENTS} (exit {slowest_exit_s:.1f} s after the signal at worst)",
     )
 
@@ -311,6 +311,6 @@ def test_signals_to_the_recorder_at_random_moments_keep_every_message(
         total += len(numbers)
         kept += 1
     report(
-        "mecanum_record SIGINT/SIGTERM at random moments: bags readable, messages lost",
-        f"{kept}/{MOMENTS} readable, 0 lost of {total} received",
+        "mecanum_record SIGINT/SIGTERM at random moments, messages lost",
+        f"0 of {total} received lost, {kept}/{MOMENTS} bags readable",
     )

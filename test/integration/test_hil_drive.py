@@ -161,7 +161,7 @@ def test_the_firmware_timeout_stops_the_wheels_when_the_pi_goes_silent(
         finally:
             observer.close()
         report(
-            "Pi silent: the board's own time-out stopped the wheels after",
+            "Pi silent, the board's own time-out stopped the wheels after",
             f"{elapsed:.2f} s (board cmd_timeout {board_timeout_s} s)",
         )
         assert state.status & ct.BoardStatus.CMD_TIMEOUT

@@ -106,7 +106,7 @@ def test_the_port_vanishes_and_returns_again_and_again(tmp_path: Path) -> None:
         for board in boards:
             board.stop()
     report(
-        "serial port unplugged and replugged: wheels turning again after",
+        "serial port unplugged and replugged, wheels turning again after",
         f"{max(resume_s):.2f} s at worst over {CYCLES} cycles "
         f"(reconnect_period {RECONNECT_PERIOD_S} s; {CYCLES}/{CYCLES} resumed)",
     )

@@ -303,7 +303,7 @@ def _check_robot_stopped(run: CircleRun, outage: Outage, label: str) -> None:
     assert standing.any(), f"{label}: the robot never stood still during the outage"
     stop_s = t_odom[standing][0] - outage.start_s
     report(
-        f"link outage {OUTAGE_S:g} s ({label}): wheel commands zero after",
+        f"link outage {OUTAGE_S:g} s ({label}), wheel commands zero after",
         f"{stop_cmd_s:.2f} s, robot at rest (< {STOPPED_M_S} m/s) after {stop_s:.2f} s "
         f"(cmd_timeout {CMD_TIMEOUT_S} s)",
     )
@@ -321,7 +321,7 @@ def test_a_2_s_outage_stops_the_robot_and_the_run_continues(link: TwoHosts, tmp_
     assert "done 'circle'" in run.tracker_log, run.tracker_log
     result = analyze_bag(run.pc_bag)
     report(
-        "link outage 2 s (continue): run finished, mean error",
+        "link outage 2 s (continue), run finished, mean error",
         f"{result.errors.mean_m * 1e3:.2f} mm",
     )
 
