@@ -160,15 +160,6 @@ def run_graph(
         return node
 
     try:
-        recorder_node = add(
-            Node(
-                "mecanum_record",
-                parameter_overrides=_overrides({}, sim_time=spec.sim_time),
-                context=context,
-            )
-        )
-        recorder = BagRecorder(recorder_node, DEFAULT_TOPICS, spec.bag, storage=spec.storage)
-        recorder.start()
         drive = add(
             MecanumDriveNode(
                 parameter_overrides=_overrides(
@@ -177,6 +168,11 @@ def run_graph(
                 context=context,
             )
         )
+        recorder_node = add(Node("mecanum_record", context=context))
+        recorder = BagRecorder(
+            recorder_node, DEFAULT_TOPICS, spec.bag, storage=spec.storage, clock=drive.get_clock()
+        )
+        recorder.start()
         tracker: TrajectoryTrackerNode = add(
             TrajectoryTrackerNode(
                 parameter_overrides=_overrides(
@@ -185,13 +181,7 @@ def run_graph(
                 context=context,
             )
         )
-        stopper = add(
-            Node(
-                "mecanum_bringup",
-                parameter_overrides=_overrides({}, sim_time=spec.sim_time),
-                context=context,
-            )
-        )
+        stopper = add(Node("mecanum_bringup", context=context))
         zero_pub = stopper.create_publisher(TwistStamped, "/cmd_vel", 10)
         _wait_for_topics(executor, recorder, drive, timeout_s=10.0)
         add(
@@ -211,7 +201,7 @@ def run_graph(
         executor.remove_node(tracker)
         _spin_for(executor, 0.05)
         zero = TwistStamped()
-        zero.header.stamp = stopper.get_clock().now().to_msg()
+        zero.header.stamp = drive.get_clock().now().to_msg()  # the graph's clock (sim time)
         zero_pub.publish(zero)
         _spin_for(executor, 0.1)
         _drain(executor, recorder)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -45,6 +46,8 @@ class BagRecorder:
         output: Bag directory to create.
         storage: ``"mcap"`` or ``"sqlite3"``.
         poll_period_s: Period of the graph poll, s.
+        clock: Clock of the bag timestamps (default: the node's). In-process, the runner passes
+            the graph's sim-time clock so that the recorder need not subscribe to /clock itself.
     """
 
     def __init__(
@@ -55,8 +58,10 @@ class BagRecorder:
         *,
         storage: str = "mcap",
         poll_period_s: float = 0.5,
+        clock: Clock | None = None,
     ) -> None:
         self._node = node
+        self._clock = clock if clock is not None else node.get_clock()
         self._wanted = list(dict.fromkeys(topics))
         self._output = Path(output)
         self._storage = Storage(storage)
@@ -121,7 +126,7 @@ class BagRecorder:
             self._node.get_logger().info(f"recording {topic} ({msgtype})")
 
     def _writer_for(self, topic: str) -> Any:
-        clock = self._node.get_clock()
+        clock = self._clock
 
         def write(data: bytes) -> None:
             if self._sink is not None:

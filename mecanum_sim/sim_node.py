@@ -17,7 +17,6 @@ from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -36,7 +35,9 @@ class MecanumSimNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__("mecanum_sim", **node_kwargs)
-        self.set_parameters([Parameter("use_sim_time", value=True)])
+        # The simulator is the clock: it stamps everything with its own step time and paces
+        # itself on the wall clock, so it does not listen to its own /clock (which would cost a
+        # message and a callback per step).
         c = sim_node_config_from_params(declare_parameters(self, SIM_PARAMS))
         self._config = c
         self._stepper = build_stepper(c)

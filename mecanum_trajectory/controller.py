@@ -155,10 +155,19 @@ class TrackingController:
 
     def predict(self, pose: Pose2D, from_s: float, to_s: float) -> Pose2D:
         """Pose at ``to_s`` from a pose at ``from_s``, moved by the commands in effect then."""
+        if to_s <= from_s or not self._history:
+            return pose  # nothing in flight (e.g. lockstep: the command acts at once)
+        # Only the newest commands can overlap [from_s, to_s]: walk back from the end (the
+        # history is in time order) instead of over all of it at every control step.
+        recent: list[tuple[float, FloatArray]] = []
+        for entry in reversed(self._history):
+            recent.append(entry)
+            if entry[0] <= from_s:
+                break
+        recent.reverse()
         x = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
-        entries = list(self._history)
-        for i, (start, twist) in enumerate(entries):
-            end = entries[i + 1][0] if i + 1 < len(entries) else math.inf
+        for i, (start, twist) in enumerate(recent):
+            end = recent[i + 1][0] if i + 1 < len(recent) else math.inf
             lo, hi = max(from_s, start), min(to_s, end)
             if hi > lo:
                 x = x + arc_displacement(twist * (hi - lo), float(x[2]))
@@ -182,9 +191,12 @@ class TrackingController:
         measured_s = t_s if pose_time_s is None else pose_time_s
         effect_s = t_s + c.latency_s
         predicted = self.predict(pose, measured_s, effect_s)
-        now_ref = self.trajectory.sample(measured_s)
-        ends = self.trajectory.sample(np.array([effect_s, effect_s + dt]))
-        start_pose, end_pose = ends.pose[0], ends.pose[1]
+        # One vectorised sample for the three times needed (a call costs more than a time).
+        refs = self.trajectory.sample(np.array([measured_s, effect_s, effect_s + dt]))
+        now_ref = TrajectorySample(
+            refs.t_s[0], refs.pose[0], refs.velocity[0], refs.acceleration[0]
+        )
+        start_pose, end_pose = refs.pose[1], refs.pose[2]
 
         error = np.array(
             [
