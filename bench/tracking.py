@@ -8,11 +8,17 @@ limits -> MecanumSim, with a one-control-step command latency that the controlle
 Error = distance between the simulator's true position and the desired position at the same
 time, as in the thesis. Nothing here is hard-coded but the thesis's published numbers.
 
-Usage: python bench/tracking.py [--quick] [--rate HZ] [--kp K] [--latency-steps N]
-                                [--calibrated] [--gyro]
+Usage: python bench/tracking.py            # the targets, measured on the real ROS graph
+       python bench/tracking.py --pure [--quick] [--rate HZ] [--kp K] [--latency-steps N]
+                                       [--calibrated] [--gyro]
 
---calibrated and --gyro add rows (not counted against the targets) that show what removes the
-wheel-odometry limit: odometry scaled by the measured per-axis errors, heading from the IMU gyro.
+By default the bench runs the real lockstep graph (``mecanum-bringup sim``: mecanum_sim,
+mecanum_drive with its calibrated, IMU-headed wheel odometry, trajectory_tracker, over DDS) for
+the 12 runs and checks the targets: with true-pose feedback mean and max <= 1/10 of the thesis's,
+with wheel-odometry feedback no worse than the thesis. ``--pure`` runs the study below instead:
+the chain without ROS, fast enough to sweep gains, rates and latencies; its wheel-odometry rows
+use plain (uncalibrated, wheel-heading) odometry, and --calibrated and --gyro add rows that show
+what removes that limit: odometry scaled by the measured per-axis errors, heading from the gyro.
 """
 
 from __future__ import annotations
@@ -104,7 +110,57 @@ def odometry_scale_errors(sim: MecanumSim, *, seconds: float = 5.0) -> list[tupl
     return out
 
 
+def graph_targets() -> int:
+    """The 12 thesis runs on the real lockstep graph, with the issue's targets checked."""
+    import tempfile  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    from mecanum_bringup.run_plan import THESIS_TRAJECTORIES, OdomSource, SimRunOptions  # noqa: PLC0415
+    from mecanum_bringup.runner import comparison_table, run_sim  # noqa: PLC0415
+
+    rows = []
+    verdicts = []
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for odom in OdomSource:
+            for name in THESIS_TRAJECTORIES:
+                for heading in ("fixed", "tangent"):
+                    options = SimRunOptions(trajectory=name, heading=heading, odom=odom)
+                    print(f"running {options.label} ...", file=sys.stderr, flush=True)
+                    result = run_sim(
+                        options, Path(tmp) / options.label, show_progress=False, figures=False
+                    )
+                    assert result.analysis is not None, f"{options.label}: no data"
+                    rows.append((options, result.analysis))
+                    mean, peak = THESIS[name]
+                    factor = 0.1 if odom is OdomSource.GROUND_TRUTH else 1.0
+                    e = result.analysis.errors
+                    ok = e.mean_m <= factor * mean and e.max_m <= factor * peak
+                    verdicts.append((options.label, ok, factor))
+    print(comparison_table(rows))
+    print()
+    for label, ok, factor in verdicts:
+        target = "<= 1/10 of the thesis" if factor < 1 else "<= the thesis"
+        print(f"  {label:<32} mean and max {target}: {'met' if ok else 'MISSED'}")
+    met = sum(ok for _, ok, _ in verdicts)
+    print(f"{met}/{len(verdicts)} targets met; {time.perf_counter() - start:.0f} s wall")
+    return 0 if met == len(verdicts) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
+    args_in = sys.argv[1:] if argv is None else argv
+    if "--pure" not in args_in:
+        if args_in and args_in != ["--help"] and args_in != ["-h"]:
+            print("options other than --pure need --pure (see --help)", file=sys.stderr)
+            return 2
+        if args_in:
+            print(__doc__)
+            return 0
+        return graph_targets()
+    return pure_main([a for a in args_in if a != "--pure"])
+
+
+def pure_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--quick", action="store_true", help="circle only, fixed heading, both feedbacks"
