@@ -294,7 +294,61 @@ class WheelOdometry:
         self._cov = f @ self._cov @ f.T + g @ q @ g.T
 
 
-class GyroIntegrator:
+class _StampedTrack:
+    """Time-stamped samples of one IMU quantity, kept in stamp order (the oldest go first).
+
+    Args:
+        max_samples: Samples kept at most.
+    """
+
+    def __init__(self, *, max_samples: int = 1000) -> None:
+        if max_samples < 2:
+            msg = f"max_samples must be >= 2, got {max_samples!r}"
+            raise ValueError(msg)
+        self._stamps: deque[float] = deque(maxlen=max_samples)
+        self._values: deque[float] = deque(maxlen=max_samples)
+
+    def clear(self) -> None:
+        """Forget every sample."""
+        self._stamps.clear()
+        self._values.clear()
+
+    @property
+    def latest_stamp_s(self) -> float | None:
+        """Stamp of the newest sample, s; None when empty."""
+        return self._stamps[-1] if self._stamps else None
+
+    def _append(self, stamp_s: float, value: float) -> bool:
+        """Store a sample; False if not finite (ignored).
+
+        A stamp not after the newest one means the clock restarted: the buffer starts over.
+        """
+        if not (math.isfinite(stamp_s) and math.isfinite(value)):
+            return False
+        if self._stamps and stamp_s <= self._stamps[-1]:
+            self.clear()
+        self._stamps.append(stamp_s)
+        self._values.append(value)
+        return True
+
+    def covers(self, start_s: float, end_s: float) -> bool:
+        """Whether the samples span ``[start_s, end_s]``."""
+        return bool(self._stamps) and self._stamps[0] <= start_s and end_s <= self._stamps[-1]
+
+    def _arrays(self) -> tuple[FloatArray, FloatArray]:
+        return (
+            np.fromiter(self._stamps, dtype=np.float64),
+            np.fromiter(self._values, dtype=np.float64),
+        )
+
+    def discard_before(self, stamp_s: float) -> None:
+        """Drop samples no longer needed for intervals starting at ``stamp_s`` or later."""
+        while len(self._stamps) > 1 and self._stamps[1] <= stamp_s:
+            self._stamps.popleft()
+            self._values.popleft()
+
+
+class GyroIntegrator(_StampedTrack):
     """Time-stamped z-gyro rates, integrated into heading changes over any covered interval.
 
     The rate is taken as linear between samples, so the integral over an interval whose ends are
@@ -303,23 +357,6 @@ class GyroIntegrator:
     Args:
         max_samples: Samples kept at most (the oldest go first).
     """
-
-    def __init__(self, *, max_samples: int = 1000) -> None:
-        if max_samples < 2:
-            msg = f"max_samples must be >= 2, got {max_samples!r}"
-            raise ValueError(msg)
-        self._stamps: deque[float] = deque(maxlen=max_samples)
-        self._rates: deque[float] = deque(maxlen=max_samples)
-
-    def clear(self) -> None:
-        """Forget every sample."""
-        self._stamps.clear()
-        self._rates.clear()
-
-    @property
-    def latest_stamp_s(self) -> float | None:
-        """Stamp of the newest sample, s; None when empty."""
-        return self._stamps[-1] if self._stamps else None
 
     def add(self, stamp_s: float, rate_rad_s: float) -> bool:
         """Add a sample of the z angular velocity.
@@ -332,37 +369,20 @@ class GyroIntegrator:
             False if the sample was not finite (ignored). A stamp not after the newest one
             means the clock restarted: the buffer starts over from this sample.
         """
-        if not (math.isfinite(stamp_s) and math.isfinite(rate_rad_s)):
-            return False
-        if self._stamps and stamp_s <= self._stamps[-1]:
-            self.clear()
-        self._stamps.append(stamp_s)
-        self._rates.append(rate_rad_s)
-        return True
-
-    def covers(self, start_s: float, end_s: float) -> bool:
-        """Whether the samples span ``[start_s, end_s]``."""
-        return bool(self._stamps) and self._stamps[0] <= start_s and end_s <= self._stamps[-1]
+        return self._append(stamp_s, rate_rad_s)
 
     def increment(self, start_s: float, end_s: float) -> float | None:
         """Heading change over ``[start_s, end_s]``, rad; None if the samples do not cover it."""
         if not self.covers(start_s, end_s) or end_s < start_s:
             return None
-        stamps = np.fromiter(self._stamps, dtype=np.float64)
-        rates = np.fromiter(self._rates, dtype=np.float64)
+        stamps, rates = self._arrays()
         inside = stamps[(stamps > start_s) & (stamps < end_s)]
         t = np.concatenate(([start_s], inside, [end_s]))
         w = np.interp(t, stamps, rates)
         return float(np.sum(0.5 * (w[1:] + w[:-1]) * np.diff(t)))
 
-    def discard_before(self, stamp_s: float) -> None:
-        """Drop samples no longer needed for intervals starting at ``stamp_s`` or later."""
-        while len(self._stamps) > 1 and self._stamps[1] <= stamp_s:
-            self._stamps.popleft()
-            self._rates.popleft()
 
-
-class ImuYawTrack:
+class ImuYawTrack(_StampedTrack):
     """Time-stamped IMU orientation yaw, for heading changes over any covered interval.
 
     An IMU that fuses its gyro on board at a high rate (the OpenCR's filter, the simulator's
@@ -375,56 +395,24 @@ class ImuYawTrack:
         max_samples: Samples kept at most (the oldest go first).
     """
 
-    def __init__(self, *, max_samples: int = 1000) -> None:
-        if max_samples < 2:
-            msg = f"max_samples must be >= 2, got {max_samples!r}"
-            raise ValueError(msg)
-        self._stamps: deque[float] = deque(maxlen=max_samples)
-        self._yaws: deque[float] = deque(maxlen=max_samples)
-
-    def clear(self) -> None:
-        """Forget every sample."""
-        self._stamps.clear()
-        self._yaws.clear()
-
-    @property
-    def latest_stamp_s(self) -> float | None:
-        """Stamp of the newest sample, s; None when empty."""
-        return self._stamps[-1] if self._stamps else None
-
     def add(self, stamp_s: float, yaw_rad: float) -> bool:
         """Add an orientation yaw sample (rad); False if not finite (ignored).
 
         A stamp not after the newest one means the clock restarted: the buffer starts over.
         """
-        if not (math.isfinite(stamp_s) and math.isfinite(yaw_rad)):
-            return False
-        if self._stamps and stamp_s <= self._stamps[-1]:
-            self.clear()
-        if self._yaws:
-            yaw_rad = self._yaws[-1] + math.remainder(yaw_rad - self._yaws[-1], 2.0 * math.pi)
-        self._stamps.append(stamp_s)
-        self._yaws.append(yaw_rad)
-        return True
-
-    def covers(self, start_s: float, end_s: float) -> bool:
-        """Whether the samples span ``[start_s, end_s]``."""
-        return bool(self._stamps) and self._stamps[0] <= start_s and end_s <= self._stamps[-1]
+        restarted = bool(self._stamps) and math.isfinite(stamp_s) and stamp_s <= self._stamps[-1]
+        if self._values and not restarted and math.isfinite(yaw_rad):
+            last = self._values[-1]
+            yaw_rad = last + math.remainder(yaw_rad - last, 2.0 * math.pi)
+        return self._append(stamp_s, yaw_rad)
 
     def increment(self, start_s: float, end_s: float) -> float | None:
         """Heading change over ``[start_s, end_s]``, rad; None if the samples do not cover it."""
         if not self.covers(start_s, end_s) or end_s < start_s:
             return None
-        stamps = np.fromiter(self._stamps, dtype=np.float64)
-        yaws = np.fromiter(self._yaws, dtype=np.float64)
+        stamps, yaws = self._arrays()
         ends = np.interp([start_s, end_s], stamps, yaws)
         return float(ends[1] - ends[0])
-
-    def discard_before(self, stamp_s: float) -> None:
-        """Drop samples no longer needed for intervals starting at ``stamp_s`` or later."""
-        while len(self._stamps) > 1 and self._stamps[1] <= stamp_s:
-            self._stamps.popleft()
-            self._yaws.popleft()
 
 
 class HeadingSource(enum.Enum):
