@@ -194,7 +194,7 @@ def run_graph(
         # as soon as the drive listens, long before the recorder's next graph poll.
         recorder.poll()
         bar = progress(tracker.core.trajectory.duration_s) if progress is not None else None
-        outcome = _follow(spec, executor, tracker, recorder, progress=bar, stop=stop)
+        outcome = _follow(spec, executor, tracker, progress=bar, stop=stop)
         # Stop the robot: a zero command through the drive, whatever the tracker last said.
         # Nodes are only destroyed once nothing spins any more: the executor may still hold
         # events for a node it no longer serves.
@@ -240,13 +240,11 @@ def _follow(
     spec: GraphSpec,
     executor: Executor,
     tracker: TrajectoryTrackerNode,
-    recorder: BagRecorder,
     *,
     progress: ProgressBar | None,
     stop: StopRequest,
 ) -> tuple[str, float, float]:
     start = time.monotonic()
-    next_poll = start
     status: dict[str, object] = tracker.core.status()
     wake = Future()  # done when the tracker is done or a stop is requested
     stop.wake = wake
@@ -257,9 +255,7 @@ def _follow(
         executor.spin_until_future_complete(wake, timeout_sec=0.05)
         now = time.monotonic()
         status = tracker.core.status()
-        if now >= next_poll:
-            recorder.poll()  # topics that appear later (its own timer runs on sim time)
-            next_poll = now + 0.5
+        # Topics that appear later are picked up by the recorder's own (wall-clock) poll timer.
         if progress is not None:
             progress.update(_sim_s(status), str(status["state"]))
         if now - start > spec.wall_timeout_s:

@@ -21,6 +21,7 @@ from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
 from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
 
@@ -101,10 +102,14 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
     return root / f"{stamp}-{label}"
 
 
+def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
+    """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
+    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+
+
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:
     """``initial_x/y/yaw`` of the start of the tracker's trajectory."""
-    sample = settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory.sample(0.0)
-    x, y, yaw = (float(v) for v in sample.pose)
+    x, y, yaw = (float(v) for v in reference_of(tracker).sample(0.0).pose)
     return {"initial_x": x, "initial_y": y, "initial_yaw": yaw}
 
 

@@ -35,9 +35,9 @@ from mecanum_bringup.run_plan import (
     default_out_dir,
     plan_hw_run,
     plan_sim_run,
+    reference_of,
 )
 from mecanum_kinematics.errors import MecanumError
-from mecanum_trajectory.trajectories import make_trajectory
 
 if TYPE_CHECKING:
     from mecanum_bringup.graph import GraphSpec
@@ -66,10 +66,6 @@ class RunResult:
 def _wall_timeout_s(duration_s: float, start_delay_s: float, *, pace: float) -> float:
     """Generous bound on the wall time of a run: a stuck graph must not hang forever."""
     return 60.0 + 3.0 * (duration_s + start_delay_s) * pace
-
-
-def _trajectory_duration_s(trajectory: str, heading: str, laps: int) -> float:
-    return make_trajectory(trajectory, heading=heading, laps=laps, fit_to_limits=True).duration_s
 
 
 def _fresh_bag(out_dir: Path) -> Path:
@@ -171,7 +167,8 @@ def run_sim(
     from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415
 
     params = plan_sim_run(options, sim_specs=SIM_PARAMS)
-    duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
+    # The tracker's own trajectory (limits and overrides applied), for the run's time-out.
+    duration_s = reference_of(params["trajectory_tracker"]).duration_s
     pace = 1.0 if options.lockstep else 1.0 / options.real_time_factor
     spec = GraphSpec(
         parameters=params,
@@ -230,7 +227,8 @@ def run_hw(
     from mecanum_hw.hw_node import MecanumHwNode  # noqa: PLC0415
 
     params = plan_hw_run(options, hw_specs=HW_PARAMS)
-    duration_s = _trajectory_duration_s(options.trajectory, options.heading, options.laps)
+    # The tracker's own trajectory (limits and overrides applied), for the run's time-out.
+    duration_s = reference_of(params["trajectory_tracker"]).duration_s
     spec = GraphSpec(
         parameters=params,
         robot_factory=MecanumHwNode,
