@@ -62,6 +62,7 @@ LOSS = 0.05
 OUTAGE_S = 2.0
 STOPPED_M_S = 0.01
 TOLERANCE_M = 0.2 * 0.02  # peak speed x control period
+BASELINE_SANE_M = 0.01  # a clean circle tracks to about 1 mm; 10 mm means a stalled run
 HICCUP_M = 0.2 * 0.075  # peak speed x a scheduling hiccup
 LOSS_MAX_EXTRA_M = 5 * TOLERANCE_M
 
@@ -158,8 +159,16 @@ class CleanRuns:
 def clean(hosts: TwoHosts, tmp_path_factory: pytest.TempPathFactory) -> CleanRuns:
     tmp_path = tmp_path_factory.mktemp("clean")
     hosts.heal()
-    with lone_host(_tag()) as alone:
-        one = circle_run(Graph(_domain(0), _mkdir(tmp_path / "one")), tmp_path / "one", alone)
+    # The one-host circle is the baseline every comparison uses, and the fixture is computed
+    # once per module (a test rerun does not redo it): a baseline spoilt by a scheduling stall
+    # at its start (tens of mm instead of about 1 mm) is measured once more, and said so.
+    for attempt in (1, 2):
+        run_dir = _mkdir(tmp_path / f"one{attempt}")
+        with lone_host(_tag()) as alone:
+            one = circle_run(Graph(_domain(0), run_dir), run_dir, alone)
+        if one.tracker_status != 0 or analyze_bag(one.pc_bag).errors.mean_m < BASELINE_SANE_M:
+            break
+        print(f"one-host baseline spoilt (attempt {attempt}): measuring it again")
     graph = Graph(_domain(1), _mkdir(tmp_path / "two"))
     seen: dict[str, list[str]] = {}
 
