@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 import yaml
 
-from mecanum_bringup.robot_config import DEFAULT_ROBOT_CONFIG
+from mecanum_description.robot import DEFAULT_ROBOT_CONFIG
 from mecanum_sim import MecanumSim
 
 TWIST = (0.15, 0.05, 0.3)  # a bit of everything: forward, strafe, turn

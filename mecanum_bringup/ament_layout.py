@@ -1,6 +1,6 @@
 """The colcon/ament install layout of the suite (standard library only: setup.py imports it).
 
-One ``pyproject.toml`` installs five Python packages. colcon sees them as one ``ament_python``
+One ``pyproject.toml`` installs six Python packages. colcon sees them as one ``ament_python``
 package, ``mecanum`` (the root ``package.xml``), whose ``setup.py`` adds to the usual install:
 
 * an ament index marker per ROS package name (``mecanum`` and each of the five Python
@@ -23,6 +23,7 @@ from pathlib import Path
 
 ROS_PACKAGE = "mecanum"
 PYTHON_PACKAGES = (
+    "mecanum_description",
     "mecanum_kinematics",
     "mecanum_sim",
     "mecanum_trajectory",
@@ -107,11 +108,13 @@ def data_files(root: Path, generated: Path) -> list[tuple[str, list[str]]]:
         launcher.chmod(0o755)
         by_package.setdefault(package, []).append(rel(launcher))
     files.extend((f"lib/{package}", paths) for package, paths in sorted(by_package.items()))
-    bringup = root / "mecanum_bringup"
-    for sub, pattern in (("launch", "*.launch.py"), ("config", "*.yaml"), ("description", "*")):
-        paths = sorted(p for p in (bringup / sub).glob(pattern) if p.is_file())
+    shared = (
+        ("mecanum_bringup", "launch", "*.launch.py"),
+        ("mecanum_description", "config", "*.yaml"),
+        ("mecanum_description", "urdf", "*.xacro"),
+    )
+    for package, sub, pattern in shared:
+        paths = sorted(p for p in (root / package / sub).glob(pattern) if p.is_file())
         if paths:
-            files.append(
-                (f"share/mecanum_bringup/{sub}", [str(p.relative_to(root)) for p in paths])
-            )
+            files.append((f"share/{package}/{sub}", [str(p.relative_to(root)) for p in paths]))
     return files

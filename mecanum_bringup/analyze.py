@@ -30,13 +30,20 @@ from numpy.typing import NDArray
 
 from mecanum_bringup import bagio
 from mecanum_bringup.errors import AnalysisError, BagError
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
+from mecanum_description.interfaces import (
+    CMD_VEL,
+    GROUND_TRUTH_ODOM,
+    ODOM,
+    TRAJECTORY_REFERENCE,
+    TRAJECTORY_STATUS,
+)
 from mecanum_trajectory.metrics import TrackingErrors, tracking_errors
 
-REFERENCE_TOPIC = "/trajectory/reference"
-ACTUAL_TOPICS = ("/ground_truth/odom", "/odom")
-STATUS_TOPIC = "/trajectory/status"
-COMMAND_TOPIC = "/cmd_vel"
+REFERENCE_TOPIC = TRAJECTORY_REFERENCE.absolute
+ACTUAL_TOPICS = (GROUND_TRUTH_ODOM.absolute, ODOM.absolute)
+STATUS_TOPIC = TRAJECTORY_STATUS.absolute
+COMMAND_TOPIC = CMD_VEL.absolute
 
 #: The thesis's Tables II-IV: mean and max position error of each trajectory, cm.
 THESIS_ERRORS_CM: dict[str, tuple[float, float]] = {

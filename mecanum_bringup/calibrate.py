@@ -229,7 +229,7 @@ def run_calibrate(
     out: TextIO,
 ) -> CalibrationResult:
     """The ``calibrate`` command: measure, print, and with ``write`` store in the robot YAML."""
-    from mecanum_bringup.robot_config import load_robot_config  # noqa: PLC0415
+    from mecanum_description.robot import load_robot_config  # noqa: PLC0415
     from mecanum_sim import MecanumSim  # noqa: PLC0415 (loads MuJoCo)
 
     robot = load_robot_config(config_path)

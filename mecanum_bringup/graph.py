@@ -35,8 +35,10 @@ from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.recorder import DEFAULT_TOPICS
 from mecanum_bringup.recorder_node import BagRecorder
+from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.params import ParamValue
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_trajectory.tracker_node import TrajectoryTrackerNode
 
 
@@ -182,7 +184,7 @@ def run_graph(
             )
         )
         stopper = add(Node("mecanum_bringup", context=context))
-        zero_pub = stopper.create_publisher(TwistStamped, "/cmd_vel", 10)
+        zero_pub = stopper.create_publisher(TwistStamped, CMD_VEL.name, qos_profile(CMD_VEL.qos))
         _wait_for_topics(executor, recorder, drive, timeout_s=10.0)
         add(
             spec.robot_factory(
@@ -230,9 +232,9 @@ def _wait_for_topics(
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.01)
         recorder.poll()
-        if drive.count_publishers("/cmd_vel") >= 2:
+        if drive.count_publishers(CMD_VEL.name) >= 2:
             return
-    msg = f"the tracker's /cmd_vel did not reach mecanum_drive within {timeout_s:g} s"
+    msg = f"the tracker's {CMD_VEL.name} did not reach mecanum_drive within {timeout_s:g} s"
     raise RunError(msg)
 
 

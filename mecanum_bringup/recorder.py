@@ -23,21 +23,35 @@ from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
 from mecanum_bringup import bagio
 from mecanum_bringup.errors import RecorderError
+from mecanum_description.interfaces import (
+    CMD_VEL,
+    GROUND_TRUTH_ODOM,
+    IMU,
+    JOINT_STATES,
+    ODOM,
+    TRAJECTORY_PATH,
+    TRAJECTORY_REFERENCE,
+    TRAJECTORY_STATUS,
+    WHEEL_COMMANDS,
+)
 from mecanum_kinematics.params import ParamSpec
 
-DEFAULT_TOPICS: tuple[str, ...] = (
-    "/cmd_vel",
-    "/wheel_commands",
-    "/joint_states",
-    "/odom",
-    "/ground_truth/odom",
-    "/imu",
-    "/trajectory/reference",
-    "/trajectory/status",
+DEFAULT_TOPICS: tuple[str, ...] = tuple(
+    t.name
+    for t in (
+        CMD_VEL,
+        WHEEL_COMMANDS,
+        JOINT_STATES,
+        ODOM,
+        GROUND_TRUTH_ODOM,
+        IMU,
+        TRAJECTORY_REFERENCE,
+        TRAJECTORY_STATUS,
+    )
 )
 
 #: Topics whose publishers keep their last message for late subscribers (transient local).
-LATCHED_TOPICS: frozenset[str] = frozenset({"/trajectory/path", "/robot_description"})
+LATCHED_TOPICS: frozenset[str] = frozenset({TRAJECTORY_PATH.absolute, "/robot_description"})
 
 #: Subscription queue depth: a burst of this many messages is absorbed while the executor is
 #: busy; with reliable QoS, DDS keeps the rest in the publisher's history.
@@ -52,7 +66,11 @@ class Storage(Enum):
 
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("topics", list(DEFAULT_TOPICS), "topics to record (absolute names)"),
+    ParamSpec(
+        "topics",
+        list(DEFAULT_TOPICS),
+        "topics to record (relative names resolve in the node's namespace)",
+    ),
     ParamSpec("output", "", "bag directory to create; empty: ./mecanum_<UTC date-time>"),
     ParamSpec("storage", "mcap", "rosbag2 storage plugin", choices=("mcap", "sqlite3")),
     ParamSpec(

@@ -62,7 +62,8 @@ class BagRecorder:
     ) -> None:
         self._node = node
         self._clock = clock if clock is not None else node.get_clock()
-        self._wanted = list(dict.fromkeys(topics))
+        # Relative names (the contract's) resolve in the node's namespace: /r1/odom under /r1.
+        self._wanted = list(dict.fromkeys(node.resolve_topic_name(t) for t in topics))
         self._output = Path(output)
         self._storage = Storage(storage)
         self._poll_period_s = poll_period_s

@@ -18,6 +18,7 @@ from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__JointState as Jo
 from mecanum_bringup import bagio
 from mecanum_bringup.errors import BagError
 from mecanum_bringup.progress import ProgressBar
+from mecanum_description.interfaces import GROUND_TRUTH_ODOM, JOINT_STATES
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_sim.errors import SimError
 
@@ -78,12 +79,12 @@ def render_bag(
         raise SimError(msg) from err
     with bagio.open_bag(bag) as reader:
         topics = bagio.list_topics(reader)
-        for topic in ("/ground_truth/odom", "/joint_states"):
+        for topic in (GROUND_TRUTH_ODOM.absolute, JOINT_STATES.absolute):
             if topic not in topics:
                 msg = f"{bag}: no {topic} to render"
                 raise BagError(msg)
-        odom = bagio.decode_odometry(bagio.read_raw(reader, "/ground_truth/odom"))
-        joint_t, joint_q = _wheel_angles(bagio.read_raw(reader, "/joint_states"))
+        odom = bagio.decode_odometry(bagio.read_raw(reader, GROUND_TRUTH_ODOM.absolute))
+        joint_t, joint_q = _wheel_angles(bagio.read_raw(reader, JOINT_STATES.absolute))
     t = odom.stamp_ns * 1e-9
     yaw = np.unwrap(odom.yaw_rad)
     frame_times = np.arange(t[0], t[-1], 1.0 / fps)

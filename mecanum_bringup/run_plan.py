@@ -14,12 +14,14 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
+from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM
+from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
+from mecanum_description.urdf import urdf_text
 from mecanum_kinematics.drive import DRIVE_PARAMS
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
-from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_kinematics.urdf import geometry_from_urdf
 from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
 from mecanum_trajectory.trajectories import Trajectory
 
@@ -40,7 +42,7 @@ class OdomSource(enum.Enum):
     @property
     def topic(self) -> str:
         """The odometry topic the tracker subscribes to."""
-        return "/ground_truth/odom" if self is OdomSource.GROUND_TRUTH else "/odom"
+        return GROUND_TRUTH_ODOM.name if self is OdomSource.GROUND_TRUTH else ODOM.name
 
 
 @dataclass(frozen=True)
@@ -281,7 +283,7 @@ def hw_node_parameters(
         "trajectory": options.trajectory,
         "heading": options.heading,
         "laps": options.laps,
-        "odom_topic": "/odom",
+        "odom_topic": ODOM.name,
         "use_stamped_cmd_vel": True,
         "command_on_odometry": False,
         "latency": 1.0 / options.rate_hz,

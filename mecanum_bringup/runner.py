@@ -37,13 +37,14 @@ from mecanum_bringup.run_plan import (
     plan_sim_run,
     reference_of,
 )
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
+from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM, TRAJECTORY_REFERENCE
 
 if TYPE_CHECKING:
     from mecanum_bringup.graph import GraphSpec
 
-GROUND_TRUTH_TOPIC = "/ground_truth/odom"
-WHEEL_ODOMETRY_TOPIC = "/odom"
+GROUND_TRUTH_TOPIC = GROUND_TRUTH_ODOM.absolute
+WHEEL_ODOMETRY_TOPIC = ODOM.absolute
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def _run_and_analyse(
     analysis = None
     summary_path = None
     figure_paths: dict[str, Path] = {}
-    if outcome.recorded.get("/trajectory/reference", 0) > 1:
+    if outcome.recorded.get(TRAJECTORY_REFERENCE.absolute, 0) > 1:
         analysis = analyze_bag(spec.bag, actual_topic=actual_topic)
         written = write_outputs(
             analysis,

@@ -13,12 +13,13 @@ from __future__ import annotations
 import contextlib
 import enum
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_hw import control_table as ct
 from mecanum_hw.diagnostics import (
     DiagnosticItem,
@@ -29,101 +30,71 @@ from mecanum_hw.diagnostics import (
 )
 from mecanum_hw.errors import DeviceError, HwError, LinkError, PortLostError
 from mecanum_hw.opencr import LinkStats, OpenCR, SerialPort, open_serial
-from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT, XL430_MAX_WHEEL_SPEED_RAD_S
-from mecanum_kinematics.params import ParamSpec, ParamValue
+from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
+from mecanum_kinematics.params import NodeParams, ParamSpec, param
 
 FloatArray = NDArray[np.float64]
 
-XL430_STALL_TORQUE_NM = 1.4
-"""XL430-W250-T stall torque at 11.1 V (e-manual), N.m; ``present_load`` is relative to it."""
 
 LIPO_3S_DESIGN_CAPACITY_AH = 5.5
 """The thesis robot's 11.1 V 5500 mAh battery."""
 
-HW_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("port", "/dev/ttyACM0", "serial port of the OpenCR (device path or pyserial URL)"),
-    ParamSpec(
-        "baud_rate", 1_000_000, "serial baud rate, bit/s (USB CDC ignores it)", 9600, 4_500_000
-    ),
-    ParamSpec(
-        "rate", 100.0, "poll rate (one goal write + one state read per cycle), Hz", 1.0, 1000.0
-    ),
-    ParamSpec("device_id", ct.DEVICE_ID, "Protocol 2.0 ID of the OpenCR", 0, 252),
-    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
-    ParamSpec(
-        "cmd_timeout",
+
+@dataclass(frozen=True)
+class HwConfig(NodeParams):
+    """The driver's settings: the ``mecanum_hw`` node's parameters, declared once."""
+
+    port: str = param("/dev/ttyACM0", "serial port of the OpenCR (device path or pyserial URL)")
+    baud_rate: int = param(
+        1_000_000, "serial baud rate, bit/s (USB CDC ignores it)", 9600, 4_500_000
+    )
+    rate_hz: float = param(
+        100.0, "poll rate (one goal write + one state read per cycle), Hz", 1.0, 1000.0, name="rate"
+    )
+    device_id: int = param(ct.DEVICE_ID, "Protocol 2.0 ID of the OpenCR", 0, 252)
+    joint_names: tuple[str, ...] = param(
+        tuple(JOINT_NAMES_DEFAULT),
+        "joint names, order FL FR RL RR",
+        length=4,
+        name="wheel_joint_names",
+    )
+    cmd_timeout_s: float = param(
         0.5,
         "a wheel command stamped longer ago than this is stale (zeros are sent); also written to "
         "the board's own command time-out, s",
         0.02,
         10.0,
-    ),
-    ParamSpec(
-        "reconnect_period", 1.0, "time between attempts to reopen a lost port, s", 0.01, 60.0
-    ),
-    ParamSpec(
-        "max_wheel_speed",
-        XL430_MAX_WHEEL_SPEED_RAD_S,
+        name="cmd_timeout",
+    )
+    reconnect_period_s: float = param(
+        1.0, "time between attempts to reopen a lost port, s", 0.01, 60.0, name="reconnect_period"
+    )
+    max_wheel_speed_rad_s: float = param(
+        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
         "largest |wheel speed| sent, rad/s; a larger command is scaled down as a whole",
         1e-3,
         1e3,
-    ),
-    ParamSpec("response_timeout", 0.02, "longest wait for one answer of the board, s", 1e-3, 1.0),
-    ParamSpec("retries", 2, "repeats of a request that got no valid answer", 0, 10),
-    ParamSpec(
-        "lost_after",
+        name="max_wheel_speed",
+    )
+    response_timeout_s: float = param(
+        0.02, "longest wait for one answer of the board, s", 1e-3, 1.0, name="response_timeout"
+    )
+    retries: int = param(2, "repeats of a request that got no valid answer", 0, 10)
+    lost_after: int = param(
         5,
         "consecutive failed cycles after which the link counts as lost and the port is reopened",
         1,
         1000,
-    ),
-    ParamSpec("torque_on_start", True, "switch torque on at the first connection"),
-    ParamSpec("imu_frame_id", "imu_link", "frame of the /imu messages"),
-    ParamSpec("diagnostics_period", 1.0, "period of /diagnostics, s", 0.05, 60.0),
-)
-
-
-@dataclass(frozen=True)
-class HwConfig:
-    """The driver's settings (see :data:`HW_PARAMS` for meanings and units)."""
-
-    port: str = "/dev/ttyACM0"
-    baud_rate: int = 1_000_000
-    rate_hz: float = 100.0
-    device_id: int = ct.DEVICE_ID
-    joint_names: tuple[str, ...] = tuple(JOINT_NAMES_DEFAULT)
-    cmd_timeout_s: float = 0.5
-    reconnect_period_s: float = 1.0
-    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
-    response_timeout_s: float = 0.02
-    retries: int = 2
-    lost_after: int = 5
-    torque_on_start: bool = True
-    imu_frame_id: str = "imu_link"
-    diagnostics_period_s: float = 1.0
-
-
-def hw_config_from_params(values: Mapping[str, ParamValue]) -> HwConfig:
-    """Build the config from validated parameter values (see :data:`HW_PARAMS`)."""
-    v = values
-    names = v["wheel_joint_names"]
-    assert isinstance(names, list)  # guaranteed by validate_value
-    return HwConfig(
-        port=str(v["port"]),
-        baud_rate=int(v["baud_rate"]),  # type: ignore[arg-type]
-        rate_hz=float(v["rate"]),  # type: ignore[arg-type]
-        device_id=int(v["device_id"]),  # type: ignore[arg-type]
-        joint_names=tuple(str(n) for n in names),
-        cmd_timeout_s=float(v["cmd_timeout"]),  # type: ignore[arg-type]
-        reconnect_period_s=float(v["reconnect_period"]),  # type: ignore[arg-type]
-        max_wheel_speed_rad_s=float(v["max_wheel_speed"]),  # type: ignore[arg-type]
-        response_timeout_s=float(v["response_timeout"]),  # type: ignore[arg-type]
-        retries=int(v["retries"]),  # type: ignore[arg-type]
-        lost_after=int(v["lost_after"]),  # type: ignore[arg-type]
-        torque_on_start=bool(v["torque_on_start"]),
-        imu_frame_id=str(v["imu_frame_id"]),
-        diagnostics_period_s=float(v["diagnostics_period"]),  # type: ignore[arg-type]
     )
+    torque_on_start: bool = param(True, "switch torque on at the first connection")
+    imu_frame_id: str = param("imu_link", "frame of the /imu messages")
+    diagnostics_period_s: float = param(
+        1.0, "period of /diagnostics, s", 0.05, 60.0, name="diagnostics_period"
+    )
+
+
+HW_PARAMS: tuple[ParamSpec, ...] = HwConfig.specs()
+"""The ``mecanum_hw`` node's parameters (derived from :class:`HwConfig`)."""
 
 
 @dataclass(frozen=True)

@@ -13,18 +13,26 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion, Vector3
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
 
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.interfaces import (
+    BATTERY_STATE,
+    DIAGNOSTICS,
+    IMU,
+    JOINT_STATES,
+    MOTOR_POWER,
+    WHEEL_COMMANDS,
+)
 from mecanum_hw import control_table as ct
 from mecanum_hw import driver as hw
 from mecanum_hw.diagnostics import Level
 from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
-from mecanum_kinematics.ros_convert import stamp_to_seconds
+from mecanum_kinematics.ros_convert import qos_profile, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
-from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_kinematics.ros_params import declare_node_params
 
 
 class MecanumHwNode(Node):
@@ -32,16 +40,23 @@ class MecanumHwNode(Node):
 
     def __init__(self, *, port_factory: hw.PortFactory | None = None, **node_kwargs: Any) -> None:
         super().__init__("mecanum_hw", **node_kwargs)
-        self._config = hw.hw_config_from_params(declare_parameters(self, hw.HW_PARAMS))
+        self._config = declare_node_params(self, hw.HwConfig)
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
-        qos = QoSProfile(depth=10)
-        self._joint_pub = self.create_publisher(JointState, "/joint_states", qos)
-        self._imu_pub = self.create_publisher(Imu, "/imu", qos)
-        self._battery_pub = self.create_publisher(BatteryState, "/battery_state", qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self.create_subscription(JointState, "/wheel_commands", self._on_command, qos)
-        self.create_service(SetBool, "/motor_power", self._on_motor_power)
+        self._joint_pub = self.create_publisher(
+            JointState, JOINT_STATES.name, qos_profile(JOINT_STATES.qos)
+        )
+        self._imu_pub = self.create_publisher(Imu, IMU.name, qos_profile(IMU.qos))
+        self._battery_pub = self.create_publisher(
+            BatteryState, BATTERY_STATE.name, qos_profile(BATTERY_STATE.qos)
+        )
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos)
+        )
+        self.create_subscription(
+            JointState, WHEEL_COMMANDS.name, self._on_command, qos_profile(WHEEL_COMMANDS.qos)
+        )
+        self.create_service(SetBool, MOTOR_POWER.name, self._on_motor_power)
         self.create_timer(1.0 / self._config.rate_hz, self._on_tick)
         self.create_timer(self._config.diagnostics_period_s, self._publish_diagnostics)
 
@@ -59,7 +74,7 @@ class MecanumHwNode(Node):
         )
         if verdict is not CommandVerdict.ACCEPTED:
             self.get_logger().warning(
-                f"/wheel_commands {verdict.value}; sending zeros", throttle_duration_sec=2.0
+                f"{WHEEL_COMMANDS.name} {verdict.value}; sending zeros", throttle_duration_sec=2.0
             )
 
     def _on_tick(self) -> None:
@@ -82,7 +97,7 @@ class MecanumHwNode(Node):
         joints.name = list(self._config.joint_names)
         joints.position = [float(v) for v in state.wheel_position_rad]
         joints.velocity = [float(v) for v in state.wheel_velocity_rad_s]
-        joints.effort = [float(v) * hw.XL430_STALL_TORQUE_NM for v in state.wheel_load]
+        joints.effort = [float(v) * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load]
         self._joint_pub.publish(joints)
         w = float(state.orientation_wxyz[0])
 

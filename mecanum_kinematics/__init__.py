@@ -6,7 +6,8 @@ Pure numpy; no rclpy import anywhere in the package except the node adapters
 
 from __future__ import annotations
 
-from mecanum_kinematics.errors import GeometryError, MecanumError, ParameterError
+from mecanum_description.errors import MecanumError
+from mecanum_kinematics.errors import GeometryError, ParameterError
 from mecanum_kinematics.frames import body_from_world, world_from_body, wrap_angle
 from mecanum_kinematics.geometry import WHEEL_NAMES, MecanumGeometry
 from mecanum_kinematics.odometry import OdometryNoise, OdometryUpdate, Pose2D, WheelOdometry

@@ -14,9 +14,10 @@ from typing import TextIO
 
 import numpy as np
 
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.errors import MecanumError
 from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.urdf import geometry_from_urdf
 
 BASIC_MOTIONS: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("forward", (1.0, 0.0, 0.0)),
@@ -51,16 +52,22 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout) -> int:
         description="Print the wheel speeds (rad/s, + = rolls the robot forward) of the basic "
         "Mecanum motions, to check wheel order and signs on a real robot.",
     )
-    parser.add_argument("--wheel-radius", type=float, default=0.04, help="m (default 0.04)")
-    parser.add_argument("--lx", type=float, default=0.10, help="half wheelbase, m (default 0.10)")
-    parser.add_argument("--ly", type=float, default=0.12, help="half track, m (default 0.12)")
+    parser.add_argument(
+        "--wheel-radius", type=float, default=DEFAULT_ROBOT.wheel.radius_m, help="m"
+    )
+    parser.add_argument(
+        "--lx", type=float, default=DEFAULT_ROBOT.chassis.lx_m, help="half wheelbase, m"
+    )
+    parser.add_argument(
+        "--ly", type=float, default=DEFAULT_ROBOT.chassis.ly_m, help="half track, m"
+    )
     parser.add_argument("--urdf", help="read the geometry from this URDF/xacro instead")
     parser.add_argument("--speed", type=float, default=0.2, help="linear speed, m/s (default 0.2)")
     parser.add_argument("--angular", type=float, default=1.0, help="rotation, rad/s (default 1.0)")
     args = parser.parse_args(argv)
     try:
         geometry = (
-            MecanumGeometry.from_urdf(args.urdf)
+            geometry_from_urdf(args.urdf)
             if args.urdf
             else MecanumGeometry(args.wheel_radius, args.lx, args.ly)
         )
@@ -68,7 +75,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO = sys.stdout) -> int:
             geometry,
             speed_m_s=args.speed,
             angular_rad_s=args.angular,
-            max_wheel_speed_rad_s=XL430_MAX_WHEEL_SPEED_RAD_S,
+            max_wheel_speed_rad_s=DEFAULT_ROBOT.servo.velocity_limit_rad_s,
         )
     except (MecanumError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -9,13 +9,13 @@ command at all, so the wheels never see a non-finite value; with no valid comman
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration, Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
@@ -30,10 +30,6 @@ class ImuHeading(enum.Enum):
     """``angular_velocity.z`` integrated by stamps (trapezoid between messages)."""
     ORIENTATION = "orientation"
     """Change of the yaw of ``orientation``, which the IMU integrated on board at its own rate."""
-
-
-XL430_MAX_WHEEL_SPEED_RAD_S = 265 * 0.229 * 2.0 * math.pi / 60.0
-"""The XL430-W250-T's Velocity Limit (register 44, default 265 units of 0.229 rpm), rad/s."""
 
 
 @dataclass(frozen=True)
@@ -56,9 +52,9 @@ class DriveConfig:
     """
 
     geometry: MecanumGeometry
-    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
-    max_linear_speed_m_s: float = 0.22
-    max_angular_speed_rad_s: float = 2.84
+    max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
+    max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
+    max_angular_speed_rad_s: float = DEFAULT_ROBOT.limits.max_angular_speed_rad_s
     cmd_timeout_s: float = 0.5
     max_abs_component: float = 1e3
     odometry_calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
@@ -157,13 +153,25 @@ DRIVE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("ly", 0.12, "half track (centre to wheel contact), m", 0.0, 5.0),
     ParamSpec(
         "max_wheel_speed",
-        XL430_MAX_WHEEL_SPEED_RAD_S,
+        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
         "largest |wheel speed| commanded, rad/s (default: XL430 velocity limit 265 x 0.229 rpm)",
         1e-3,
         1e3,
     ),
-    ParamSpec("max_linear_speed", 0.22, "largest |(vx, vy)| commanded, m/s", 1e-4, 100.0),
-    ParamSpec("max_angular_speed", 2.84, "largest |wz| commanded, rad/s", 1e-4, 100.0),
+    ParamSpec(
+        "max_linear_speed",
+        DEFAULT_ROBOT.limits.max_linear_speed_m_s,
+        "largest |(vx, vy)| commanded, m/s",
+        1e-4,
+        100.0,
+    ),
+    ParamSpec(
+        "max_angular_speed",
+        DEFAULT_ROBOT.limits.max_angular_speed_rad_s,
+        "largest |wz| commanded, rad/s",
+        1e-4,
+        100.0,
+    ),
     ParamSpec(
         "cmd_timeout", 0.5, "zero the wheels after this long without a command, s", 1e-3, 60.0
     ),
@@ -194,7 +202,7 @@ DRIVE_PARAMS: tuple[ParamSpec, ...] = (
         "odom_scale_yaw", 1.0, "wheel odometry: factor on the wheels' heading increment", 0.5, 1.5
     ),
     ParamSpec("use_imu_heading", False, "odometry heading from the IMU's z gyro (imu_topic)"),
-    ParamSpec("imu_topic", "/imu", "sensor_msgs/Imu topic for use_imu_heading"),
+    ParamSpec("imu_topic", "imu", "sensor_msgs/Imu topic for use_imu_heading"),
     ParamSpec(
         "imu_heading",
         ImuHeading.GYRO_RATE.value,

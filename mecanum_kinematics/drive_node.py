@@ -1,4 +1,4 @@
-"""``mecanum_drive``: /cmd_vel -> /wheel_commands, and /joint_states (+ /imu) -> /odom (+ TF).
+"""``mecanum_drive``: cmd_vel -> wheel_commands, and joint_states (+ imu) -> odom (+ TF).
 
 With ``use_imu_heading`` the heading of /odom comes from the IMU's z gyro: /odom for the joint
 state at t_k goes out once the gyro has reached t_k (or after ``imu_timeout`` wall seconds, with
@@ -20,10 +20,17 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
+from mecanum_description.interfaces import (
+    CMD_VEL,
+    IMU,
+    JOINT_STATES,
+    ODOM,
+    RESET_ODOMETRY,
+    WHEEL_COMMANDS,
+)
 from mecanum_kinematics.drive import (
     DRIVE_PARAMS,
     CommandVerdict,
@@ -41,6 +48,7 @@ from mecanum_kinematics.odometry import (
 )
 from mecanum_kinematics.ros_convert import (
     fill_odometry,
+    qos_profile,
     seconds_to_stamp,
     stamp_to_seconds,
     yaw_from_quaternion,
@@ -82,18 +90,18 @@ class MecanumDriveNode(Node):
         self._base_frame = str(p["base_frame_id"])
         self._stamped = bool(p["use_stamped_cmd_vel"])
         self._imu_topic = str(p["imu_topic"])
-        qos = QoSProfile(depth=10)
-        # Commands queue for 0.1 s at 1 kHz: a stall of this process (a busy machine) delays
-        # them instead of dropping them (test/integration/test_rel_load.py).
-        command_qos = QoSProfile(depth=100)
-        self._wheel_pub = self.create_publisher(JointState, "/wheel_commands", command_qos)
-        self._odom_pub = self.create_publisher(Odometry, "/odom", qos)
+        self._wheel_pub = self.create_publisher(
+            JointState, WHEEL_COMMANDS.name, qos_profile(WHEEL_COMMANDS.qos)
+        )
+        self._odom_pub = self.create_publisher(Odometry, ODOM.name, qos_profile(ODOM.qos))
         cmd_type = TwistStamped if self._stamped else Twist
-        self.create_subscription(cmd_type, "/cmd_vel", self._on_cmd_vel, command_qos)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_states, qos)
-        self.create_service(Trigger, "~/reset_odometry", self._on_reset)
+        self.create_subscription(cmd_type, CMD_VEL.name, self._on_cmd_vel, qos_profile(CMD_VEL.qos))
+        self.create_subscription(
+            JointState, JOINT_STATES.name, self._on_joint_states, qos_profile(JOINT_STATES.qos)
+        )
+        self.create_service(Trigger, RESET_ODOMETRY.name, self._on_reset)
         if self._fused is not None:
-            self.create_subscription(Imu, self._imu_topic, self._on_imu, qos)
+            self.create_subscription(Imu, self._imu_topic, self._on_imu, qos_profile(IMU.qos))
             # Wall clock: simulated time stands still while a lockstep simulation waits.
             period = min(0.05, c.imu_timeout_s / 2.0)
             self.create_timer(period, self._poll_imu, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -139,7 +147,8 @@ class MecanumDriveNode(Node):
             positions = np.array([msg.position[i] for i in index])
         except (ValueError, IndexError):
             self.get_logger().warning(
-                f"/joint_states lacks positions for {self._joint_names}", throttle_duration_sec=5.0
+                f"{JOINT_STATES.name} lacks positions for {self._joint_names}",
+                throttle_duration_sec=5.0,
             )
             return
         stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()

@@ -1,20 +1,21 @@
-"""The suite's exception tree: one root, one subclass per concern.
+"""Errors raised by :mod:`mecanum_kinematics`; the root is in :mod:`mecanum_description.errors`.
 
-Every package raises a subclass of :class:`MecanumError`, so a command-line entry point can catch
-the root once and print a one-line message. Errors about bad values also derive from
-:class:`ValueError`, so callers that only know Python's conventions still catch them.
+See :mod:`mecanum_description.errors` for when a function raises a package error and when a plain
+``ValueError``.
 """
 
 from __future__ import annotations
 
-
-class MecanumError(Exception):
-    """Root of every error raised on purpose by this suite."""
+from mecanum_description.errors import MecanumError
 
 
-class GeometryError(MecanumError, ValueError):
+class KinematicsError(MecanumError):
+    """Root of this package's errors."""
+
+
+class GeometryError(KinematicsError, ValueError):
     """A robot geometry value is missing, non-finite or out of range."""
 
 
-class ParameterError(MecanumError, ValueError):
+class ParameterError(KinematicsError, ValueError):
     """A node or configuration parameter has the wrong type or is out of its allowed range."""

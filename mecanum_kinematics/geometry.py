@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from mecanum_kinematics.errors import GeometryError
 
 if TYPE_CHECKING:
-    from pathlib import Path
+    pass
 
 FloatArray = NDArray[np.float64]
 
@@ -201,20 +201,6 @@ class MecanumGeometry:
             max_angular_speed=max_angular_speed,
         )
         return np.where(np.asarray(scale)[..., None] < 1.0, t * np.asarray(scale)[..., None], t)
-
-    @classmethod
-    def from_urdf(cls, urdf: str | Path) -> MecanumGeometry:
-        """Geometry read from the robot description (the suite's one source of truth).
-
-        Args:
-            urdf: Path to a URDF or xacro file, or URDF XML text.
-
-        Returns:
-            The geometry of the described robot.
-        """
-        from mecanum_kinematics.urdf import geometry_from_urdf  # noqa: PLC0415 (yourdfpy is heavy)
-
-        return geometry_from_urdf(urdf)
 
 
 def _as_stack(values: ArrayLike, width: int, name: str) -> FloatArray:

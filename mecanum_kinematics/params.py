@@ -1,17 +1,25 @@
-"""Declarative node parameters: one table per node, validated in one place.
+"""Node parameters declared once: a frozen dataclass whose fields are the parameters.
 
-Each node lists its parameters as :class:`ParamSpec` rows. The ROS adapter
-(:mod:`mecanum_kinematics.ros_params`) turns them into declared parameters with descriptors;
-:func:`validate_value` gives every node the same error message for a bad value. Keeping the table
-pure lets tests walk every parameter of every node without starting ROS.
+A node's settings are a :class:`NodeParams` subclass; each field is declared with :func:`param`
+(default, description with unit, range or choices, and the ROS name where it differs from the
+field name). That one declaration yields
+
+- the ROS parameters with descriptors (:meth:`NodeParams.specs`, declared by
+  :func:`mecanum_kinematics.ros_params.declare_node_params`),
+- the validation, with one error message for every node (:func:`validate_value`),
+- the typed config the core receives (:meth:`NodeParams.from_values`): no copies, no casts.
+
+Keeping it pure lets tests walk every parameter of every node without starting ROS.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Union
+from typing import Any, ClassVar, TypeVar, Union
 
 from mecanum_kinematics.errors import ParameterError
 
@@ -127,3 +135,123 @@ def validate_all(specs: Sequence[ParamSpec], values: Mapping[str, object]) -> di
         msg = f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
         raise ParameterError(msg)
     return {s.name: validate_value(s, values.get(s.name, s.default)) for s in specs}
+
+
+_PARAM_KEY = "mecanum_param"
+_Params = TypeVar("_Params", bound="NodeParams")
+
+
+def param(
+    default: bool | int | float | str | tuple[str, ...] | tuple[float, ...],
+    description: str,
+    min_value: float | None = None,
+    max_value: float | None = None,
+    *,
+    choices: tuple[str, ...] | None = None,
+    length: int | None = None,
+    name: str | None = None,
+) -> Any:
+    """Declare one field of a :class:`NodeParams` dataclass as a node parameter.
+
+    Args:
+        default: Default value; its type is the parameter's type (tuples are list parameters).
+        description: What it is, with its unit.
+        min_value: Smallest allowed number (inclusive), or None.
+        max_value: Largest allowed number (inclusive), or None.
+        choices: Allowed values of a string parameter, or None.
+        length: Required length of a list parameter, or None.
+        name: The ROS parameter name, where it differs from the field name (field names carry
+            units, e.g. ``cmd_timeout_s`` for the parameter ``cmd_timeout``).
+
+    Returns:
+        A dataclass field (typed ``Any`` so that the annotation gives the field's type).
+    """
+    metadata = {
+        _PARAM_KEY: {
+            "description": description,
+            "min_value": min_value,
+            "max_value": max_value,
+            "choices": choices,
+            "length": length,
+            "name": name,
+        }
+    }
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def _spec_default(default: object, field_name: str) -> ParamValue:
+    """A field's default as a parameter value (tuples become lists)."""
+    if isinstance(default, (bool, int, float, str)):
+        return default
+    if isinstance(default, tuple) and all(isinstance(v, str) for v in default):
+        return [str(v) for v in default]
+    if isinstance(default, tuple) and all(isinstance(v, (int, float)) for v in default):
+        return [float(v) for v in default]
+    msg = f"parameter field '{field_name}' has an unsupported default {default!r}"
+    raise TypeError(msg)
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    """Base of a node's parameter dataclass (see the module docstring).
+
+    Subclasses are frozen dataclasses whose fields are declared with :func:`param`; fields
+    declared without it are not parameters and must have defaults.
+    """
+
+    _specs_cache: ClassVar[dict[type, tuple[tuple[str, ParamSpec], ...]]] = {}
+
+    @classmethod
+    def _fields_and_specs(cls) -> tuple[tuple[str, ParamSpec], ...]:
+        cached = NodeParams._specs_cache.get(cls)
+        if cached is not None:
+            return cached
+        rows = []
+        for f in dataclasses.fields(cls):
+            meta = f.metadata.get(_PARAM_KEY)
+            if meta is None:
+                continue
+            spec_default = _spec_default(f.default, f.name)
+            spec = ParamSpec(
+                meta["name"] or f.name,
+                spec_default,
+                meta["description"],
+                meta["min_value"],
+                meta["max_value"],
+                meta["choices"],
+                meta["length"],
+            )
+            rows.append((f.name, spec))
+        result = tuple(rows)
+        NodeParams._specs_cache[cls] = result
+        return result
+
+    @classmethod
+    def specs(cls) -> tuple[ParamSpec, ...]:
+        """The node's parameters, in declaration order."""
+        return tuple(spec for _, spec in cls._fields_and_specs())
+
+    @classmethod
+    def from_values(cls: type[_Params], values: Mapping[str, object]) -> _Params:
+        """The typed, validated config from parameter values (ROS names; missing: defaults).
+
+        Raises:
+            ParameterError: A bad value, or a name that is not a parameter of this node.
+        """
+        rows = cls._fields_and_specs()
+        validated = validate_all([spec for _, spec in rows], values)
+        hints = typing.get_type_hints(cls)
+        kwargs: dict[str, object] = {}
+        for field_name, spec in rows:
+            value = validated[spec.name]
+            is_tuple = typing.get_origin(hints[field_name]) is tuple
+            kwargs[field_name] = tuple(value) if isinstance(value, list) and is_tuple else value
+        return cls(**kwargs)
+
+    def as_values(self) -> dict[str, ParamValue]:
+        """The parameter values by ROS name (lists for tuples): the inverse of from_values."""
+        out: dict[str, ParamValue] = {}
+        for field_name, spec in self._fields_and_specs():
+            value = getattr(self, field_name)
+            out[spec.name] = list(value) if isinstance(value, tuple) else value
+        return out

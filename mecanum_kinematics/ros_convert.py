@@ -9,6 +9,9 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from mecanum_description.interfaces import Durability, QosSpec, Reliability
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -72,3 +75,17 @@ def fill_odometry(
     if twist_covariance is not None:
         msg.twist.covariance = planar_covariance_6x6(twist_covariance)
     return msg
+
+
+def qos_profile(spec: QosSpec) -> QoSProfile:
+    """The rclpy profile of a contract QoS (:mod:`mecanum_description.interfaces`)."""
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE
+        if spec.reliability is Reliability.RELIABLE
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if spec.durability is Durability.TRANSIENT_LOCAL
+        else DurabilityPolicy.VOLATILE,
+    )

@@ -12,7 +12,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
 
 N = TypeVar("N", bound=Node)
 

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
 from mecanum_kinematics.errors import ParameterError
-from mecanum_kinematics.params import ParamSpec, ParamValue, validate_value
+from mecanum_kinematics.params import NodeParams, ParamSpec, ParamValue, validate_value
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -49,3 +50,15 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Para
         # choices and non-finite values, with the same wording for every node.
         values[spec.name] = validate_value(spec, parameter.value)
     return values
+
+
+_P = TypeVar("_P", bound=NodeParams)
+
+
+def declare_node_params(node: Node, params_type: type[_P]) -> _P:
+    """Declare a node's :class:`~mecanum_kinematics.params.NodeParams` and return its config.
+
+    Raises:
+        ParameterError: A value given at start-up is of the wrong type or out of range.
+    """
+    return params_type.from_values(declare_parameters(node, params_type.specs()))

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
 from pathlib import Path
-from xml.parsers.expat import ExpatError
 
 import numpy as np
 
+from mecanum_description.urdf import urdf_text
 from mecanum_kinematics.errors import GeometryError
 from mecanum_kinematics.geometry import WHEEL_NAMES, MecanumGeometry
 
@@ -26,39 +25,6 @@ WHEEL_JOINT_NAMES: tuple[str, str, str, str] = tuple(  # type: ignore[assignment
 # Expected signs of each wheel joint's (x, y) in the base frame, in WHEEL_NAMES order.
 _PLACEMENT_SIGNS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 _TOLERANCE_M = 1e-6
-
-
-def urdf_text(urdf: str | Path, *, xacro_args: Mapping[str, str] | None = None) -> str:
-    """URDF XML from a path (``.urdf`` or ``.xacro``) or from XML text.
-
-    Args:
-        urdf: A file path, or XML text (anything starting with ``<`` after whitespace).
-        xacro_args: ``name: value`` arguments for a xacro file (e.g. ``config_file``).
-
-    Returns:
-        The URDF as XML text.
-
-    Raises:
-        GeometryError: The file cannot be read or the xacro fails to expand.
-    """
-    if isinstance(urdf, str) and urdf.lstrip().startswith("<"):
-        return urdf
-    path = Path(urdf)
-    if path.suffix == ".xacro":
-        import xacro  # noqa: PLC0415 (only xacro files need it)
-
-        try:
-            doc = xacro.process_file(str(path), mappings=dict(xacro_args or {}))
-        except (OSError, ValueError, ExpatError, xacro.XacroException) as err:
-            msg = f"cannot expand xacro {path}: {err}"
-            raise GeometryError(msg) from err
-        text: str = doc.toprettyxml(indent="  ")
-        return text
-    try:
-        return path.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"cannot read URDF {path}: {err}"
-        raise GeometryError(msg) from err
 
 
 def _vector(element: ET.Element | None, attribute: str, default: str) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import TextIO
 
 import numpy as np
 
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.odometry import Pose2D, arc_displacement
 from mecanum_sim.core import MecanumSim

@@ -15,10 +15,11 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mecanum_bringup.robot_config import DEFAULT_XACRO, RobotConfig, load_robot_config
+from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
+from mecanum_description.urdf import urdf_text
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
-from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
+from mecanum_kinematics.urdf import geometry_from_urdf
 from mecanum_sim.errors import SimError, SimValueError
 from mecanum_sim.model import ModelIndex, build_spec, compile_model
 

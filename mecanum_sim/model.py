@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_bringup.robot_config import RobotConfig
+from mecanum_description.robot import RobotConfig
 from mecanum_kinematics.urdf import WHEEL_JOINT_NAMES
 from mecanum_sim.errors import SimError
 

@@ -1,4 +1,4 @@
-"""``mecanum_sim``: /wheel_commands -> MuJoCo -> /joint_states, /ground_truth/odom, /imu, /clock.
+"""``mecanum_sim``: wheel_commands -> MuJoCo -> joint_states, ground_truth/odom, imu, /clock.
 
 A thin adapter over :class:`mecanum_sim.stepper.SimStepper`. Every state message for time t_k is
 stamped t_k (sim time); the node owns /clock and runs on sim time itself. Paced mode steps in a
@@ -17,12 +17,24 @@ from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
+from mecanum_description.interfaces import (
+    CLOCK,
+    GROUND_TRUTH_ODOM,
+    IMU,
+    JOINT_STATES,
+    RESET_SIMULATION,
+    WHEEL_COMMANDS,
+)
+from mecanum_kinematics.ros_convert import (
+    fill_odometry,
+    qos_profile,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
 from mecanum_sim.errors import SimError
@@ -48,18 +60,24 @@ class MecanumSimNode(Node):
             self._recorder = FrameRecorder(
                 sim, c.render_file, fps=c.render_fps, width=width, height=height
             )
-        qos = QoSProfile(depth=10)
         # No QoS-event handlers: each is one more waitable the executor polls on every spin,
         # which costs more than the physics at lockstep speed.
         events = PublisherEventCallbacks(use_default_callbacks=False)
         self._joint_pub = self.create_publisher(
-            JointState, "/joint_states", qos, event_callbacks=events
+            JointState, JOINT_STATES.name, qos_profile(JOINT_STATES.qos), event_callbacks=events
         )
         self._odom_pub = self.create_publisher(
-            Odometry, "/ground_truth/odom", qos, event_callbacks=events
+            Odometry,
+            GROUND_TRUTH_ODOM.name,
+            qos_profile(GROUND_TRUTH_ODOM.qos),
+            event_callbacks=events,
         )
-        self._imu_pub = self.create_publisher(Imu, "/imu", qos, event_callbacks=events)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos, event_callbacks=events)
+        self._imu_pub = self.create_publisher(
+            Imu, IMU.name, qos_profile(IMU.qos), event_callbacks=events
+        )
+        self._clock_pub = self.create_publisher(
+            ClockMsg, CLOCK.name, qos_profile(CLOCK.qos), event_callbacks=events
+        )
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
@@ -67,12 +85,12 @@ class MecanumSimNode(Node):
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
-            "/wheel_commands",
+            WHEEL_COMMANDS.name,
             self._on_command,
-            qos,
+            qos_profile(WHEEL_COMMANDS.qos),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
         )
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, RESET_SIMULATION.name, self._on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
         self._timed_out = False
@@ -103,12 +121,12 @@ class MecanumSimNode(Node):
         if self._published_wall is None:
             # First state: wait (bounded) until someone listens and someone commands.
             ready = self._joint_pub.get_subscription_count() > 0
-            ready = ready and self.count_publishers("/wheel_commands") > 0
+            ready = ready and self.count_publishers(WHEEL_COMMANDS.name) > 0
             if ready or now - self._created_wall > timeout:
                 self._publish()
         elif now - self._published_wall > timeout:
             self.get_logger().warning(
-                f"lockstep: no /wheel_commands stamped {self._stepper.time_s:.3f} s "
+                f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
                 f"within {timeout:g} s; stepping on with the last command",
                 throttle_duration_sec=5.0,
             )
@@ -122,11 +140,12 @@ class MecanumSimNode(Node):
             self._timed_out = timed_out
             if timed_out:
                 self.get_logger().warning(
-                    f"no /wheel_commands for {self._stepper.cmd_timeout_s:g} s: wheels stopped, "
+                    f"no {WHEEL_COMMANDS.name} for {self._stepper.cmd_timeout_s:g} s: "
+                    "wheels stopped, "
                     "waiting for commands"
                 )
             else:
-                self.get_logger().info("/wheel_commands again: driving")
+                self.get_logger().info(f"{WHEEL_COMMANDS.name} again: driving")
 
     def _publish(self) -> None:
         s = self._stepper.state()

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D, arc_displacement
@@ -72,9 +72,9 @@ class TrackerConfig:
     k_yaw_1_s: float = 20.0
     ki_yaw_1_s2: float = 0.0
     max_integral_speed_m_s: float = 0.02
-    max_linear_speed_m_s: float = 0.22
-    max_angular_speed_rad_s: float = 2.84
-    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
+    max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
+    max_angular_speed_rad_s: float = DEFAULT_ROBOT.limits.max_angular_speed_rad_s
+    max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
     max_linear_accel_m_s2: float = 2.0
     max_angular_accel_rad_s2: float = 10.0
     latency_s: float = 0.02

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
 
 
 class TrajectoryError(MecanumError, ValueError):

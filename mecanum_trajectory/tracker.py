@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
@@ -66,10 +66,26 @@ TRACKER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("ki", 0.0, "position integral gain Ki, 1/s^2", 0.0, 1000.0),
     ParamSpec("k_yaw", 20.0, "heading gain K_yaw, 1/s", 0.0, 1000.0),
     ParamSpec("ki_yaw", 0.0, "heading integral gain, 1/s^2", 0.0, 1000.0),
-    ParamSpec("max_linear_speed", 0.22, "largest |(vx, vy)| commanded, m/s", 1e-4, 100.0),
-    ParamSpec("max_angular_speed", 2.84, "largest |wz| commanded, rad/s", 1e-4, 100.0),
     ParamSpec(
-        "max_wheel_speed", XL430_MAX_WHEEL_SPEED_RAD_S, "largest |wheel speed|, rad/s", 1e-3, 1e3
+        "max_linear_speed",
+        DEFAULT_ROBOT.limits.max_linear_speed_m_s,
+        "largest |(vx, vy)| commanded, m/s",
+        1e-4,
+        100.0,
+    ),
+    ParamSpec(
+        "max_angular_speed",
+        DEFAULT_ROBOT.limits.max_angular_speed_rad_s,
+        "largest |wz| commanded, rad/s",
+        1e-4,
+        100.0,
+    ),
+    ParamSpec(
+        "max_wheel_speed",
+        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
+        "largest |wheel speed|, rad/s",
+        1e-3,
+        1e3,
     ),
     ParamSpec("max_linear_accel", 2.0, "largest change of (vx, vy), m/s^2", 1e-3, 1000.0),
     ParamSpec("max_angular_accel", 10.0, "largest change of wz, rad/s^2", 1e-3, 1000.0),
@@ -78,7 +94,7 @@ TRACKER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("wheel_radius", 0.04, "wheel rolling radius, m", 1e-3, 1.0),
     ParamSpec("lx", 0.10, "half wheelbase, m", 0.0, 5.0),
     ParamSpec("ly", 0.12, "half track, m", 0.0, 5.0),
-    ParamSpec("odom_topic", "/odom", "odometry to follow (/ground_truth/odom in simulation)"),
+    ParamSpec("odom_topic", "odom", "odometry to follow (ground_truth/odom in simulation)"),
     ParamSpec("start_delay", 1.0, "wait after the first odometry before starting, s", 0.0, 3600.0),
     ParamSpec("first_odom_timeout", 30.0, "give up without odometry after, s", 0.1, 1e5),
     ParamSpec("odom_timeout", 0.5, "stop the robot after no odometry for, s", 1e-3, 60.0),
@@ -141,7 +157,7 @@ class TrackerSettings:
     odom_timeout_s: float = 0.5
     on_resume: ResumePolicy = ResumePolicy.CONTINUE
     relative_to_start: bool = False
-    odom_topic: str = "/odom"
+    odom_topic: str = "odom"
 
 
 def settings_from_params(values: Mapping[str, ParamValue]) -> TrackerSettings:

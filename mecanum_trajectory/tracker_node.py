@@ -19,13 +19,20 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from std_msgs.msg import String
 
+from mecanum_description.interfaces import (
+    CMD_VEL,
+    ODOM,
+    TRAJECTORY_PATH,
+    TRAJECTORY_REFERENCE,
+    TRAJECTORY_STATUS,
+)
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.ros_convert import (
     fill_odometry,
+    qos_profile,
     seconds_to_stamp,
     stamp_to_seconds,
     yaw_from_quaternion,
@@ -56,16 +63,20 @@ class TrajectoryTrackerNode(Node):
         self._on_odometry_mode = bool(p["command_on_odometry"])
         self.exit_when_done = bool(p["exit_when_done"])
         self.done_future = Future()
-        qos = QoSProfile(depth=10)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._cmd_pub = self.create_publisher(
-            TwistStamped if self._stamped else Twist, "/cmd_vel", qos
+            TwistStamped if self._stamped else Twist, CMD_VEL.name, qos_profile(CMD_VEL.qos)
         )
-        self._ref_pub = self.create_publisher(Odometry, "/trajectory/reference", qos)
-        self._path_pub = self.create_publisher(Path, "/trajectory/path", latched)
-        self._status_pub = self.create_publisher(String, "/trajectory/status", latched)
+        self._ref_pub = self.create_publisher(
+            Odometry, TRAJECTORY_REFERENCE.name, qos_profile(TRAJECTORY_REFERENCE.qos)
+        )
+        self._path_pub = self.create_publisher(
+            Path, TRAJECTORY_PATH.name, qos_profile(TRAJECTORY_PATH.qos)
+        )
+        self._status_pub = self.create_publisher(
+            String, TRAJECTORY_STATUS.name, qos_profile(TRAJECTORY_STATUS.qos)
+        )
         odom_topic = str(p["odom_topic"])
-        self.create_subscription(Odometry, odom_topic, self._on_odometry, qos)
+        self.create_subscription(Odometry, odom_topic, self._on_odometry, qos_profile(ODOM.qos))
         # In lockstep mode the timer only watches for an odometry stall.
         self.create_timer(1.0 / float(p["control_rate"]), self._on_timer)  # type: ignore[arg-type]
         self.create_timer(0.5, self._publish_status)

@@ -35,7 +35,7 @@ from typing import NamedTuple, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.frames import body_from_world, wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
@@ -96,11 +96,11 @@ class TrajectoryLimits:
         geometry: Robot geometry for the wheel-speed check, or None to skip it.
     """
 
-    max_linear_speed_m_s: float = 0.22
-    max_angular_speed_rad_s: float = 2.84
+    max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
+    max_angular_speed_rad_s: float = DEFAULT_ROBOT.limits.max_angular_speed_rad_s
     max_linear_accel_m_s2: float = 1.0
     max_angular_accel_rad_s2: float = 6.0
-    max_wheel_speed_rad_s: float = XL430_MAX_WHEEL_SPEED_RAD_S
+    max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
     geometry: MecanumGeometry | None = None
 
     def __post_init__(self) -> None:

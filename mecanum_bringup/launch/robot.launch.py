@@ -23,8 +23,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-import mecanum_bringup
 from mecanum_bringup.run_plan import HwRunOptions, plan_hw_run
+from mecanum_description import DEFAULT_ROBOT_CONFIG
 from mecanum_hw.driver import HW_PARAMS
 
 # Launch arguments: name, default, description.
@@ -37,12 +37,10 @@ ARGUMENTS = (
     ("start", "true", "start the trajectory tracker"),
     ("rate", "50.0", "control rate of the tracker and the drive, Hz"),
     ("poll_rate", "100.0", "serial poll rate of mecanum_hw, Hz"),
-    ("config", "", "robot YAML (default: the package's config/robot.yaml)"),
+    ("config", "", "robot YAML (default: mecanum_description's config/robot.yaml)"),
     ("record", "true", "record the run to a bag with mecanum_record"),
     ("bag", "", "bag directory (default: ./mecanum_<UTC date-time>)"),
 )
-
-ROBOT_CONFIG = "config/robot.yaml"  # the default robot, relative to the mecanum_bringup package
 
 
 def _true(text: str) -> bool:
@@ -53,7 +51,7 @@ def _nodes(context: Any) -> list[Any]:
     def arg(name: str) -> str:
         return str(LaunchConfiguration(name).perform(context))
 
-    config = Path(arg("config") or Path(mecanum_bringup.__file__).parent / ROBOT_CONFIG)
+    config = Path(arg("config") or DEFAULT_ROBOT_CONFIG)
     options = HwRunOptions(
         trajectory=arg("trajectory"),
         heading=arg("heading"),

@@ -23,8 +23,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-import mecanum_bringup
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions, plan_sim_run
+from mecanum_description import DEFAULT_ROBOT_CONFIG
 from mecanum_sim.stepper import SIM_PARAMS
 
 # Launch arguments: name, default, description.
@@ -36,12 +36,10 @@ ARGUMENTS = (
     ("lockstep", "false", "true: as fast as possible, reproducible; false: paced"),
     ("real_time_factor", "1.0", "pace of the simulation when not in lockstep"),
     ("rate", "50.0", "state and control rate, Hz"),
-    ("config", "", "robot YAML (default: the package's config/robot.yaml)"),
+    ("config", "", "robot YAML (default: mecanum_description's config/robot.yaml)"),
     ("record", "true", "record the run to a bag with mecanum_record"),
     ("bag", "", "bag directory (default: ./mecanum_<UTC date-time>)"),
 )
-
-ROBOT_CONFIG = "config/robot.yaml"  # the default robot, relative to the mecanum_bringup package
 
 
 def _true(text: str) -> bool:
@@ -52,7 +50,7 @@ def _nodes(context: Any) -> list[Any]:
     def arg(name: str) -> str:
         return str(LaunchConfiguration(name).perform(context))
 
-    config = Path(arg("config") or Path(mecanum_bringup.__file__).parent / ROBOT_CONFIG)
+    config = Path(arg("config") or DEFAULT_ROBOT_CONFIG)
     options = SimRunOptions(
         trajectory=arg("trajectory"),
         heading=arg("heading"),

@@ -160,7 +160,7 @@ def test_launch_file_parameters_are_declared_by_their_nodes(monkeypatch, name, o
     if tracker is not None and name == "sim.launch.py":
         params = tracker.kwargs["parameters"][0]
         wheel = overrides.get("odom") == "wheel"
-        assert params["odom_topic"] == ("/odom" if wheel else "/ground_truth/odom")
+        assert params["odom_topic"] == ("odom" if wheel else "ground_truth/odom")
         assert params["command_on_odometry"] is (overrides.get("lockstep") == "true")
 
 

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from mecanum_bringup.calibrate import calibrate_odometry, write_odometry_section
-from mecanum_bringup.robot_config import (
+from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
+from mecanum_bringup.runner import main
+from mecanum_description.robot import (
     DEFAULT_ROBOT_CONFIG,
     OdometryConfig,
     RobotConfigError,
     load_robot_config,
 )
-from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
-from mecanum_bringup.runner import main
 from mecanum_kinematics import MecanumGeometry, WheelOdometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_sim import MecanumSim

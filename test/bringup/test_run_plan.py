@@ -35,7 +35,7 @@ def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> Non
             0.13,
         )
         assert params[node]["max_wheel_speed"] == 6.0
-    assert params["trajectory_tracker"]["odom_topic"] == "/odom"
+    assert params["trajectory_tracker"]["odom_topic"] == "odom"
     assert params["trajectory_tracker"]["command_on_odometry"] is True
     assert params["mecanum_drive"]["command_rate"] == 0.0
     assert params["mecanum_sim"]["lockstep"] is True
@@ -45,7 +45,7 @@ def test_paced_mode_uses_timers() -> None:
     options = SimRunOptions(lockstep=False, real_time_factor=2.0)
     params = sim_node_parameters(options, G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
     assert params["trajectory_tracker"]["command_on_odometry"] is False
-    assert params["trajectory_tracker"]["odom_topic"] == "/ground_truth/odom"
+    assert params["trajectory_tracker"]["odom_topic"] == "ground_truth/odom"
     assert params["mecanum_drive"]["command_rate"] == 50.0
     assert params["mecanum_sim"]["real_time_factor"] == 2.0
 

@@ -20,11 +20,9 @@ from mecanum_hw.driver import (
     HwConfig,
     HwDriver,
     command_from_joint_state,
-    hw_config_from_params,
     limit_wheel_speeds,
 )
 from mecanum_hw.errors import HwError
-from mecanum_kinematics.params import validate_all
 
 
 @pytest.fixture
@@ -40,7 +38,15 @@ def _driver(port: str, **overrides: object) -> HwDriver:
 
 
 def test_params_table_builds_the_default_config() -> None:
-    config = hw_config_from_params(validate_all(HW_PARAMS, {}))
+    assert [s.name for s in HW_PARAMS][:3] == ["port", "baud_rate", "rate"]
+    config = HwConfig.from_values({})
+    assert config == HwConfig()
+    assert HwConfig.from_values({"rate": 50.0, "wheel_joint_names": list("abcd")}).joint_names == (
+        "a",
+        "b",
+        "c",
+        "d",
+    )
     assert (config.port, config.device_id, config.rate_hz, config.baud_rate) == (
         "/dev/ttyACM0",
         200,

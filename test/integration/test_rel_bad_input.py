@@ -51,7 +51,7 @@ from rel_figures import report
 from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import JointState
 
-from mecanum_bringup.robot_config import DEFAULT_ROBOT_CONFIG
+from mecanum_description.robot import DEFAULT_ROBOT_CONFIG
 from mecanum_hw import protocol
 from mecanum_kinematics.drive import DriveConfig
 from mecanum_kinematics.drive_node import MecanumDriveNode

@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics import MecanumGeometry, ParameterError
 from mecanum_kinematics.drive import (
     DRIVE_PARAMS,
-    XL430_MAX_WHEEL_SPEED_RAD_S,
     CommandVerdict,
     DriveConfig,
     DriveCore,
@@ -28,8 +28,8 @@ def core() -> DriveCore:
 
 
 def test_default_wheel_limit_is_the_xl430_velocity_limit() -> None:
-    assert pytest.approx(265 * 0.229 * 2 * math.pi / 60) == XL430_MAX_WHEEL_SPEED_RAD_S
-    assert pytest.approx(6.355, abs=1e-3) == XL430_MAX_WHEEL_SPEED_RAD_S
+    assert pytest.approx(265 * 0.229 * 2 * math.pi / 60) == DEFAULT_ROBOT.servo.velocity_limit_rad_s
+    assert pytest.approx(6.355, abs=1e-3) == DEFAULT_ROBOT.servo.velocity_limit_rad_s
 
 
 def test_command_inside_limits_passes_through() -> None:
@@ -101,7 +101,7 @@ def test_wheels_always_finite_and_within_limits(vx: float, vy: float, wz: float)
     c.on_twist([vx, vy, wz], now_s=0.0)
     w = c.command(0.0).wheel_speeds_rad_s
     assert np.all(np.isfinite(w))
-    assert np.max(np.abs(w)) <= XL430_MAX_WHEEL_SPEED_RAD_S
+    assert np.max(np.abs(w)) <= DEFAULT_ROBOT.servo.velocity_limit_rad_s
     twist = G.twist_from_wheel_speeds(w)
     assert math.hypot(twist[0], twist[1]) <= 0.22 * (1 + 1e-9)
     assert abs(twist[2]) <= 2.84 * (1 + 1e-9)

@@ -17,8 +17,8 @@ from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics import MecanumGeometry, ParameterError
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
 
@@ -74,7 +74,7 @@ def test_twist_in_expected_wheel_commands_out() -> None:
         wheels = np.array(probe.wheels[-1].velocity)
         back = G.twist_from_wheel_speeds(wheels)
         # FR and RL carry vx + vy: they hit the XL430 limit before |v| reaches 0.22 m/s.
-        assert np.max(np.abs(wheels)) == pytest.approx(XL430_MAX_WHEEL_SPEED_RAD_S)
+        assert np.max(np.abs(wheels)) == pytest.approx(DEFAULT_ROBOT.servo.velocity_limit_rad_s)
         assert math.hypot(back[0], back[1]) < 0.22
         assert back[0] == pytest.approx(back[1])
         assert back[2] == pytest.approx(0.0, abs=1e-12)

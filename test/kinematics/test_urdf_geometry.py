@@ -1,4 +1,4 @@
-"""MecanumGeometry.from_urdf: the controller reads R, lx, ly from the simulator's description."""
+"""geometry_from_urdf: the controller reads R, lx, ly from the simulator's description."""
 
 from __future__ import annotations
 
@@ -7,9 +7,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mecanum_bringup.robot_config import DEFAULT_ROBOT_CONFIG, DEFAULT_XACRO, load_robot_config
+from mecanum_description.errors import UrdfError
+from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, DEFAULT_XACRO, load_robot_config
+from mecanum_description.urdf import urdf_text
 from mecanum_kinematics import GeometryError, MecanumGeometry
-from mecanum_kinematics.urdf import urdf_text
+from mecanum_kinematics.urdf import geometry_from_urdf
 
 
 def _wheel(name: str, x: float, y: float, axis: str = "0 1 0", radius: float = 0.05) -> str:
@@ -34,7 +36,7 @@ SIMPLE = _robot(
 
 def test_default_xacro_gives_exactly_what_robot_yaml_says() -> None:
     config = load_robot_config()
-    geometry = MecanumGeometry.from_urdf(DEFAULT_XACRO)
+    geometry = geometry_from_urdf(DEFAULT_XACRO)
     assert geometry.wheel_radius == pytest.approx(config.wheel.radius_m, abs=1e-12)
     assert geometry.lx == pytest.approx(config.chassis.lx_m, abs=1e-12)
     assert geometry.ly == pytest.approx(config.chassis.ly_m, abs=1e-12)
@@ -44,8 +46,8 @@ def test_urdf_file_xacro_file_and_text_agree(tmp_path: Path) -> None:
     text = urdf_text(DEFAULT_XACRO)
     path = tmp_path / "robot.urdf"
     path.write_text(text, encoding="utf-8")
-    assert MecanumGeometry.from_urdf(path) == MecanumGeometry.from_urdf(text)
-    assert MecanumGeometry.from_urdf(str(DEFAULT_XACRO)) == MecanumGeometry.from_urdf(text)
+    assert geometry_from_urdf(path) == geometry_from_urdf(text)
+    assert geometry_from_urdf(str(DEFAULT_XACRO)) == geometry_from_urdf(text)
 
 
 def test_xacro_follows_its_config_file_argument(tmp_path: Path) -> None:
@@ -56,7 +58,7 @@ def test_xacro_follows_its_config_file_argument(tmp_path: Path) -> None:
     config = tmp_path / "big.yaml"
     config.write_text(yaml.safe_dump(data), encoding="utf-8")
     text = urdf_text(DEFAULT_XACRO, xacro_args={"config_file": str(config)})
-    geometry = MecanumGeometry.from_urdf(text)
+    geometry = geometry_from_urdf(text)
     assert (geometry.wheel_radius, geometry.lx, geometry.ly) == pytest.approx((0.05, 0.15, 0.12))
     assert text.count("roller_fl_") == 8 * 4  # link, joint, collision names and child refs
 
@@ -76,7 +78,7 @@ def test_urdf_names_follow_rep105_and_load_in_yourdfpy(tmp_path: Path) -> None:
 
 
 def test_wheel_without_rollers_uses_its_own_collision_cylinder() -> None:
-    assert MecanumGeometry.from_urdf(SIMPLE) == MecanumGeometry(0.05, 0.2, 0.15)
+    assert geometry_from_urdf(SIMPLE) == MecanumGeometry(0.05, 0.2, 0.15)
 
 
 @pytest.mark.parametrize(
@@ -124,11 +126,11 @@ def test_wheel_without_rollers_uses_its_own_collision_cylinder() -> None:
 )
 def test_bad_descriptions_give_clear_errors(urdf: str, match: str) -> None:
     with pytest.raises(GeometryError, match=match):
-        MecanumGeometry.from_urdf(urdf)
+        geometry_from_urdf(urdf)
 
 
 def test_missing_files_give_clear_errors(tmp_path: Path) -> None:
-    with pytest.raises(GeometryError, match="cannot read URDF"):
-        MecanumGeometry.from_urdf(tmp_path / "nope.urdf")
-    with pytest.raises(GeometryError, match="cannot expand xacro"):
-        MecanumGeometry.from_urdf(tmp_path / "nope.urdf.xacro")
+    with pytest.raises(UrdfError, match="cannot read URDF"):
+        geometry_from_urdf(tmp_path / "nope.urdf")
+    with pytest.raises(UrdfError, match="cannot expand xacro"):
+        geometry_from_urdf(tmp_path / "nope.urdf.xacro")

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mecanum_bringup.robot_config import DEFAULT_ROBOT_CONFIG, DEFAULT_XACRO, RobotConfigError
-from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, DEFAULT_XACRO, RobotConfigError
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.ros_convert import yaw_from_quaternion
+from mecanum_kinematics.urdf import geometry_from_urdf
 from mecanum_sim import MecanumSim, SimError, SimValueError
 
 
@@ -21,7 +21,7 @@ def sim() -> MecanumSim:
 
 
 def test_default_robot_geometry_comes_from_the_urdf(sim: MecanumSim) -> None:
-    assert sim.geometry == MecanumGeometry.from_urdf(DEFAULT_XACRO)
+    assert sim.geometry == geometry_from_urdf(DEFAULT_XACRO)
     assert sim.roller_count == 10
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from ros_helpers import ros_harness
 
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import MecanumError
 from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
 
 pytestmark = pytest.mark.ros

@@ -16,8 +16,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_helpers import ros_harness
 from std_msgs.msg import String
 
+from mecanum_description.errors import MecanumError
 from mecanum_kinematics import MecanumGeometry
-from mecanum_kinematics.errors import MecanumError
 from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
 from mecanum_trajectory.closed_loop import KinematicPlant
 from mecanum_trajectory.tracker_node import TrajectoryTrackerNode

@@ -3,9 +3,10 @@
 # dimensions or masses; every number below is an assumption, stated with its reason.
 #
 # This file is the single source of truth for the robot: the xacro
-# (mecanum_bringup/description/mecanum.urdf.xacro) reads it, the URDF it expands to feeds the
-# MuJoCo model (mecanum_sim) and MecanumGeometry.from_urdf (the controller's R, lx, ly).
-# Units: SI (m, kg, s, rad, N.m). Load and validate with mecanum_bringup.robot_config.
+# (mecanum_description/urdf/mecanum.urdf.xacro) reads it, the URDF it expands to feeds the
+# MuJoCo model (mecanum_sim) and mecanum_kinematics.urdf.geometry_from_urdf (the controller's R,
+# lx, ly); the drive, tracker and hardware driver take their limits from it.
+# Units: SI (m, kg, s, rad, N.m). Load and validate with mecanum_description.load_robot_config.
 
 name: mecanum_xl430
 
@@ -54,7 +55,7 @@ servo:
   stall_torque_nm: 1.4
   no_load_speed_rad_s: 5.969     # 57 rpm * 2 pi / 60
   # Velocity Limit register (44) default 265 units of 0.229 rpm: commands are clamped to this.
-  velocity_limit_rad_s: 6.3549   # = 60.685 rpm; mecanum_drive clamps to the same
+  velocity_limit_rad_s: 6.354918   # = 60.685 rpm; mecanum_drive clamps to the same
   # Proportional gain of the velocity loop, as a fraction of full voltage per rad/s of error:
   # full voltage (and so the speed-torque line) at 1 rad/s of error. Stiffer loops make MuJoCo's
   # wheel-floor contact chatter at a 2 ms step (measured: gain 2 with this inertia makes a
@@ -72,6 +73,16 @@ servo:
   # Reflected rotor inertia (rotor ~1.5e-8 kg m^2 times the 258.5:1 gear ratio squared): gives
   # the servo's ~4 ms mechanical time constant (inertia * no-load speed / stall torque).
   reflected_inertia_kg_m2: 0.001
+
+limits:
+  # The thesis's V_max and W_max (its Tables II-IV): what the tracker and mecanum_drive command at
+  # most. The wheel speed limit is the servo's velocity_limit_rad_s above.
+  max_linear_speed_m_s: 0.22
+  max_angular_speed_rad_s: 2.84
+  # Wheel acceleration the controllers may command: 25 rad/s^2 = 1 m/s^2 (0.1 g) of the robot,
+  # far below both the torque limit (4 x 1.4 N.m / 0.04 m on ~1.3 kg) and the roller-floor
+  # friction limit (mu g ~ 9.8 m/s^2), so the wheels never slip on a command step.
+  max_wheel_acceleration_rad_s2: 25.0
 
 simulation:
   # Chosen with bench/sim_speed.py: 2 ms keeps the validation tests within their bounds and the

@@ -7,13 +7,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mecanum_bringup.robot_config import (
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.errors import MecanumError
+from mecanum_description.robot import (
     DEFAULT_ROBOT_CONFIG,
     RobotConfigError,
     load_robot_config,
 )
-from mecanum_kinematics.drive import XL430_MAX_WHEEL_SPEED_RAD_S
-from mecanum_kinematics.errors import MecanumError
 
 
 def _write(tmp_path: Path, data: object) -> Path:
@@ -33,7 +33,9 @@ def test_default_robot_is_the_documented_one() -> None:
     assert (config.chassis.lx_m, config.chassis.ly_m) == (0.10, 0.12)
     assert config.servo.stall_torque_nm == 1.4
     # The sim's servo limit is the drive's command limit (XL430 Velocity Limit register).
-    assert config.servo.velocity_limit_rad_s == pytest.approx(XL430_MAX_WHEEL_SPEED_RAD_S, rel=1e-4)
+    assert config.servo.velocity_limit_rad_s == pytest.approx(
+        DEFAULT_ROBOT.servo.velocity_limit_rad_s, rel=1e-4
+    )
     assert config.servo.no_load_speed_rad_s == pytest.approx(57 * 2 * 3.14159265 / 60, rel=1e-4)
     # The thesis's V_max fits under the servo's velocity limit with this wheel.
     assert 0.22 / config.wheel.radius_m < config.servo.velocity_limit_rad_s

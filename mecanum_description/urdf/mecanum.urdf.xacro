@@ -3,7 +3,7 @@
   Four-wheel Mecanum base with passive rollers (X arrangement), parameterised by a robot YAML.
 
   Expand:  xacro mecanum.urdf.xacro [config_file:=/path/to/robot.yaml]
-  (from Python: mecanum_kinematics.urdf.urdf_text(path, xacro_args={"config_file": ...})).
+  (from Python: mecanum_description.urdf_text(path, xacro_args={"config_file": ...})).
 
   Frames (REP-105): base_link at the chassis centre, at axle height; x forward, y left, z up.
   Wheel joints wheel_{fl,fr,rl,rr}_joint, axis +y: a positive speed rolls the robot forward.

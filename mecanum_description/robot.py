@@ -1,5 +1,8 @@
 """The robot YAML (``config/robot.yaml``) read and validated into frozen dataclasses.
 
+This is the single source of every robot number: geometry, servo, speed and acceleration limits.
+Modules elsewhere read them from here (:data:`DEFAULT_ROBOT` for defaults) and hard-code none.
+
 Pure: PyYAML only. The xacro reads the same file, so these values and the URDF always agree;
 :func:`load_robot_config` checks the file first so that a bad value gives one clear error naming
 the field and the file instead of a broken model further down.
@@ -14,17 +17,13 @@ from typing import Any
 
 import yaml
 
-from mecanum_kinematics.errors import MecanumError
+from mecanum_description.errors import RobotConfigError
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_ROBOT_CONFIG = PACKAGE_DIR / "config" / "robot.yaml"
 """The default robot's YAML."""
-DEFAULT_XACRO = PACKAGE_DIR / "description" / "mecanum.urdf.xacro"
+DEFAULT_XACRO = PACKAGE_DIR / "urdf" / "mecanum.urdf.xacro"
 """The robot description; its ``config_file`` argument names the YAML (default: the above)."""
-
-
-class RobotConfigError(MecanumError, ValueError):
-    """The robot YAML is missing, unreadable, or has a missing or bad field."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +79,18 @@ class ServoConfig:
 
 
 @dataclass(frozen=True)
+class LimitsConfig:
+    """What the controllers may command (m/s, rad/s, rad/s^2).
+
+    ``max_wheel_speed_rad_s`` is not here: it is the servo's ``velocity_limit_rad_s``.
+    """
+
+    max_linear_speed_m_s: float
+    max_angular_speed_rad_s: float
+    max_wheel_acceleration_rad_s2: float
+
+
+@dataclass(frozen=True)
 class SimulationConfig:
     """MuJoCo settings for this robot."""
 
@@ -115,6 +126,7 @@ class RobotConfig:
         rollers: Roller count, radius, mass.
         imu: IMU position.
         servo: Wheel servo limits and loop.
+        limits: Speed and acceleration limits for the controllers.
         simulation: MuJoCo settings.
         path: The file this was read from.
         odometry: Wheel odometry calibration (1.0 each without the section).
@@ -126,6 +138,7 @@ class RobotConfig:
     rollers: RollerConfig
     imu: ImuConfig
     servo: ServoConfig
+    limits: LimitsConfig
     simulation: SimulationConfig
     path: Path
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
@@ -258,6 +271,12 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
     )
     if servo.hold_torque_nm >= servo.stall_torque_nm:
         raise s.error("servo.hold_torque_nm", "must be below servo.stall_torque_nm")
+    lim = root.section_reader("limits")
+    limits = LimitsConfig(
+        max_linear_speed_m_s=lim.number("max_linear_speed_m_s", 1e-4, 100.0),
+        max_angular_speed_rad_s=lim.number("max_angular_speed_rad_s", 1e-4, 100.0),
+        max_wheel_acceleration_rad_s2=lim.number("max_wheel_acceleration_rad_s2", 1e-2, 1e5),
+    )
     m = root.section_reader("simulation")
     simulation = SimulationConfig(
         timestep_s=m.number("timestep_s", 1e-5, 0.02),
@@ -282,7 +301,12 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         rollers=rollers,
         imu=imu,
         servo=servo,
+        limits=limits,
         simulation=simulation,
         path=file,
         odometry=odometry,
     )
+
+
+DEFAULT_ROBOT: RobotConfig = load_robot_config()
+"""The packaged default robot, read once at import; the source of every default limit."""
