@@ -116,7 +116,8 @@ def graph_targets() -> int:
     from pathlib import Path  # noqa: PLC0415
 
     from mecanum_bringup.run_plan import THESIS_TRAJECTORIES, OdomSource, SimRunOptions  # noqa: PLC0415
-    from mecanum_bringup.runner import comparison_table, run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner import run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner_cli import comparison_table  # noqa: PLC0415
 
     rows = []
     verdicts = []

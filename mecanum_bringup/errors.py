@@ -23,3 +23,7 @@ class RecorderError(BringupError):
 
 class RunError(BringupError):
     """A run of the runner cannot start or did not finish (bad option, stuck graph)."""
+
+
+class RunOptionsError(RunError, ValueError):
+    """An option of a run is out of range (laps, real-time factor, storage)."""

@@ -34,7 +34,7 @@ from mecanum_description.interfaces import (
     TRAJECTORY_STATUS,
     WHEEL_COMMANDS,
 )
-from mecanum_kinematics.params import ParamSpec
+from mecanum_kinematics.params import NodeParams, ParamSpec, param
 
 DEFAULT_TOPICS: tuple[str, ...] = tuple(
     t.name
@@ -65,22 +65,21 @@ class Storage(Enum):
     SQLITE3 = "sqlite3"
 
 
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec(
-        "topics",
-        list(DEFAULT_TOPICS),
-        "topics to record (relative names resolve in the node's namespace)",
-    ),
-    ParamSpec("output", "", "bag directory to create; empty: ./mecanum_<UTC date-time>"),
-    ParamSpec("storage", "mcap", "rosbag2 storage plugin", choices=("mcap", "sqlite3")),
-    ParamSpec(
-        "poll_period_s",
-        0.5,
-        "period of the graph poll that picks up topics appearing later, s",
-        min_value=0.05,
-        max_value=10.0,
-    ),
-)
+@dataclass(frozen=True)
+class RecorderParams(NodeParams):
+    """The ``mecanum_record`` node's parameters, declared once."""
+
+    topics: tuple[str, ...] = param(
+        DEFAULT_TOPICS, "topics to record (relative names resolve in the node's namespace)"
+    )
+    output: str = param("", "bag directory to create; empty: ./mecanum_<UTC date-time>")
+    storage: str = param("mcap", "rosbag2 storage plugin", choices=("mcap", "sqlite3"))
+    poll_period_s: float = param(
+        0.5, "period of the graph poll that picks up topics appearing later, s", 0.05, 10.0
+    )
+
+
+RECORDER_PARAMS: tuple[ParamSpec, ...] = RecorderParams.specs()
 
 
 @dataclass(frozen=True)

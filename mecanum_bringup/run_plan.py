@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mecanum_bringup.errors import RunOptionsError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
@@ -79,13 +80,13 @@ class SimRunOptions:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.laps < 1:
             msg = f"laps must be >= 1, got {self.laps!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.storage not in ("mcap", "sqlite3"):
             msg = f"storage must be mcap or sqlite3, got {self.storage!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
 
     @property
     def label(self) -> str:

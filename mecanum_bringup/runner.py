@@ -1,43 +1,29 @@
-"""``mecanum-bringup``: one command from a trajectory to a bag, an error table and figures.
+"""The runner: one run from options to a bag, its analysis and its files.
 
-``mecanum-bringup sim --trajectory lemniscate --lockstep`` starts the simulated robot,
-``mecanum_drive``, ``trajectory_tracker`` and the recorder in this process (see
-:mod:`mecanum_bringup.graph`), shows progress, stops when the trajectory is done, closes the bag,
-analyses it and prints the error table and the paths of the bag, figures and summary.
-``mecanum-bringup benchmark`` does that for the thesis's three trajectories with both odometry
-sources and prints the thesis's numbers beside ours.
+:func:`run_sim` starts the simulated robot, ``mecanum_drive``, ``trajectory_tracker`` and the
+recorder in this process (see :mod:`mecanum_bringup.graph`), shows progress, stops when the
+trajectory is done, closes the bag and analyses it; :func:`run_hw` does the same on the real
+robot. They return a :class:`RunResult`; the command line (argparse, printing) is
+:mod:`mecanum_bringup.runner_cli` (``mecanum-bringup``).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-from mecanum_bringup.analyze import (
-    THESIS_ERRORS_CM,
-    BagAnalysis,
-    analyze_bag,
-    format_table,
-    write_outputs,
-)
+from mecanum_bringup.analysis import BagAnalysis, analyze_bag, write_outputs
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.run_plan import (
-    THESIS_TRAJECTORIES,
     HwRunOptions,
-    OdomSource,
     SimRunOptions,
-    default_out_dir,
     plan_hw_run,
     plan_sim_run,
     reference_of,
 )
-from mecanum_description.errors import MecanumError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM, TRAJECTORY_REFERENCE
 
 if TYPE_CHECKING:
@@ -257,270 +243,7 @@ def run_hw(
     )
 
 
-def _print_result(result: RunResult, out: TextIO) -> None:
-    if result.interrupted:
-        print(
-            f"stopped by {result.interrupted}: the robot was stopped and the bag closed", file=out
-        )
-    if result.analysis is not None:
-        print(format_table([result.analysis]), file=out)
-    else:
-        print("too little data for an analysis", file=out)
-    print(f"bag:      {result.bag}", file=out)
-    if result.summary_path is not None:
-        print(f"summary:  {result.summary_path}", file=out)
-    for name, path in result.figures.items():
-        print(f"figure:   {path}  ({name})", file=out)
-    if result.video is not None:
-        print(f"video:    {result.video}", file=out)
+if __name__ == "__main__":  # ``python -m mecanum_bringup.runner`` is the command line too
+    from mecanum_bringup.runner_cli import main
 
-
-def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False) -> None:
-    if benchmark:
-        parser.add_argument(
-            "--heading",
-            choices=("fixed", "tangent", "both"),
-            default="both",
-            help="heading mode(s) to run (both)",
-        )
-    else:
-        parser.add_argument(
-            "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
-        )
-        parser.add_argument(
-            "--odom",
-            choices=[s.value for s in OdomSource],
-            default=OdomSource.GROUND_TRUTH.value,
-            help="odometry the tracker follows: the sim's true pose or wheel odometry "
-            "(ground-truth)",
-        )
-    pace = parser.add_mutually_exclusive_group()
-    pace.add_argument(
-        "--lockstep",
-        action="store_true",
-        default=True,
-        help="deterministic, as fast as possible (the default)",
-    )
-    pace.add_argument(
-        "--real-time-factor",
-        type=float,
-        metavar="X",
-        help="paced simulation at X times real time instead of lockstep",
-    )
-    parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
-    parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
-    parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
-    parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
-    if not benchmark:
-        parser.add_argument(
-            "--render", action="store_true", help="also render the run to an MP4/GIF (slow)"
-        )
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line."""
-    parser = argparse.ArgumentParser(
-        prog="mecanum-bringup",
-        description="Run the Mecanum robot graph (simulated or real) on a trajectory, record a "
-        "bag, and print how well the robot followed it.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    sim = sub.add_parser(
-        "sim",
-        help="simulated robot on a trajectory",
-        description="Start mecanum_sim, mecanum_drive, trajectory_tracker and the recorder in "
-        "one process; follow the trajectory; analyse the bag.",
-    )
-    sim.add_argument(
-        "--trajectory",
-        default="lemniscate",
-        help="lemniscate | circle | square | PATH.csv | PATH.yaml (lemniscate)",
-    )
-    _add_sim_options(sim)
-    bench = sub.add_parser(
-        "benchmark",
-        help="the thesis's three trajectories, both odometry sources, against Tables II-IV",
-        description="Run lemniscate, square and circle with ground-truth and wheel odometry "
-        "feedback (lockstep) and print the thesis's errors beside ours.",
-    )
-    _add_sim_options(bench, benchmark=True)
-    hw = sub.add_parser(
-        "hw",
-        help="the real robot (mecanum_hw on the OpenCR's serial port) on a trajectory",
-        description="Start mecanum_hw, mecanum_drive, trajectory_tracker and the recorder in one "
-        "process; follow the trajectory on wheel odometry; analyse the bag. Ctrl-C stops the "
-        "robot and closes the bag.",
-    )
-    hw.add_argument("--trajectory", default="circle", help="as for sim (circle)")
-    hw.add_argument("--port", default="/dev/ttyACM0", help="the OpenCR's port (/dev/ttyACM0)")
-    hw.add_argument(
-        "--heading", choices=("fixed", "tangent"), default="fixed", help="heading mode (fixed)"
-    )
-    hw.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
-    hw.add_argument("--rate", type=float, default=50.0, help="control rate, Hz (50)")
-    hw.add_argument("--start-delay", type=float, default=2.0, help="s before moving (2)")
-    hw.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
-    hw.add_argument("--out", type=Path, help="output folder (default: runs/<time>-hw-<run>)")
-    hw.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
-    hw.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    hw.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
-    cal = sub.add_parser(
-        "calibrate",
-        help="measure the wheel odometry's per-axis factors in the simulator",
-        description="Drive forward, sideways and on the spot in the MuJoCo simulation (no ROS), "
-        "compare wheel odometry with the true motion and print the factors; --write stores "
-        "them in the robot YAML's odometry: section, which runs pass to mecanum_drive.",
-    )
-    cal.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
-    cal.add_argument("--write", action="store_true", help="store the factors in the robot YAML")
-    cal.add_argument("--speed", type=float, default=0.15, help="m/s forward and sideways (0.15)")
-    cal.add_argument("--yaw-rate", type=float, default=0.5, help="rad/s on the spot (0.5)")
-    cal.add_argument("--seconds", type=float, default=5.0, help="measured s per motion (5)")
-    return parser
-
-
-def _options_from_args(
-    args: argparse.Namespace, trajectory: str, odom: OdomSource, heading: str | None = None
-) -> SimRunOptions:
-    rtf = args.real_time_factor
-    return SimRunOptions(
-        trajectory=trajectory,
-        heading=heading or args.heading,
-        odom=odom,
-        lockstep=rtf is None,
-        real_time_factor=1.0 if rtf is None else rtf,
-        laps=args.laps,
-        rate_hz=args.rate,
-        config_path=args.config,
-        storage=args.storage,
-    )
-
-
-def _hw(args: argparse.Namespace, out: TextIO) -> int:
-    options = HwRunOptions(
-        trajectory=args.trajectory,
-        heading=args.heading,
-        port=args.port,
-        laps=args.laps,
-        rate_hz=args.rate,
-        config_path=args.config,
-        start_delay_s=args.start_delay,
-        storage=args.storage,
-    )
-    out_dir = args.out or default_out_dir(options.label)
-    print(
-        f"mecanum-bringup: real robot on {options.port}: {options.trajectory}, heading "
-        f"{options.heading} -> {out_dir}",
-        file=sys.stderr,
-    )
-    result = run_hw(
-        options, out_dir, figures=not args.no_figures, log_level="info" if args.verbose else "warn"
-    )
-    _print_result(result, out)
-    return 0 if result.interrupted is None and result.state == "done" else 1
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``mecanum-bringup``."""
-    args = build_parser().parse_args(argv)
-    out = sys.stdout
-    try:
-        if args.command == "sim":
-            options = _options_from_args(args, args.trajectory, OdomSource(args.odom))
-            out_dir = args.out or default_out_dir(options.label)
-            mode = "lockstep" if options.lockstep else f"paced x{options.real_time_factor:g}"
-            print(
-                f"mecanum-bringup: {options.trajectory}, heading {options.heading}, "
-                f"odometry {options.odom.value}, {mode} -> {out_dir}",
-                file=sys.stderr,
-            )
-            result = run_sim(
-                options,
-                out_dir,
-                figures=not args.no_figures,
-                render=args.render,
-                log_level="info" if args.verbose else "warn",
-            )
-            _print_result(result, out)
-            return 0 if result.interrupted is None and result.state == "done" else 1
-        if args.command == "hw":
-            return _hw(args, out)
-        if args.command == "calibrate":
-            from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
-
-            run_calibrate(
-                args.config,
-                write=args.write,
-                speed_m_s=args.speed,
-                yaw_rate_rad_s=args.yaw_rate,
-                seconds=args.seconds,
-                out=out,
-            )
-            return 0
-        return _benchmark(args, out)
-
-    except (MecanumError, ValueError, OSError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-
-
-def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
-    root = args.out or default_out_dir("benchmark")
-    headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
-    rows: list[tuple[SimRunOptions, BagAnalysis]] = []
-    start = time.monotonic()
-    failed = 0
-    for odom in OdomSource:
-        for trajectory in THESIS_TRAJECTORIES:
-            for heading in headings:
-                options = _options_from_args(args, trajectory, odom, heading)
-                print(f"== {options.label}", file=sys.stderr)
-                result = run_sim(
-                    options,
-                    root / options.label,
-                    figures=not args.no_figures,
-                    log_level="info" if args.verbose else "warn",
-                )
-                if result.interrupted is not None:
-                    print(f"stopped by {result.interrupted}", file=sys.stderr)
-                    return 1
-                if result.analysis is None or result.state != "done":
-                    failed += 1
-                    continue
-                rows.append((options, result.analysis))
-    print(comparison_table(rows), file=out)
-    print(
-        f"{len(rows)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
-        file=out,
-    )
-    return 0 if failed == 0 else 1
-
-
-def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
-    """Ours beside the thesis's Tables II-IV: mean and max position error, mm.
-
-    The error is always that of the simulator's true pose (the thesis's definition), whichever
-    odometry the tracker followed.
-    """
-    head = (
-        f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ours mean':>10}{'ours max':>10}"
-        f"{'thesis mean':>13}{'thesis max':>12}{'mean ratio':>12}"
-    )
-    lines = [head + "   [mm]", "-" * len(head)]
-    for options, analysis in rows:
-        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
-        mean_mm, max_mm = analysis.errors.mean_m * 1e3, analysis.errors.max_m * 1e3
-        lines.append(
-            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
-            f"{mean_mm:>10.3f}{max_mm:>10.3f}"
-            f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
-            f"{thesis_mean_cm * 10 / mean_mm:>11.0f}x"
-        )
-    return "\n".join(lines)
-
-
-if __name__ == "__main__":
     sys.exit(main())

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -104,3 +104,16 @@ def circle(t_s: float, radius_m: float = 1.0, period_s: float = 10.0) -> tuple[f
     """Pose on a circle at time t (tangent heading)."""
     theta = 2 * math.pi * t_s / period_s
     return radius_m * math.cos(theta), radius_m * math.sin(theta), theta + math.pi / 2
+
+
+def read_back(bag: Path) -> dict[str, list[Any]]:
+    """Every message of a bag deserialized, by topic (plus ``__types__`` and ``__hashes__``)."""
+    out: dict[str, list[Any]] = {}
+    with Reader(bag) as reader:
+        for conn, _, data in reader.messages():
+            out.setdefault(conn.topic, []).append(STORE.deserialize_cdr(data, conn.msgtype))
+        types = {c.topic: c.msgtype for c in reader.connections}
+        hashes = {c.topic: c.digest for c in reader.connections}
+    out["__types__"] = [types]
+    out["__hashes__"] = [hashes]
+    return out

@@ -12,7 +12,7 @@ import pytest
 
 from mecanum_bringup.calibrate import calibrate_odometry, write_odometry_section
 from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
-from mecanum_bringup.runner import main
+from mecanum_bringup.runner_cli import main
 from mecanum_description.robot import (
     DEFAULT_ROBOT_CONFIG,
     OdometryConfig,

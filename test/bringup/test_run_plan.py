@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from mecanum_bringup.errors import RunOptionsError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions, default_out_dir, sim_node_parameters
 from mecanum_kinematics import MecanumGeometry, ParameterError
@@ -66,7 +67,7 @@ def test_a_bad_option_is_refused_before_ros_starts() -> None:
         sim_node_parameters(
             SimRunOptions(heading="sideways"), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
         )
-    with pytest.raises(ValueError, match="real-time factor"):
+    with pytest.raises(RunOptionsError, match="real-time factor"):
         SimRunOptions(real_time_factor=0.0)
 
 

@@ -17,7 +17,8 @@ pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip instal
 from rosbags.highlevel import AnyReader
 
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions
-from mecanum_bringup.runner import main, run_sim
+from mecanum_bringup.runner import run_sim
+from mecanum_bringup.runner_cli import main
 
 # A short circle keeps each run to a few seconds of wall time.
 SHORT = {"circle_radius": 0.15, "ramp_time": 0.5}
@@ -102,7 +103,7 @@ def test_sigint_mid_run_stops_and_leaves_a_readable_bag(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "mecanum_bringup.runner",
+            "mecanum_bringup.runner_cli",
             "sim",
             "--trajectory",
             "lemniscate",

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from mecanum_bringup.analyze import BagAnalysis
+    from mecanum_bringup.analysis.result import BagAnalysis
 
 _MAX_POINTS = 20_000  # a line of an hour at 100 Hz is thinned to this many points
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bringup_bags import ODOM, STORE, odom_msg, status_msg, write_bag
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, Writer
 
 from mecanum_bringup import bagio
+from mecanum_bringup.bagio import storage_mcap
 from mecanum_bringup.errors import BagError
 
 
@@ -145,3 +146,45 @@ def test_truncated_mcap_is_a_bag_error(tmp_path):
     mcap.write_bytes(mcap.read_bytes()[:-200])
     with pytest.raises(BagError, match="truncated or corrupt"), bagio.open_bag(bag):
         pass
+
+
+@pytest.mark.parametrize(("storage", "source"), [("mcap", "mcap-index"), ("sqlite3", "sqlite3")])
+def test_fast_path_reads_the_storage_files_itself(tmp_path, storage, source):
+    rng = np.random.default_rng(11)
+    bag = write_bag(tmp_path / "bag", _messages(40, rng), storage=storage)
+    with bagio.open_bag(bag) as reader:
+        assert bagio.read_raw(reader, "/odom").source == source
+
+
+def test_fallback_to_the_rosbags_public_reader_gives_the_same_messages(tmp_path, monkeypatch):
+    rng = np.random.default_rng(12)
+    bag = write_bag(tmp_path / "bag", _messages(60, rng))
+    with bagio.open_bag(bag) as reader:
+        fast = bagio.read_raw(reader, "/odom")
+
+    def unsupported(*_args: object) -> None:
+        msg = "a layout this reader does not know"
+        raise storage_mcap.UnsupportedMcap(msg)
+
+    monkeypatch.setattr(storage_mcap, "read_topic", unsupported)
+    with bagio.open_bag(bag) as reader:
+        slow = bagio.read_raw(reader, "/odom")
+    assert (fast.source, slow.source) == ("mcap-index", "rosbags")
+    assert [fast.message(i) for i in range(len(fast))] == [
+        slow.message(i) for i in range(len(slow))
+    ]
+    np.testing.assert_array_equal(fast.log_time_ns, slow.log_time_ns)
+
+
+def test_per_message_compression_takes_the_public_reader(tmp_path):
+    writer = Writer(tmp_path / "bag", version=9)
+    writer.set_compression(CompressionMode.MESSAGE, CompressionFormat.ZSTD)
+    with writer:
+        conn = writer.add_connection("/odom", ODOM, typestore=STORE)
+        for i in range(20):
+            writer.write(conn, i + 1, bytes(STORE.serialize_cdr(odom_msg(i, i, 0, 0), ODOM)))
+    with bagio.open_bag(tmp_path / "bag") as reader:
+        raw = bagio.read_raw(reader, "/odom")
+        odom = bagio.decode_odometry(raw)
+    assert raw.source == "rosbags"
+    np.testing.assert_array_equal(odom.position[:, 0], np.arange(20.0))

@@ -1,4 +1,4 @@
-"""The recorder: every published message ends up in a readable bag, over real DDS."""
+"""mecanum_record and BagRecorder: every published message ends up in a readable bag, over DDS."""
 
 from __future__ import annotations
 
@@ -7,71 +7,14 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-from rosbags.rosbag2 import Reader
+from bringup_bags import read_back
 from rosbags.typesys import Stores, get_typestore
 
-from mecanum_bringup.errors import RecorderError
-from mecanum_bringup.recorder import BagSink, QosChoice, Storage, choose_qos
+from mecanum_bringup.recorder import BagSink
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
-
-
-def _read_back(bag: Path) -> dict[str, list]:
-    out: dict[str, list] = {}
-    with Reader(bag) as reader:
-        for conn, _, data in reader.messages():
-            out.setdefault(conn.topic, []).append(STORE.deserialize_cdr(data, conn.msgtype))
-        types = {c.topic: c.msgtype for c in reader.connections}
-        hashes = {c.topic: c.digest for c in reader.connections}
-    out["__types__"] = [types]
-    out["__hashes__"] = [hashes]
-    return out
-
-
-# --- pure part ------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("storage", [Storage.MCAP, Storage.SQLITE3])
-def test_bag_sink_round_trip_with_version_9_metadata(tmp_path, storage):
-    sink = BagSink(tmp_path / "bag", storage=storage)
-    sink.add_topic("/trajectory/status", "std_msgs/msg/String")
-    sink.add_topic("/trajectory/status", "std_msgs/msg/String")  # once only
-    for i in range(5):
-        msg = STORE.types["std_msgs/msg/String"](data=f"m{i}")
-        sink.write(
-            "/trajectory/status", 10 + i, bytes(STORE.serialize_cdr(msg, "std_msgs/msg/String"))
-        )
-    assert sink.close() == {"/trajectory/status": 5}
-    assert sink.close() == {"/trajectory/status": 5}  # twice is fine
-    sink.write("/trajectory/status", 99, b"ignored after close")
-    back = _read_back(tmp_path / "bag")
-    assert [m.data for m in back["/trajectory/status"]] == [f"m{i}" for i in range(5)]
-    assert back["__hashes__"][0]["/trajectory/status"].startswith("RIHS01_")
-    metadata = (tmp_path / "bag" / "metadata.yaml").read_text()
-    assert "version: 9" in metadata
-    assert f"storage_identifier: {storage.value}" in metadata
-
-
-def test_bag_sink_refuses_unknown_types_and_existing_paths(tmp_path):
-    sink = BagSink(tmp_path / "bag")
-    with pytest.raises(RecorderError, match="unknown to the ROS 2 Jazzy typestore"):
-        sink.add_topic("/x", "my_msgs/msg/Nothing")
-    sink.close()
-    with pytest.raises(RecorderError, match="cannot create bag"):
-        BagSink(tmp_path / "bag")
-
-
-def test_qos_matches_every_publisher():
-    assert choose_qos("/odom", [(True, False)]) == QosChoice(reliable=True, transient_local=False)
-    assert choose_qos("/odom", [(True, False), (False, False)]).reliable is False
-    assert choose_qos("/trajectory/path", [(True, True)]).transient_local is True
-    assert choose_qos("/trajectory/path", [(True, True), (True, False)]).transient_local is False
-
-
-# --- over DDS, in-process --------------------------------------------------------------------
 
 ros_helpers = pytest.importorskip("ros_helpers")
 from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
@@ -135,7 +78,7 @@ def test_recorded_equals_published_and_late_topics_join(tmp_path):
         counts = recorder.stop()
         assert recorder.stop() == {}  # idempotent
     assert counts == {"/odom": 1500, "/cmd_vel": 300, "/imu": 200, "/trajectory/status": 1}
-    back = _read_back(bag)
+    back = read_back(bag)
     assert [m.pose.pose.position.x for m in back["/odom"]] == [float(i) for i in range(1500)]
     assert [m.header.stamp.sec for m in back["/odom"]] == list(range(1500))
     assert back["/cmd_vel"][-1].twist.linear.x == pytest.approx(2.99)
@@ -162,7 +105,7 @@ def test_recorder_node_parameters_and_plain_twist(tmp_path):
         msgs = [Twist() for _ in range(50)]
         _publish_when_matched(h, pub, msgs, node.recorder.counts, "/cmd_vel")
     # leaving the harness destroyed the node, which closed the bag
-    back = _read_back(bag)
+    back = read_back(bag)
     assert len(back["/cmd_vel"]) == 50
     assert back["__types__"][0]["/cmd_vel"] == "geometry_msgs/msg/Twist"
     assert "sqlite3" in (bag / "metadata.yaml").read_text()
@@ -208,7 +151,7 @@ def test_signal_to_mecanum_record_leaves_every_message_in_a_readable_bag(tmp_pat
     assert proc.returncode == 0, stderr
     assert "Traceback" not in stderr
     assert "800 messages" in stderr
-    back = _read_back(bag)
+    back = read_back(bag)
     assert [m.pose.pose.position.y for m in back["/odom"]] == [float(i) for i in range(800)]
 
 

@@ -1,0 +1,144 @@
+"""Bag to arrays: :func:`analyze_bag` reads the topics it needs and hands them to the alignment.
+
+Reads ``/trajectory/reference`` (the desired pose, ``nav_msgs/Odometry``), the actual pose
+(``/ground_truth/odom`` when the bag has it, else ``/odom``), ``/trajectory/status`` and
+``/cmd_vel``. A bag left unclosed by a killed recorder is read as far as it is on disk, with a
+warning in the result.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mecanum_bringup import bagio
+from mecanum_bringup.analysis.alignment import CommandSamples, align_and_measure
+from mecanum_bringup.analysis.result import (
+    ACTUAL_TOPICS,
+    COMMAND_TOPIC,
+    REFERENCE_TOPIC,
+    STATUS_TOPIC,
+    BagAnalysis,
+)
+from mecanum_bringup.errors import AnalysisError, BagError
+
+
+def analyze_bag(
+    path: Path | str,
+    *,
+    actual_topic: str | None = None,
+    reference_topic: str = REFERENCE_TOPIC,
+) -> BagAnalysis:
+    """Analyse one bag.
+
+    Args:
+        path: rosbag2 directory (or a bare ``.mcap``/``.db3`` file).
+        actual_topic: Topic of the actual pose; default ``/ground_truth/odom`` when the bag has
+            messages on it, else ``/odom``.
+        reference_topic: Topic of the desired pose.
+
+    Returns:
+        The aligned samples and metrics.
+
+    Raises:
+        BagError: The bag is missing, empty, damaged, or lacks a needed topic.
+        AnalysisError: The reference and actual poses do not overlap in time.
+    """
+    path = Path(path)
+    try:
+        return _analyze(path, actual_topic, reference_topic)
+    except (BagError, AnalysisError) as err:
+        msg = f"{path}: {err}"
+        raise type(err)(msg) from err
+    except ValueError as err:  # e.g. non-finite poses refused by the metrics
+        msg = f"{path}: {err}"
+        raise AnalysisError(msg) from err
+
+
+def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagAnalysis:
+    with bagio.open_bag(path) as reader:
+        topics = bagio.list_topics(reader)
+        if sum(t.count for t in topics.values()) == 0:
+            msg = "bag is empty (no messages)"
+            raise BagError(msg)
+        actual_topic = actual_topic or _default_actual(topics)
+        for topic in (reference_topic, actual_topic):
+            info = topics.get(topic)
+            if info is None or info.count == 0:
+                have = ", ".join(sorted(t for t, i in topics.items() if i.count)) or "none"
+                msg = f"no messages on {topic} (topics with messages: {have})"
+                raise BagError(msg)
+            if info.msgtype != bagio.ODOMETRY_TYPE:
+                msg = f"{topic} is {info.msgtype}, expected {bagio.ODOMETRY_TYPE}"
+                raise BagError(msg)
+        reference = bagio.decode_odometry(bagio.read_raw(reader, reference_topic))
+        actual = bagio.decode_odometry(bagio.read_raw(reader, actual_topic))
+        status = _read_status(reader, topics)
+        command_raw = _read_commands(reader, topics)
+        warnings = reader.warnings
+    return align_and_measure(
+        path,
+        reference_topic=reference_topic,
+        actual_topic=actual_topic,
+        reference=reference,
+        actual=actual,
+        status=status,
+        command_raw=command_raw,
+        warnings=warnings,
+    )
+
+
+def _default_actual(topics: Mapping[str, bagio.TopicInfo]) -> str:
+    for topic in ACTUAL_TOPICS:
+        info = topics.get(topic)
+        if info is not None and info.count > 0:
+            return topic
+    return ACTUAL_TOPICS[-1]
+
+
+def _read_status(
+    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo]
+) -> list[tuple[float, dict[str, Any]]]:
+    """(bag time s, JSON object) of every parseable status message."""
+    info = topics.get(STATUS_TOPIC)
+    if info is None or info.count == 0 or info.msgtype != "std_msgs/msg/String":
+        return []
+    raw = bagio.read_raw(reader, STATUS_TOPIC)
+    out: list[tuple[float, dict[str, Any]]] = []
+    for t_ns, msg in zip(raw.log_time_ns, bagio.deserialize_all(raw), strict=True):
+        try:
+            obj = json.loads(msg.data)
+        except (ValueError, TypeError):
+            continue
+        if isinstance(obj, dict):
+            out.append((float(t_ns) * 1e-9, obj))
+    return out
+
+
+def _read_commands(
+    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo]
+) -> CommandSamples | None:
+    """Header stamps (s), bag times (s) and twists (M, 3) of ``/cmd_vel``.
+
+    A plain Twist has no header: its stamps are its bag times.
+    """
+    info = topics.get(COMMAND_TOPIC)
+    if info is None or info.count == 0:
+        return None
+    if info.msgtype not in ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"):
+        return None
+    raw = bagio.read_raw(reader, COMMAND_TOPIC)
+    msgs = bagio.deserialize_all(raw)
+    bag_times = raw.log_time_ns.astype(np.float64) * 1e-9
+    stamps = bag_times.copy()
+    twist = np.zeros((len(msgs), 3))
+    for i, m in enumerate(msgs):
+        if hasattr(m, "twist"):
+            stamps[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            m = m.twist  # noqa: PLW2901 (TwistStamped -> Twist)
+        twist[i] = (m.linear.x, m.linear.y, m.angular.z)
+    return CommandSamples(stamps, bag_times, twist)
