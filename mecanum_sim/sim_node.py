@@ -36,10 +36,10 @@ from mecanum_kinematics.ros_convert import (
     stamp_to_seconds,
 )
 from mecanum_kinematics.ros_main import spin_node
-from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_kinematics.ros_params import declare_node_params
 from mecanum_sim.errors import SimError
 from mecanum_sim.render import FrameRecorder
-from mecanum_sim.stepper import SIM_PARAMS, build_stepper, sim_node_config_from_params
+from mecanum_sim.stepper import SimNodeConfig, build_stepper
 
 
 class MecanumSimNode(Node):
@@ -50,7 +50,7 @@ class MecanumSimNode(Node):
         # The simulator is the clock: it stamps everything with its own step time and paces
         # itself on the wall clock, so it does not listen to its own /clock (which would cost a
         # message and a callback per step).
-        c = sim_node_config_from_params(declare_parameters(self, SIM_PARAMS))
+        c = declare_node_params(self, SimNodeConfig)
         self._config = c
         self._stepper = build_stepper(c)
         sim = self._stepper.sim

@@ -7,7 +7,7 @@ decides whether a command releases the next lockstep step, and returns the state
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,93 +15,79 @@ from numpy.typing import NDArray
 
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
-from mecanum_kinematics.params import ParamSpec, ParamValue
+from mecanum_kinematics.params import NodeParams, ParamSpec, param
 from mecanum_sim.core import ImuReading, MecanumSim
 from mecanum_sim.errors import SimError
 
 FloatArray = NDArray[np.float64]
 
-SIM_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("config_file", "", "robot YAML (empty: mecanum_bringup/config/robot.yaml)"),
-    ParamSpec("xacro_file", "", "robot xacro (empty: mecanum_bringup/description/...xacro)"),
-    ParamSpec("timestep", 0.0, "physics step, s (0: from the robot YAML)", 0.0, 0.02),
-    ParamSpec("publish_rate", 100.0, "state publishing (and lockstep) rate, Hz", 1.0, 1000.0),
-    ParamSpec("real_time_factor", 1.0, "paced mode: sim seconds per wall second", 0.01, 1000.0),
-    ParamSpec("lockstep", False, "step only when the command for the last state arrived"),
-    ParamSpec(
-        "lockstep_timeout",
+
+@dataclass(frozen=True)
+class SimNodeConfig(NodeParams):
+    """The ``mecanum_sim`` node's settings: its parameters, declared once."""
+
+    config_file: str = param("", "robot YAML (empty: mecanum_description's config/robot.yaml)")
+    xacro_file: str = param("", "robot xacro (empty: mecanum_description's urdf/...xacro)")
+    timestep: float = param(0.0, "physics step, s (0: from the robot YAML)", 0.0, 0.02)
+    publish_rate_hz: float = param(
+        100.0, "state publishing (and lockstep) rate, Hz", 1.0, 1000.0, name="publish_rate"
+    )
+    real_time_factor: float = param(1.0, "paced mode: sim seconds per wall second", 0.01, 1000.0)
+    lockstep: bool = param(False, "step only when the command for the last state arrived")
+    lockstep_timeout_s: float = param(
         1.0,
         "lockstep: wall seconds to wait for the command stamped like the last state",
         1e-3,
         3600.0,
-    ),
-    ParamSpec(
-        "cmd_timeout", 0.5, "zero the wheels after this long without a command, sim s", 1e-3, 60.0
-    ),
-    ParamSpec("initial_x", 0.0, "start (and reset) pose x, m", -1e3, 1e3),
-    ParamSpec("initial_y", 0.0, "start (and reset) pose y, m", -1e3, 1e3),
-    ParamSpec("initial_yaw", 0.0, "start (and reset) heading, rad", -10.0, 10.0),
-    ParamSpec("render_file", "", "write a .gif/.mp4 of the run here on shutdown (empty: off)"),
-    ParamSpec("render_fps", 25.0, "video frames per simulated second", 1.0, 120.0),
-    ParamSpec("render_width", 320, "video width, px", 16, 1280),
-    ParamSpec("render_height", 240, "video height, px", 16, 960),
-    ParamSpec("odom_frame_id", "odom", "frame of the ground-truth pose"),
-    ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
-    ParamSpec("imu_frame_id", "imu_link", "frame of the IMU"),
-    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
-)
-
-
-@dataclass(frozen=True)
-class SimNodeConfig:
-    """The node's settings (see :data:`SIM_PARAMS`)."""
-
-    config_file: str
-    xacro_file: str
-    timestep_s: float | None
-    period_s: float
-    real_time_factor: float
-    lockstep: bool
-    lockstep_timeout_s: float
-    cmd_timeout_s: float
-    initial_pose: Pose2D
-    render_file: str
-    render_fps: float
-    render_size: tuple[int, int]
-    odom_frame_id: str
-    base_frame_id: str
-    imu_frame_id: str
-    joint_names: tuple[str, ...]
-
-
-def sim_node_config_from_params(values: Mapping[str, ParamValue]) -> SimNodeConfig:
-    """Build the node's config from validated parameter values."""
-
-    def number(name: str) -> float:
-        value = values[name]
-        assert isinstance(value, (int, float))  # guaranteed by validate_value
-        return float(value)
-
-    names = values["wheel_joint_names"]
-    assert isinstance(names, list)
-    return SimNodeConfig(
-        config_file=str(values["config_file"]),
-        xacro_file=str(values["xacro_file"]),
-        timestep_s=number("timestep") or None,
-        period_s=1.0 / number("publish_rate"),
-        real_time_factor=number("real_time_factor"),
-        lockstep=bool(values["lockstep"]),
-        lockstep_timeout_s=number("lockstep_timeout"),
-        cmd_timeout_s=number("cmd_timeout"),
-        initial_pose=Pose2D(number("initial_x"), number("initial_y"), number("initial_yaw")),
-        render_file=str(values["render_file"]),
-        render_fps=number("render_fps"),
-        render_size=(int(number("render_width")), int(number("render_height"))),
-        odom_frame_id=str(values["odom_frame_id"]),
-        base_frame_id=str(values["base_frame_id"]),
-        imu_frame_id=str(values["imu_frame_id"]),
-        joint_names=tuple(str(n) for n in names),
+        name="lockstep_timeout",
     )
+    cmd_timeout_s: float = param(
+        0.5,
+        "zero the wheels after this long without a command, sim s",
+        1e-3,
+        60.0,
+        name="cmd_timeout",
+    )
+    initial_x: float = param(0.0, "start (and reset) pose x, m", -1e3, 1e3)
+    initial_y: float = param(0.0, "start (and reset) pose y, m", -1e3, 1e3)
+    initial_yaw: float = param(0.0, "start (and reset) heading, rad", -10.0, 10.0)
+    render_file: str = param("", "write a .gif/.mp4 of the run here on shutdown (empty: off)")
+    render_fps: float = param(25.0, "video frames per simulated second", 1.0, 120.0)
+    render_width: int = param(320, "video width, px", 16, 1280)
+    render_height: int = param(240, "video height, px", 16, 960)
+    odom_frame_id: str = param("odom", "frame of the ground-truth pose")
+    base_frame_id: str = param("base_link", "frame of the robot body")
+    imu_frame_id: str = param("imu_link", "frame of the IMU")
+    joint_names: tuple[str, ...] = param(
+        tuple(JOINT_NAMES_DEFAULT),
+        "joint names, order FL FR RL RR",
+        length=4,
+        name="wheel_joint_names",
+    )
+
+    @property
+    def timestep_s(self) -> float | None:
+        """Physics step, s; None: the robot YAML's."""
+        return self.timestep or None
+
+    @property
+    def period_s(self) -> float:
+        """Period of the state publishing (and of the lockstep steps), s."""
+        return 1.0 / self.publish_rate_hz
+
+    @property
+    def initial_pose(self) -> Pose2D:
+        """Start (and reset) pose."""
+        return Pose2D(self.initial_x, self.initial_y, self.initial_yaw)
+
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """Video size (width, height), px."""
+        return (self.render_width, self.render_height)
+
+
+SIM_PARAMS: tuple[ParamSpec, ...] = SimNodeConfig.specs()
+"""The ``mecanum_sim`` node's parameters (derived from :class:`SimNodeConfig`)."""
 
 
 @dataclass(frozen=True)
@@ -274,5 +260,4 @@ __all__ = [
     "SimStepper",
     "build_stepper",
     "check_period",
-    "sim_node_config_from_params",
 ]

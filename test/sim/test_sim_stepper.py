@@ -11,10 +11,10 @@ from mecanum_kinematics.params import validate_all
 from mecanum_sim import MecanumSim, SimError
 from mecanum_sim.stepper import (
     SIM_PARAMS,
+    SimNodeConfig,
     SimStepper,
     build_stepper,
     check_period,
-    sim_node_config_from_params,
 )
 
 NAMES = ("wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint")
@@ -86,11 +86,11 @@ def test_period_must_be_whole_physics_steps(sim: MecanumSim) -> None:
     assert "not a whole number" in (check_period(sim, 0.003) or "")
     values = validate_all(SIM_PARAMS, {"publish_rate": 300.0})
     with pytest.raises(SimError, match="publish_rate"):
-        build_stepper(sim_node_config_from_params(values))
+        build_stepper(SimNodeConfig.from_values(values))
 
 
 def test_parameter_table_defaults_and_ranges() -> None:
-    config = sim_node_config_from_params(validate_all(SIM_PARAMS, {}))
+    config = SimNodeConfig.from_values({})
     assert config.period_s == pytest.approx(0.01)
     assert config.real_time_factor == 1.0 and not config.lockstep
     assert config.timestep_s is None and config.joint_names == NAMES
