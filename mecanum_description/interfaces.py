@@ -4,8 +4,8 @@ Both ends of every topic take the name and the QoS from here, so depths, reliabi
 durabilities always match. Names are node-relative (``cmd_vel``, not ``/cmd_vel``): under a
 namespace (``--ros-args -r __ns:=/r1``) a whole graph runs beside another robot's. Pure: no rclpy;
 :func:`mecanum_kinematics.ros_convert.qos_profile` turns a :class:`QosSpec` into an rclpy profile.
-``docs/architecture.md`` is generated from this module (``python -m mecanum_description.interfaces
---markdown``), so the data-flow table there cannot drift.
+The data-flow tables of ``docs/architecture.md`` are generated from this module (``python -m
+mecanum_description.interfaces --update-doc docs/architecture.md``; a test checks they match).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import enum
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 
 class Reliability(enum.Enum):
@@ -257,15 +258,46 @@ def markdown_table() -> str:
     return "\n".join(lines) + "\n"
 
 
+DOC_BEGIN = "<!-- contract:begin (generated: python -m mecanum_description.interfaces) -->"
+DOC_END = "<!-- contract:end -->"
+
+
+def update_doc(path: Path) -> bool:
+    """Rewrite the generated contract section of a Markdown file; True if it changed.
+
+    Raises:
+        ValueError: The file lacks the begin/end markers.
+    """
+    text = path.read_text(encoding="utf-8")
+    if DOC_BEGIN not in text or DOC_END not in text:
+        msg = f"{path} has no '{DOC_BEGIN}' ... '{DOC_END}' section"
+        raise ValueError(msg)
+    head, rest = text.split(DOC_BEGIN, 1)
+    _, tail = rest.split(DOC_END, 1)
+    new = f"{head}{DOC_BEGIN}\n{markdown_table()}{DOC_END}{tail}"
+    if new != text:
+        path.write_text(new, encoding="utf-8")
+    return new != text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the contract (``python -m mecanum_description.interfaces --markdown``)."""
+    """Print the contract, or update the doc that shows it."""
     parser = argparse.ArgumentParser(
         prog="python -m mecanum_description.interfaces",
-        description="Print the topics and services of the mecanum graph.",
+        description="Print the topics and services of the mecanum graph (the interface contract).",
     )
     parser.add_argument("--markdown", action="store_true", help="as Markdown tables")
+    parser.add_argument(
+        "--update-doc",
+        type=Path,
+        metavar="FILE",
+        help="rewrite the generated contract section of FILE (docs/architecture.md)",
+    )
     args = parser.parse_args(argv)
-    if args.markdown:
+    if args.update_doc is not None:
+        changed = update_doc(args.update_doc)
+        sys.stdout.write(f"{args.update_doc}: {'updated' if changed else 'up to date'}\n")
+    elif args.markdown:
         sys.stdout.write(markdown_table())
     else:
         for t in TOPICS:
