@@ -31,10 +31,10 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import try_shutdown
 
-from mecanum_bringup.bag_recorder import BagRecorder
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.recorder import DEFAULT_TOPICS
+from mecanum_bringup.recorder_graph import BagRecorder
 from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.params import ParamValue

@@ -1,7 +1,7 @@
 """``mecanum_record``: record topics to a rosbag2 bag with raw (serialized) subscriptions.
 
 Wiring only: the parameters (:class:`~mecanum_bringup.recorder.RecorderParams`), a
-:class:`~mecanum_bringup.bag_recorder.BagRecorder` on this node, and the command line. The logic
+:class:`~mecanum_bringup.recorder_graph.BagRecorder` on this node, and the command line. The logic
 (topics, QoS choice, writing) is in :mod:`mecanum_bringup.recorder`.
 """
 
@@ -16,8 +16,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
-from mecanum_bringup.bag_recorder import BagRecorder
 from mecanum_bringup.recorder import DEFAULT_TOPICS, RecorderParams, default_bag_path
+from mecanum_bringup.recorder_graph import BagRecorder
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
 

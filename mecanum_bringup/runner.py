@@ -241,9 +241,3 @@ def run_hw(
         figures=figures,
         log_level=log_level,
     )
-
-
-if __name__ == "__main__":  # ``python -m mecanum_bringup.runner`` is the command line too
-    from mecanum_bringup.runner_cli import main
-
-    sys.exit(main())
