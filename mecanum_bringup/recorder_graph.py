@@ -17,7 +17,23 @@ from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from mecanum_bringup.bagio.metadata import OfferedQos
 from mecanum_bringup.recorder import BagSink, Storage, choose_qos
+
+
+def offered_qos(profile: QoSProfile) -> OfferedQos:
+    """A publisher's QoS (from the graph) as rosbag2 records it in ``offered_qos_profiles``."""
+    return OfferedQos(
+        history=profile.history.name.lower(),
+        depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline_ns=int(profile.deadline.nanoseconds),
+        lifespan_ns=int(profile.lifespan.nanoseconds),
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration_ns=int(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def _message_class(msgtype: str) -> Any:
@@ -87,12 +103,13 @@ class BagRecorder:
                     f"not recording {topic}: type {msgtype} unknown to the Jazzy typestore"
                 )
                 continue
+            infos = self._node.get_publishers_info_by_topic(topic)
             publishers = [
                 (
-                    p.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
-                    p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    i.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
+                    i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
                 )
-                for p in self._node.get_publishers_info_by_topic(topic)
+                for i in infos
             ]
             if not publishers:
                 continue  # only a subscriber so far: wait for a publisher to match its QoS
@@ -106,7 +123,7 @@ class BagRecorder:
                 if choice.transient_local
                 else DurabilityPolicy.VOLATILE,
             )
-            sink.add_topic(topic, msgtype)
+            sink.add_topic(topic, msgtype, [offered_qos(i.qos_profile) for i in infos])
             self._subscriptions.append(
                 self._node.create_subscription(
                     _message_class(msgtype), topic, self._writer_for(topic), qos, raw=True

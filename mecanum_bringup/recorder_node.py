@@ -16,7 +16,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
-from mecanum_bringup.recorder import DEFAULT_TOPICS, RecorderParams, default_bag_path
+from mecanum_bringup.recorder import (
+    DEFAULT_TOPICS,
+    RecorderParams,
+    default_bag_path,
+    reindex_command,
+)
 from mecanum_bringup.recorder_graph import BagRecorder
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
@@ -49,8 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``mecanum_record`` argument parser."""
     parser = argparse.ArgumentParser(
         prog="mecanum_record",
-        description="Record ROS 2 topics to a rosbag2 bag (serialized messages, via rosbags). "
-        "Ctrl-C or SIGTERM closes the bag cleanly.",
+        description="Record ROS 2 topics to a rosbag2 bag (serialized messages, written as "
+        "rosbag2 Jazzy writes them). Ctrl-C or SIGTERM closes the bag cleanly; after a kill at "
+        "most the last second is lost and --reindex repairs the bag.",
     )
     parser.add_argument(
         "topics",
@@ -60,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", metavar="DIR", help="bag directory to create")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), help="bag format (mcap)")
     parser.add_argument("--poll-period", type=float, metavar="S", help="graph poll period, s (0.5)")
+    parser.add_argument(
+        "--reindex",
+        metavar="BAG",
+        type=Path,
+        help="repair a bag left unclosed (rebuild metadata.yaml and the MCAP summary) and exit",
+    )
     return parser
 
 
@@ -67,6 +79,8 @@ def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_record``."""
     argv = list(args if args is not None else sys.argv)
     options = build_parser().parse_args(remove_ros_args(argv)[1:])
+    if options.reindex is not None:
+        return reindex_command(options.reindex, out=sys.stdout, err=sys.stderr)
     if options.output and Path(options.output).exists():
         print(f"error: {options.output} exists already", file=sys.stderr)
         return 1

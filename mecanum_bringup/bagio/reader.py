@@ -19,13 +19,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import yaml
 from rosbags.rosbag2 import Reader
 
 from mecanum_bringup.bagio import storage_mcap, storage_sqlite3
 from mecanum_bringup.bagio.messages import RawMessages, TopicInfo, merge
+from mecanum_bringup.bagio.reindex import STORAGE_SUFFIXES, Recovered, recover
 from mecanum_bringup.errors import BagError
 
 _SUFFIX_STORAGE = {".mcap": "mcap", ".db3": "sqlite3"}
@@ -37,22 +37,27 @@ class Bag:
 
     Attributes:
         path: The bag directory (or bare storage file) as given.
-        reader: The open ``rosbags`` reader.
+        reader: The open ``rosbags`` reader (None for a bag that was never closed).
+        recovered: What is on disk of a bag that was never closed (None for a closed bag).
         warnings: One-line notes about the bag for the user.
     """
 
     path: Path
-    reader: Reader
+    reader: Reader | None
+    recovered: Recovered | None = None
     warnings: tuple[str, ...] = ()
     _layout: tuple[str, tuple[Path, ...], str] | None = field(default=None, repr=False)
 
-    @property
-    def connections(self) -> list[Any]:
-        """The ``rosbags`` connections (topic, type, count, QoS) of the bag."""
-        return list(self.reader.connections)
-
     def topics(self) -> dict[str, TopicInfo]:
         """Topics by name (a topic with several connections is summed)."""
+        if self.recovered is not None:
+            rec = self.recovered
+            return {
+                name: TopicInfo(name, rec.topic_spec(name).msgtype, count)
+                for name, count in rec.counts().items()
+            }
+        if self.reader is None:
+            return {}
         topics: dict[str, TopicInfo] = {}
         for conn in self.reader.connections:
             old = topics.get(conn.topic)
@@ -66,8 +71,14 @@ class Bag:
         Raises:
             BagError: The topic is not in the bag, or the bag's data is damaged.
         """
-        connections = [c for c in self.reader.connections if c.topic == topic]
-        if not connections:
+        if self.recovered is not None:
+            if topic not in self.recovered.counts():
+                msg = f"no topic {topic}"
+                raise BagError(msg)
+            return self.recovered.raw(topic)
+        connections = [] if self.reader is None else self.reader.connections
+        connections = [c for c in connections if c.topic == topic]
+        if not connections or self.reader is None:
             msg = f"no topic {topic}"
             raise BagError(msg)
         msgtype = connections[0].msgtype
@@ -148,6 +159,9 @@ def open_bag(path: Path | str) -> Iterator[Bag]:
     if not path.exists():
         msg = "no such bag"
         raise BagError(msg)
+    if path.is_dir() and not (path / "metadata.yaml").exists() and any(_storage_files(path)):
+        yield _unclosed(path)
+        return
     try:
         reader = Reader(path)
         reader.open()
@@ -159,6 +173,22 @@ def open_bag(path: Path | str) -> Iterator[Bag]:
     finally:
         with suppress(Exception):
             reader.close()
+
+
+def _storage_files(path: Path) -> Iterator[Path]:
+    for suffix in STORAGE_SUFFIXES.values():
+        yield from path.glob(f"*{suffix}")
+
+
+def _unclosed(path: Path) -> Bag:
+    """A bag directory without ``metadata.yaml``: what its storage files hold."""
+    recovered = recover(path)
+    total = sum(recovered.counts().values())
+    warning = (
+        f"the bag was not closed (no metadata.yaml; the recorder was killed?): read the {total} "
+        f"complete messages on disk; 'mecanum_record --reindex {path}' repairs it"
+    )
+    return Bag(path, None, recovered, (warning,))
 
 
 def _describe_open_error(err: Exception) -> str:

@@ -413,7 +413,7 @@ def scan(path: Path) -> Scan:
             break
         try:
             _scan_record(data, opcode, content, record_end, out)
-        except McapFormatError:
+        except (McapFormatError, UnsupportedMcap, UnicodeDecodeError):
             break
         if opcode == OP_FOOTER:
             out.closed = data[record_end : record_end + 8] == MAGIC
@@ -464,7 +464,7 @@ def _scan_cut_chunk(data: bytes, content: int, end: int, out: Scan) -> None:
     for op, s, e in records(data, c.at, end):
         try:
             _scan_record(data, op, s, e, out)
-        except McapFormatError:
+        except (McapFormatError, UnicodeDecodeError):
             return
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -117,3 +118,46 @@ def read_back(bag: Path) -> dict[str, list[Any]]:
     out["__types__"] = [types]
     out["__hashes__"] = [hashes]
     return out
+
+
+def independent_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """(bag time ns, bytes) per topic of a bag's storage file, read without this suite's code.
+
+    MCAP: the ``mcap`` library's stream reader, record by record, until the file ends or is cut
+    (an unclosed file has no summary). sqlite3: Python's ``sqlite3`` module (committed rows).
+    """
+    import sqlite3  # noqa: PLC0415
+
+    from mcap.exceptions import McapError  # noqa: PLC0415
+    from mcap.records import Channel, Message  # noqa: PLC0415
+    from mcap.stream_reader import StreamReader  # noqa: PLC0415
+
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    for path in sorted(bag.glob("*.mcap")):
+        topics: dict[int, str] = {}
+        with path.open("rb") as file:
+            try:
+                for rec in StreamReader(file).records:
+                    if isinstance(rec, Channel):
+                        topics[rec.id] = rec.topic
+                        out.setdefault(rec.topic, [])
+                    elif isinstance(rec, Message):
+                        out[topics[rec.channel_id]].append((rec.log_time, bytes(rec.data)))
+            except (McapError, EOFError, ValueError, struct.error):
+                pass  # the end of what was written
+    for path in sorted(bag.glob("*.db3")):
+        db = sqlite3.connect(str(path))
+        try:
+            names = dict(db.execute("SELECT id, name FROM topics"))
+            for name in names.values():
+                out.setdefault(name, [])
+            for tid, t, data in db.execute("SELECT topic_id, timestamp, data FROM messages"):
+                out[names[tid]].append((int(t), bytes(data)))
+        finally:
+            db.close()
+    return out
+
+
+def odom_x(data: bytes) -> float:
+    """``pose.pose.position.x`` of a serialized Odometry."""
+    return float(STORE.deserialize_cdr(data, ODOM).pose.pose.position.x)

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import os
+import random
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
-from bringup_bags import read_back
+from bringup_bags import independent_messages, odom_x, read_back
+from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
 from mecanum_bringup.recorder import BagSink
@@ -153,6 +156,85 @@ def test_signal_to_mecanum_record_leaves_every_message_in_a_readable_bag(tmp_pat
     assert "800 messages" in stderr
     back = read_back(bag)
     assert [m.pose.pose.position.y for m in back["/odom"]] == [float(i) for i in range(800)]
+
+
+def _recorder(bag: Path, storage: str) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "mecanum_bringup.recorder_node", "/odom", "-o", str(bag)]
+    command += ["--storage", storage, "--poll-period", "0.1"]
+    return subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ)
+    )
+
+
+@pytest.mark.parametrize(("storage", "seed"), [("mcap", 1), ("mcap", 2), ("sqlite3", 3)])
+def test_sigkill_loses_at_most_the_last_second_and_reindex_repairs(tmp_path, storage, seed):
+    """Kill -9 at a seeded random moment: everything published over 1 s before is on disk."""
+    rng = random.Random(seed)
+    run_s = rng.uniform(1.5, 4.0)
+    bag = tmp_path / "bag"
+    proc = _recorder(bag, storage)
+    sent: list[float] = []  # wall time of publishing message i (its x)
+    try:
+        with ros_helpers.ros_harness() as h:
+            latched = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            pub = h.node("pub").create_publisher(Odometry, "/odom", latched)
+            assert h.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), "no recorder"
+            start = time.monotonic()
+            while time.monotonic() - start < run_s:
+                m = Odometry()
+                m.pose.pose.position.x = float(len(sent))
+                pub.publish(m)
+                sent.append(time.monotonic())
+                time.sleep(0.004)
+            proc.send_signal(signal.SIGKILL)
+            killed_at = time.monotonic()
+            proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not (bag / "metadata.yaml").exists()  # killed: nothing was closed
+    on_disk = [odom_x(d) for _, d in independent_messages(bag).get("/odom", [])]
+    must_have = sum(1 for t in sent if t <= killed_at - 1.0)
+    assert on_disk == [float(i) for i in range(len(on_disk))]  # a gap-free prefix
+    assert len(on_disk) >= must_have, (len(on_disk), must_have, len(sent))
+    # mecanum_record --reindex makes it a bag every reader opens, with the same messages.
+    done = subprocess.run(
+        [sys.executable, "-m", "mecanum_bringup.recorder_node", "--reindex", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert f"/odom: {len(on_disk)}" in done.stdout
+    with RosbagsReader(bag) as reader:
+        assert reader.message_count == len(on_disk)
+        (qos,) = reader.connections[0].ext.offered_qos_profiles  # the publisher's, as offered
+        assert (qos.reliability.name, qos.durability.name) == ("RELIABLE", "TRANSIENT_LOCAL")
+    if storage == "mcap":
+        from mcap.reader import make_reader  # noqa: PLC0415
+
+        with next(bag.glob("*.mcap")).open("rb") as file:
+            summary = make_reader(file).get_summary()
+        assert summary is not None
+        assert summary.statistics.message_count == len(on_disk)
+
+
+def test_reindex_of_nothing_recoverable_is_one_line_and_exit_1(tmp_path):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    done = subprocess.run(
+        [sys.executable, "-m", "mecanum_bringup.recorder_node", "--reindex", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 1
+    assert done.stderr.strip().count("\n") == 0
+    assert "nothing recoverable" in done.stderr
 
 
 def test_mecanum_record_help():
