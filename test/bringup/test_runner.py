@@ -132,3 +132,61 @@ def test_sigint_mid_run_stops_and_leaves_a_readable_bag(tmp_path: Path) -> None:
     assert n == sum(counts.values())
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] == "SIGINT"
+
+
+@pytest.mark.parametrize(("storage", "seed"), [("mcap", 5), ("sqlite3", 6)])
+def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsys, storage, seed):
+    """Kill -9 at a seeded random moment: what an observer saw over 1 s before is in the bag."""
+    import random  # noqa: PLC0415
+
+    import ros_helpers  # noqa: PLC0415
+    from bringup_bags import independent_messages  # noqa: PLC0415
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+    from rclpy.qos import QoSProfile  # noqa: PLC0415
+
+    from mecanum_bringup.analysis.cli import main as analyze_main  # noqa: PLC0415
+
+    rng = random.Random(seed)
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "mecanum_bringup.runner_cli", "sim", "--trajectory"]
+    command += ["lemniscate", "--laps", "5", "--out", str(out), "--no-figures"]
+    command += ["--storage", storage]
+    seen: list[tuple[float, int]] = []  # (wall time, header stamp ns) of each /ground_truth/odom
+
+    def observe(msg: Odometry) -> None:
+        seen.append((time.monotonic(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec))
+
+    with ros_helpers.ros_harness() as h:
+        h.node("observer").create_subscription(
+            Odometry, "/ground_truth/odom", observe, QoSProfile(depth=1000)
+        )
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            assert h.spin_until(lambda: len(seen) > 0, 90.0), "the run never started"
+            h.spin_for(rng.uniform(2.0, 5.0))
+            proc.send_signal(signal.SIGKILL)
+            killed_at = time.monotonic()
+            proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    bag = out / "bag"
+    assert not (bag / "metadata.yaml").exists()
+    from bringup_bags import STORE  # noqa: PLC0415
+
+    stamps = set()
+    for _, data in independent_messages(bag)["/ground_truth/odom"]:
+        stamp = STORE.deserialize_cdr(data, "nav_msgs/msg/Odometry").header.stamp
+        stamps.add(stamp.sec * 10**9 + stamp.nanosec)
+    must_have = {s for t, s in seen if t <= killed_at - 1.0}
+    assert len(must_have) > 20
+    assert must_have <= stamps, f"{len(must_have - stamps)} messages lost"
+    capsys.readouterr()
+    assert analyze_main([str(bag), "-o", str(tmp_path / "analysis"), "--no-figures"]) == 0
+    (warning,) = [line for line in capsys.readouterr().err.splitlines() if line]
+    assert warning.startswith("warning:")
+    assert "not closed" in warning
+    assert f"mecanum_record --reindex {bag}" in warning
+    summary = json.loads((tmp_path / "analysis" / "summary.json").read_text())
+    assert summary["samples"] > 20

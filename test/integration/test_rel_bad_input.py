@@ -21,6 +21,7 @@ the robot YAML's field checks (test/bringup/test_robot_config.py).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import random
@@ -388,9 +389,6 @@ def _bad_bags(tmp: Path) -> dict[str, Path]:
     bag = _good_bag(tmp / "bad_metadata")
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n", encoding="utf-8")
     bags["bag with broken metadata.yaml"] = bag
-    bag = _good_bag(tmp / "no_metadata")
-    (bag / "metadata.yaml").unlink()
-    bags["bag without metadata.yaml"] = bag
     bag = tmp / "empty_dir"
     bag.mkdir()
     bags["empty directory as bag"] = bag
@@ -423,6 +421,25 @@ def _robot_yaml_missing(tmp: Path, section: str, key: str) -> Path:
     path = tmp / f"robot_without_{section}_{key}.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
     return path
+
+
+def test_bag_without_metadata_is_analysed_with_one_warning_line(tmp_path: Path) -> None:
+    """A bag whose recorder never closed it (no metadata.yaml) is read from its storage file."""
+    bag = _good_bag(tmp_path / "no_metadata")
+    (bag / "metadata.yaml").unlink()
+    done = subprocess.run(
+        [str(BIN / "mecanum-analyze"), str(bag), "-o", str(tmp_path / "out"), "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith(f"warning: {bag}: the bag was not closed")
+    assert "mecanum_record --reindex" in lines[0]
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["samples"] == 500
 
 
 def test_broken_files_give_one_error_line_and_exit_1(tmp_path: Path) -> None:
