@@ -29,6 +29,8 @@ FloatArray = NDArray[np.float64]
 
 _CHUNK = 256  # samples per chunk of the cross-track search (measured fastest)
 _BLOCK = 64  # path segments per bounding circle
+_NEAREST = 8  # nearest vertices whose segments are measured first
+_CHUNK_KD = 4096  # points per chunk of the segment distances (fits the cache)
 
 
 @dataclass(frozen=True)
@@ -179,9 +181,11 @@ def tracking_errors(
 def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> FloatArray:
     """Exact distance from each point to the nearest segment of a polyline.
 
-    Chunks of points are tested against bounding circles of blocks of segments first; only the
-    blocks that may hold a chunk's nearest segment are searched exactly, so the cost stays close
-    to linear in the number of points for time-ordered samples.
+    With scipy, a k-d tree of the vertices gives each point its nearest vertices; the segments
+    next to them are measured, which is exact whenever the k-th nearest vertex is farther than
+    (distance found) + (longest segment) / 2: the nearest segment has a point within the distance
+    found, so one of its ends lies within that bound. The points where it is not proven (or
+    without scipy) take the block search of :func:`_distance_by_blocks`.
 
     Args:
         points_xy: Points, shape (N, 2), m.
@@ -192,6 +196,66 @@ def distance_to_polyline(points_xy: ArrayLike, polyline_xy: ArrayLike) -> FloatA
     """
     points = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
     vertices = np.asarray(polyline_xy, dtype=np.float64).reshape(-1, 2)
+    if vertices.shape[0] < 2 * _NEAREST or points.shape[0] < 1000:
+        return _distance_by_blocks(points, vertices)
+    try:
+        from scipy.spatial import cKDTree  # noqa: PLC0415 (optional, slow import)
+    except ImportError:
+        return _distance_by_blocks(points, vertices)
+    deltas = vertices[1:] - vertices[:-1]
+    half_longest = 0.5 * float(np.sqrt(np.max(np.sum(deltas * deltas, axis=1))))
+    tree = cKDTree(vertices)
+    m = vertices.shape[0] - 1  # segments; segment j joins vertices j and j + 1
+    out = np.empty(points.shape[0])
+    todo = np.arange(points.shape[0])
+    for k in (_NEAREST, 4 * _NEAREST):  # most points are proven with few neighbours
+        kth_distance, nearest = tree.query(points[todo], k=min(k, vertices.shape[0]))
+        segments = np.concatenate(
+            [np.clip(nearest - 1, 0, m - 1), np.clip(nearest, 0, m - 1)], axis=1
+        )
+        found = _segment_distance(points[todo], vertices, segments)
+        proven = kth_distance[:, -1] > found + half_longest
+        out[todo[proven]] = found[proven]
+        todo = todo[~proven]
+        if not todo.size:
+            return out
+    out[todo] = _distance_by_blocks(points[todo], vertices)
+    return out
+
+
+def _segment_distance(
+    points: FloatArray, vertices: FloatArray, segments: NDArray[np.intp]
+) -> FloatArray:
+    """Least distance from each point (N, 2) to its candidate segments (indices (N, K)), (N,).
+
+    Done in chunks of points that stay in the cache, on x and y separately.
+    """
+    out = np.empty(points.shape[0])
+    sx, sy = vertices[:-1, 0], vertices[:-1, 1]
+    dx, dy = vertices[1:, 0] - sx, vertices[1:, 1] - sy
+    l2 = dx * dx + dy * dy
+    for lo in range(0, points.shape[0], _CHUNK_KD):
+        seg = segments[lo : lo + _CHUNK_KD]
+        rx = points[lo : lo + _CHUNK_KD, 0, None] - sx[seg]
+        ry = points[lo : lo + _CHUNK_KD, 1, None] - sy[seg]
+        ddx, ddy = dx[seg], dy[seg]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = (rx * ddx + ry * ddy) / l2[seg]
+        u = np.clip(np.nan_to_num(u, nan=0.0), 0.0, 1.0)  # zero-length segment: its start
+        # The same arithmetic as the block search, so both give the same bits.
+        out[lo : lo + _CHUNK_KD] = np.sqrt(
+            np.min((rx - u * ddx) ** 2 + (ry - u * ddy) ** 2, axis=1)
+        )
+    return out
+
+
+def _distance_by_blocks(points: FloatArray, vertices: FloatArray) -> FloatArray:
+    """:func:`distance_to_polyline` by a block search, no scipy.
+
+    Chunks of points are tested against bounding circles of blocks of segments first; only the
+    blocks that may hold a chunk's nearest segment are searched exactly, so the cost stays close
+    to linear in the number of points for time-ordered samples. Shapes as there.
+    """
     if vertices.shape[0] == 1:
         return np.asarray(np.hypot(*(points - vertices[0]).T), dtype=np.float64)
     starts = vertices[:-1]

@@ -57,6 +57,20 @@ def test_cross_track_equals_brute_force():
     np.testing.assert_allclose(fast, brute, atol=1e-12)
 
 
+@pytest.mark.parametrize("noise_m", [0.003, 0.05, 0.5])
+def test_kd_tree_search_gives_the_bits_of_the_block_search(noise_m):
+    """Near the path (the usual case) and far from it (the proof fails, the fallback runs)."""
+    from mecanum_trajectory.metrics import _distance_by_blocks  # noqa: PLC0415
+
+    rng = np.random.default_rng(2)
+    path = make_trajectory("lemniscate", laps=2).path(step_s=0.01).pose[:, :2]
+    path[7] = path[6]  # a zero-length segment
+    points = path[rng.integers(0, len(path), 20_000)] + rng.normal(0.0, noise_m, (20_000, 2))
+    np.testing.assert_array_equal(
+        distance_to_polyline(points, path), _distance_by_blocks(points, path)
+    )
+
+
 def test_shape_errors_are_clear():
     with pytest.raises(ValueError, match=r"actual_xyyaw must have shape \(2, 3\)"):
         tracking_errors([0, 1], np.zeros((3, 3)), np.zeros((2, 3)))
