@@ -109,9 +109,9 @@ def _read_status(
         return []
     raw = bagio.read_raw(reader, STATUS_TOPIC)
     out: list[tuple[float, dict[str, Any]]] = []
-    for t_ns, msg in zip(raw.log_time_ns, bagio.deserialize_all(raw), strict=True):
+    for t_ns, text in zip(raw.log_time_ns, bagio.decode_strings(raw), strict=True):
         try:
-            obj = json.loads(msg.data)
+            obj = json.loads(text)
         except (ValueError, TypeError):
             continue
         if isinstance(obj, dict):

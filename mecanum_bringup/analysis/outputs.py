@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from mecanum_bringup.analysis.result import BagAnalysis
+from mecanum_bringup.analysis.textfmt import format_rows
 
 
 @dataclass(frozen=True)
@@ -69,12 +70,13 @@ def write_outputs(
         "t_s,ref_x_m,ref_y_m,ref_yaw_rad,actual_x_m,actual_y_m,actual_yaw_rad,"
         "error_m,heading_error_rad,lap"
     )
+    # What np.savetxt would write with these formats, byte for byte, built column-wise.
     fmt = ["%.6f"] + ["%.9g"] * 8 + ["%d"]
-    np.savetxt(csv_path, columns, fmt=fmt, delimiter=",", header=header, comments="")
+    csv_path.write_bytes(header.encode() + b"\n" + format_rows(columns, fmt, ","))
     ref_tum, act_tum = out / "reference.tum", out / "actual.tum"
     tum_fmt = ["%.9f"] + ["%.9g"] * 7
-    np.savetxt(ref_tum, result.reference_tum, fmt=tum_fmt)
-    np.savetxt(act_tum, result.actual_tum, fmt=tum_fmt)
+    ref_tum.write_bytes(format_rows(result.reference_tum, tum_fmt, " "))
+    act_tum.write_bytes(format_rows(result.actual_tum, tum_fmt, " "))
     figure_paths: dict[str, Path] = {}
     if figures:
         from mecanum_bringup.analysis.plots import write_figures  # noqa: PLC0415 (slow import)

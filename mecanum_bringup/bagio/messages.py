@@ -152,3 +152,30 @@ def deserialize_all(raw: RawMessages, *, store: Typestore | None = None) -> list
             msg = f"cannot decode {raw.msgtype} message {i}: {err}"
             raise BagError(msg) from err
     return out
+
+
+def decode_strings(raw: RawMessages, *, store: Typestore | None = None) -> list[str]:
+    """The ``data`` of ``std_msgs/msg/String`` messages (CDR read directly, no typestore).
+
+    A string message is the 4-byte encapsulation header, a uint32 length (with the NUL) and the
+    characters; any other layout goes through the ``rosbags`` deserializer.
+
+    Raises:
+        BagError: A message cannot be decoded.
+    """
+    out: list[str] = []
+    for i in range(len(raw)):
+        data = raw.message(i)
+        length = int.from_bytes(data[4:8], "little") if len(data) >= 8 else -1
+        plain = data[:2] == b"\x00\x01" and length >= 1 and 8 + length <= len(data)
+        if plain and data[7 + length] == 0:
+            out.append(data[8 : 7 + length].decode("utf-8", "replace"))
+            continue
+        ts = store or typestore()
+        try:
+            msg_obj: Any = ts.deserialize_cdr(data, raw.msgtype)
+            out.append(str(msg_obj.data))
+        except Exception as err:  # the deserializer raises several types
+            msg = f"cannot decode {raw.msgtype} message {i}: {err}"
+            raise BagError(msg) from err
+    return out

@@ -188,3 +188,15 @@ def test_per_message_compression_takes_the_public_reader(tmp_path):
         odom = bagio.decode_odometry(raw)
     assert raw.source == "rosbags"
     np.testing.assert_array_equal(odom.position[:, 0], np.arange(20.0))
+
+
+def test_decode_strings_equals_the_deserializer(tmp_path):
+    texts = ["", "a", '{"state": "running"}', "é" * 7, "x" * 1001]
+    msgs = [
+        ("/s", "std_msgs/msg/String", i + 1, STORE.types["std_msgs/msg/String"](data=t))
+        for i, t in enumerate(texts)
+    ]
+    bag = write_bag(tmp_path / "bag", msgs)
+    with bagio.open_bag(bag) as reader:
+        raw = bagio.read_raw(reader, "/s")
+    assert bagio.decode_strings(raw) == [m.data for m in bagio.deserialize_all(raw)] == texts
