@@ -22,7 +22,9 @@ set(CORE_SOURCES
 )
 set(WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
+# The core is built as the board builds it: C++11 with GNU extensions (platform.txt: -std=gnu++11).
 add_library(mecanum_core STATIC ${CORE_SOURCES})
+set_target_properties(mecanum_core PROPERTIES CXX_STANDARD 11 CXX_EXTENSIONS ON)
 target_include_directories(mecanum_core PUBLIC ${CORE_DIR})
 target_compile_options(mecanum_core PRIVATE ${WARNINGS})
 

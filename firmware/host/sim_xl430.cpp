@@ -96,15 +96,18 @@ bool SimXl430Bus::sync_write(uint16_t addr, uint16_t size, const uint8_t* ids, u
 }
 
 uint8_t SimXl430Bus::sync_read(uint16_t addr, uint16_t size, const uint8_t* ids, uint8_t count,
-                               uint8_t* data, bool* ok) {
+                               uint8_t* data, uint8_t* error) {
   ++sync_reads_;
+  // The servos answer in the order listed; the master stops listening at the first one that
+  // stays silent (Dynamixel2Arduino's Master::syncRead), so nothing after it counts.
   uint8_t answered = 0;
   for (uint8_t k = 0; k < count; ++k) {
     const int i = index_of(ids[k]);
-    ok[k] = i >= 0 && addr + size <= kRegisters;
-    if (!ok[k]) continue;
+    if (i < 0 || addr + size > kRegisters) break;
     heard(i);
     std::memcpy(data + k * size, mem_[i] + addr, size);
+    // The status error byte: the alert bit while the servo has a hardware error.
+    error[k] = mem_[i][kHardwareErrorStatus] != 0 ? xl430::kStatusAlert : 0;
     ++answered;
   }
   return answered;
@@ -132,6 +135,19 @@ void SimXl430Bus::inject_hardware_error(int index, uint8_t bits) {
 }
 
 void SimXl430Bus::set_responding(int index, bool responding) { responding_[index] = responding; }
+
+void SimXl430Bus::power_cycle(int index) {
+  // RAM comes back at its defaults: torque off, watchdog off, goal 0; EEPROM items stay. The
+  // multi-turn count restarts within one turn, as after a reboot.
+  uint8_t* m = mem_[index];
+  m[xl430::kTorqueEnable] = 0;
+  m[kHardwareErrorStatus] = 0;
+  m[xl430::kBusWatchdog] = 0;
+  std::memset(m + xl430::kGoalVelocity, 0, 4);
+  ticks_[index] = std::fmod(ticks_[index], 4096.0);
+  if (ticks_[index] < 0) ticks_[index] += 4096.0;
+  publish(index);
+}
 
 void SimXl430Bus::advance_to(uint32_t now_ms) {
   if (!clock_set_) {

@@ -38,12 +38,14 @@ class SimXl430Bus : public ServoBus {
   bool sync_write(uint16_t addr, uint16_t size, const uint8_t* ids, uint8_t count,
                   const uint8_t* data) override;
   uint8_t sync_read(uint16_t addr, uint16_t size, const uint8_t* ids, uint8_t count, uint8_t* data,
-                    bool* ok) override;
+                    uint8_t* error) override;
   bool reboot(uint8_t id) override;
 
   // Test and fault-injection hooks (index 0..3 = ID 1..4).
   void inject_hardware_error(int index, uint8_t bits);  // e.g. 0x20 overload: torque drops
   void set_responding(int index, bool responding);
+  // A short loss of the servo's supply (< 2 s): it comes back as after power-up, torque off.
+  void power_cycle(int index);
   void set_external_torque(int index, double torque_nm) { external_torque_nm_[index] = torque_nm; }
   double velocity_rad_s(int index) const { return velocity_rad_s_[index]; }
   double position_ticks(int index) const { return ticks_[index]; }

@@ -2,6 +2,8 @@
 // the safety logic.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "mecanum_core/board.hpp"
 #include "mecanum_core/units.hpp"
 #include "test_support.hpp"
@@ -26,7 +28,7 @@ TEST(Board, AnswersPingWithModelAndFirmware) {
   const auto st = rig.request(packet(200, 0x01));
   EXPECT_EQ(st.id, 200);
   EXPECT_EQ(st.error, kOk);
-  EXPECT_EQ(st.data, (Bytes{0x43, 0x4D, 0x01}));
+  EXPECT_EQ(st.data, (Bytes{0x43, 0x4D, 0x02}));
 }
 
 TEST(Board, AnswersABroadcastPingButNotOtherIds) {
@@ -39,7 +41,7 @@ TEST(Board, AnswersABroadcastPingButNotOtherIds) {
 TEST(Board, PowerUpState) {
   BoardRig rig;
   EXPECT_EQ(dxl::get_u16(rig.read(0, 2).data()), 0x4D43);
-  EXPECT_EQ(rig.read(2, 2), (Bytes{1, 200}));
+  EXPECT_EQ(rig.read(2, 2), (Bytes{2, 200}));
   EXPECT_EQ(rig.read(4, 4), (Bytes{0, 0, 0, 0}));  // a gap reads as 0
   EXPECT_EQ(dxl::get_u16(rig.read(8, 2).data()), 500);
   EXPECT_EQ(dxl::get_u16(rig.read(10, 2).data()), 10500);
@@ -56,7 +58,7 @@ TEST(Board, PowerUpState) {
 TEST(Board, PollBlockHoldsTimeBatteryAndCounters) {
   BoardRig rig;
   const Bytes block = rig.read(table::kPollBlockAddr, table::kPollBlockSize);
-  ASSERT_EQ(block.size(), 104u);
+  ASSERT_EQ(block.size(), 108u);
   EXPECT_EQ(dxl::get_u32(block.data()), rig.now_ms);
   EXPECT_EQ(dxl::get_u16(block.data() + (table::kBatteryAddr - 64)), 11100);
   float qw;
@@ -106,8 +108,8 @@ TEST(Board, OneSyncWriteAndOneSyncReadPerCycleAt100Hz) {
   rig.drive_ms(1000, 1000, 1000, 1000, 1000);
   EXPECT_EQ(rig.board.cycles() - cycles, 100u);
   EXPECT_EQ(rig.bus.sync_writes() - writes, 100u);
-  // Plus the Hardware Error Status read every 10th cycle.
-  EXPECT_EQ(rig.bus.sync_reads() - reads, 110u);
+  // Plus the health read (torque, Hardware Error Status, Bus Watchdog) every 5th cycle.
+  EXPECT_EQ(rig.bus.sync_reads() - reads, 120u);
 }
 
 TEST(Board, ErrorCodes) {
@@ -122,7 +124,7 @@ TEST(Board, ErrorCodes) {
   EXPECT_EQ(rig.write(table::kLowBatteryAddr, le16(13001)), kDataLimit);
   EXPECT_EQ(rig.write(table::kTorqueEnableAddr, {2}), kDataRange);
   EXPECT_EQ(rig.write(table::kWheelDirectionMaskAddr, {0x10}), kDataRange);
-  EXPECT_EQ(rig.request(packet(200, 0x02, read_params(160, 9))).error, kAccess);
+  EXPECT_EQ(rig.request(packet(200, 0x02, read_params(168, 5))).error, kAccess);
   EXPECT_EQ(rig.request(packet(200, 0x02, read_params(0, 0))).error, kDataLength);
   EXPECT_EQ(rig.request(packet(200, 0x02, {0x40, 0x00, 0x04})).error, kDataLength);
   EXPECT_EQ(rig.request(packet(200, 0x03, {0x08, 0x00})).error, kDataLength);
@@ -175,9 +177,9 @@ TEST(Board, BroadcastWriteAndSyncWriteAreAppliedWithoutStatus) {
 TEST(Board, SyncReadAndBulkReadAnswerForOurId) {
   BoardRig rig;
   auto st = rig.request(packet(0xFE, 0x82, cat({le16(0), le16(3), {1, 200, 5}})));
-  EXPECT_EQ(st.data, (Bytes{0x43, 0x4D, 0x01}));
+  EXPECT_EQ(st.data, (Bytes{0x43, 0x4D, 0x02}));
   st = rig.request(packet(0xFE, 0x92, cat({{3}, le16(0), le16(2), {200}, le16(2), le16(2)})));
-  EXPECT_EQ(st.data, (Bytes{1, 200}));
+  EXPECT_EQ(st.data, (Bytes{2, 200}));
   rig.send(packet(0xFE, 0x82, cat({le16(0), le16(3), {1, 2}})));
   EXPECT_TRUE(rig.sink.take().empty());
 }
@@ -296,6 +298,184 @@ TEST(Board, ASilentServoIsACommError) {
   rig.bus.set_responding(3, true);
   rig.run_ms(20);
   EXPECT_EQ(rig.status() & table::kStatusServoCommError, 0);
+}
+
+uint8_t wheel_state(BoardRig& rig, int wheel) {
+  return rig.read(static_cast<uint16_t>(table::kWheelStateAddr + wheel), 1)[0];
+}
+
+TEST(Board, ADeadServoDoesNotFreezeTheOtherWheels) {
+  BoardRig rig;
+  rig.drive_ms(300, 1000, 1000, 1000, 1000);
+  rig.bus.set_responding(1, false);  // FR: second in the sync read, where the library stops
+  rig.drive_ms(50, 1000, 1000, 1000, 1000);
+  const uint32_t reads = rig.bus.sync_reads();
+  const uint32_t cycles = rig.board.cycles();
+  rig.drive_ms(400, 3000, 3000, 3000, 3000);  // new goals: the three others must follow
+  for (int i : {0, 2, 3}) {
+    EXPECT_NEAR(rig.read_i32(table::kPresentVelocityAddr + 4 * i), 3000, 40) << "wheel " << i;
+    EXPECT_NEAR(std::fabs(rig.bus.velocity_rad_s(i)), 3.0, 0.05) << "wheel " << i;
+    EXPECT_EQ(wheel_state(rig, i), 0) << "wheel " << i;
+  }
+  // FR's last good values stay, and it is reported dead; torque stays on for the others.
+  EXPECT_NEAR(rig.read_i32(table::kPresentVelocityAddr + 4), 1000, 40);
+  EXPECT_EQ(wheel_state(rig, 1), table::kWheelDead | table::kWheelMissed);
+  EXPECT_NE(rig.status() & table::kStatusServoCommError, 0);
+  EXPECT_NE(rig.status() & table::kStatusTorqueEnabled, 0);
+  // The dead servo sits at the end of the list: one sync read per cycle (plus the health reads),
+  // so it costs one time-out per cycle on the real bus, not a second read.
+  const uint32_t n = rig.board.cycles() - cycles;
+  EXPECT_EQ(rig.bus.sync_reads() - reads, n + n / Board::kHealthReadEveryCycles);
+}
+
+TEST(Board, ServoErrorsAreStillReadWhileAnotherServoIsDead) {
+  BoardRig rig;
+  rig.drive_ms(100, 1000, 1000, 1000, 1000);
+  rig.bus.set_responding(0, false);  // FL, first in the list
+  rig.drive_ms(100, 1000, 1000, 1000, 1000);
+  rig.bus.inject_hardware_error(3, 0x20);  // RR: overload
+  rig.drive_ms(60, 1000, 1000, 1000, 1000);
+  EXPECT_EQ(rig.read(table::kHwErrorStatusAddr, 4), (Bytes{0, 0, 0, 0x20}));
+  EXPECT_NE(rig.status() & table::kStatusServoHwError, 0);
+}
+
+TEST(Board, AServoThatComesBackIsAnsweringAgain) {
+  BoardRig rig;
+  rig.drive_ms(100, 1000, 1000, 1000, 1000);
+  rig.bus.set_responding(2, false);
+  rig.drive_ms(100, 1000, 1000, 1000, 1000);
+  EXPECT_EQ(wheel_state(rig, 2) & table::kWheelDead, table::kWheelDead);
+  rig.bus.set_responding(2, true);  // a flaky connector: the servo kept its power and torque
+  rig.drive_ms(50, 1000, 1000, 1000, 1000);
+  EXPECT_EQ(wheel_state(rig, 2), 0);
+  EXPECT_EQ(rig.status() & table::kStatusServoCommError, 0);
+  EXPECT_NE(rig.status() & table::kStatusTorqueEnabled, 0);
+}
+
+// The board's loop stalls (e.g. a USB write that blocks): no packet on the servo bus for longer
+// than the 200 ms Bus Watchdog, so every servo stops and refuses goals until the watchdog is
+// cleared.
+void stall(BoardRig& rig, uint32_t ms) {
+  rig.now_ms += ms;
+  rig.bus.advance_to(rig.now_ms);
+}
+
+TEST(Board, BusWatchdogTripIsDetectedWithin100msAndClearedByTorqueEnable) {
+  BoardRig rig;
+  rig.drive_ms(300, 2000, 2000, 2000, 2000);
+  stall(rig, 300);
+  for (int i = 0; i < 4; ++i) ASSERT_EQ(rig.bus.reg8(i, xl430::kBusWatchdog), 0xFF);
+  rig.drive_ms(100, 2000, 2000, 2000, 2000);
+  const uint16_t st = rig.status();
+  EXPECT_NE(st & table::kStatusServoTorqueLost, 0);
+  EXPECT_EQ(st & table::kStatusTorqueEnabled, 0);  // never "torque on" while goals are refused
+  EXPECT_EQ(rig.read(table::kTorqueEnableAddr, 1), (Bytes{0}));
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(wheel_state(rig, i), table::kWheelWatchdogFired) << i;
+  rig.drive_ms(300, 2000, 2000, 2000, 2000);  // latched: goals alone do not bring it back
+  EXPECT_NE(rig.status() & table::kStatusServoTorqueLost, 0);
+  EXPECT_EQ(rig.write(table::kTorqueEnableAddr, {1}), kOk);  // what /motor_power on writes
+  rig.drive_ms(300, 2000, 2000, 2000, 2000);
+  EXPECT_EQ(rig.status() & (table::kStatusServoTorqueLost | table::kStatusTorqueEnabled),
+            table::kStatusTorqueEnabled);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(rig.bus.reg8(i, xl430::kBusWatchdog), 10);
+    EXPECT_EQ(wheel_state(rig, i), 0);
+    EXPECT_GT(std::fabs(rig.bus.velocity_rad_s(i)), 1.9) << i;
+  }
+}
+
+TEST(Board, WatchdogTripIsSeenWithin100msOfTheStallEnding) {
+  BoardRig rig;
+  rig.drive_ms(100, 2000, 2000, 2000, 2000);
+  stall(rig, 250);
+  uint32_t waited = 0;
+  while ((rig.status() & table::kStatusServoTorqueLost) == 0 && waited < 500) {
+    rig.drive_ms(10, 2000, 2000, 2000, 2000);
+    waited += 10;
+  }
+  EXPECT_LE(waited, 100u);
+}
+
+TEST(Board, ServoPowerBlipIsDetectedWithin100msAndRecoveredByTorqueEnable) {
+  BoardRig rig;
+  rig.drive_ms(300, 2000, 2000, 2000, 2000);
+  rig.bus.power_cycle(2);  // RL's supply dropped for a moment: back with torque off
+  uint32_t waited = 0;
+  while ((rig.status() & table::kStatusServoTorqueLost) == 0 && waited < 500) {
+    rig.drive_ms(10, 2000, 2000, 2000, 2000);
+    waited += 10;
+  }
+  EXPECT_LE(waited, 100u);
+  EXPECT_EQ(rig.status() & table::kStatusTorqueEnabled, 0);
+  EXPECT_EQ(wheel_state(rig, 2), table::kWheelTorqueLost);
+  EXPECT_EQ(wheel_state(rig, 0), 0);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(rig.bus.reg8(i, xl430::kTorqueEnable), 0) << i;
+  EXPECT_EQ(rig.write(table::kTorqueEnableAddr, {1}), kOk);
+  rig.drive_ms(300, 2000, 2000, 2000, 2000);
+  EXPECT_EQ(rig.status() & (table::kStatusServoTorqueLost | table::kStatusTorqueEnabled),
+            table::kStatusTorqueEnabled);
+  EXPECT_EQ(rig.bus.reg8(2, xl430::kBusWatchdog), 10);
+  EXPECT_GT(rig.bus.velocity_rad_s(2), 1.9);
+}
+
+TEST(Board, TheAlertBitOfAStatusPacketIsActedOnAtOnce) {
+  BoardRig rig;
+  rig.drive_ms(200, 2000, 2000, 2000, 2000);
+  // Right after a health read, so that only the alert bit can make the next one come early.
+  while (rig.board.cycles() % Board::kHealthReadEveryCycles != 0) rig.run_ms(1);
+  rig.bus.inject_hardware_error(1, 0x04);  // FR: overheating
+  rig.drive_ms(20, 2000, 2000, 2000, 2000);
+  EXPECT_NE(rig.status() & table::kStatusServoHwError, 0);
+  EXPECT_EQ(rig.read(table::kHwErrorStatusAddr, 4), (Bytes{0, 0x04, 0, 0}));
+  EXPECT_EQ(wheel_state(rig, 1) & table::kWheelAlert, table::kWheelAlert);
+}
+
+TEST(Board, AnswersAtOnceAndReportsStartingUntilTheServoPortAndImuAreReady) {
+  sim::SimXl430Bus bus;
+  testing::CaptureSink sink;
+  Board board(bus, sink);
+  Sensors sensors;
+  sensors.battery_mv = 11100;
+  sensors.servo_bus_ready = false;
+  sensors.imu_calibrating = true;
+  uint32_t now = 1;
+  bus.advance_to(now);
+  board.begin(now);
+  const auto run = [&](uint32_t ms) {
+    for (uint32_t t = 0; t < ms; ++t) {
+      bus.advance_to(++now);
+      board.update(now, sensors);
+    }
+  };
+  const auto request = [&](const Bytes& p) {
+    board.receive(p.data(), p.size(), now);
+    return sink.take();
+  };
+  run(5);
+  auto st = request(packet(200, 0x01));
+  ASSERT_EQ(st.size(), 1u);
+  EXPECT_EQ(st[0].error, kOk);
+  EXPECT_NE(board.board_status() & table::kStatusStarting, 0);
+  EXPECT_EQ(bus.sync_reads() + bus.sync_writes(), 0u);  // no servo traffic before the port opens
+  run(500);
+  sensors.servo_bus_ready = true;  // the port is open; the gyro still calibrates
+  run(100);
+  EXPECT_NE(board.board_status() & table::kStatusTorqueEnabled, 0);
+  EXPECT_NE(board.board_status() & table::kStatusStarting, 0);
+  // Goals are held at zero while starting: the robot must stand still for the gyro.
+  const Bytes goals = cat({le32(2000), le32(2000), le32(2000), le32(2000)});
+  for (int k = 0; k < 30; ++k) {
+    request(packet(200, 0x03, write_params(table::kGoalVelocityAddr, goals)));
+    run(10);
+  }
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(bus.reg32(i, xl430::kGoalVelocity), 0);
+  sensors.imu_calibrating = false;
+  for (int k = 0; k < 30; ++k) {
+    request(packet(200, 0x03, write_params(table::kGoalVelocityAddr, goals)));
+    run(10);
+  }
+  EXPECT_EQ(board.board_status() & table::kStatusStarting, 0);
+  EXPECT_EQ(bus.reg32(0, xl430::kGoalVelocity), units::mrad_s_to_units(2000));
 }
 
 TEST(Board, TorqueComesOnWhenTheServosAppearAfterPowerUp) {

@@ -44,8 +44,8 @@ TEST(ControlTable, ReadsAnyRangeInsideTheTable) {
   EXPECT_EQ(table::check_read(table::kPollBlockAddr, table::kPollBlockSize), Error::kNone);
   EXPECT_EQ(table::check_read(0, table::kSize), Error::kNone);  // gaps read as 0
   EXPECT_EQ(table::check_read(0, 0), Error::kDataLength);
-  EXPECT_EQ(table::check_read(160, 9), Error::kAccess);
-  EXPECT_EQ(table::check_read(168, 1), Error::kAccess);
+  EXPECT_EQ(table::check_read(168, 5), Error::kAccess);
+  EXPECT_EQ(table::check_read(172, 1), Error::kAccess);
   EXPECT_EQ(table::check_read(0xFFFF, 0xFFFF), Error::kAccess);
 }
 

@@ -32,7 +32,6 @@ Board::Board(ServoBus& bus, ByteSink& out) : out_(out), wheels_(bus, kServoIds) 
 }
 
 void Board::begin(uint32_t now_ms) {
-  wheels_.configure();
   torque_on_ = false;
   // Torque on at power-up, holding zero velocity; the first cycles retry until the servos answer.
   mem_[table::kTorqueEnableAddr] = 1;
@@ -206,6 +205,9 @@ dxl::Error Board::write_table(uint16_t addr, const uint8_t* data, uint16_t size,
       // The explicit request that clears latched faults and brings torque back (next cycle).
       low_battery_ = false;
       hw_error_ = false;
+      torque_lost_ = false;
+      lost_torque_mask_ = 0;
+      fired_watchdog_mask_ = 0;
       enable_pending_ = true;
       next_enable_try_ms_ = now_ms;
       zero_goals();
@@ -262,6 +264,7 @@ void Board::update(uint32_t now_ms, const Sensors& sensors) {
   }
   update_battery(now_ms, sensors.battery_mv);
   last_update_ms_ = now_ms;
+  starting_ = !sensors.servo_bus_ready || sensors.imu_calibrating;
 
   const uint32_t timeout_ms = dxl::get_u16(mem_ + table::kCmdTimeoutAddr);
   if (!timed_out_ && now_ms - last_goal_ms_ >= timeout_ms) {
@@ -269,7 +272,8 @@ void Board::update(uint32_t now_ms, const Sensors& sensors) {
     ++timeout_count_;
     zero_goals();
   }
-  if (!cycled_ || now_ms - last_cycle_ms_ >= kCyclePeriodMs) {
+  // No servo traffic before the servo port is open.
+  if (sensors.servo_bus_ready && (!cycled_ || now_ms - last_cycle_ms_ >= kCyclePeriodMs)) {
     cycled_ = true;
     last_cycle_ms_ = now_ms;
     run_cycle(now_ms);
@@ -298,7 +302,7 @@ void Board::run_cycle(uint32_t now_ms) {
     if (any_error) {
       rebooting_ = true;
       reboot_done_ms_ = now_ms + kRebootWaitMs;
-    } else if (wheels_.configure() && wheels_.set_torque(true)) {
+    } else if (enable_and_verify()) {
       torque_on_ = true;
       enable_pending_ = false;
     } else {
@@ -309,16 +313,12 @@ void Board::run_cycle(uint32_t now_ms) {
   }
 
   bool comm_ok = wheels_.read_state();
-  if (!rebooting_ && cycles_ % kHwErrorReadEveryCycles == 0) {
-    comm_ok = wheels_.read_hardware_errors() && comm_ok;
-    bool any = false;
-    for (int i = 0; i < kWheelCount; ++i) any = any || wheels_.hardware_error(i) != 0;
-    if (any && !hw_error_) {
-      hw_error_ = true;
-      fault_torque_off();
-      if (wheels_.set_torque(false)) torque_off_pending_ = false;
-      torque_on_ = false;
-    }
+  // Health: torque, hardware error and watchdog read back, every 5th cycle, and at once when a
+  // servo's status packet raised the alert bit.
+  if (!rebooting_ && (cycles_ % kHealthReadEveryCycles == 0 || wheels_.any_alert())) {
+    wheels_.forget_health();
+    comm_ok = wheels_.read_health() && comm_ok;
+    check_health();
   }
   comm_error_ = !comm_ok;
 
@@ -334,7 +334,7 @@ void Board::run_cycle(uint32_t now_ms) {
     if (mag > largest) largest = mag;
   }
   int32_t out[kWheelCount] = {};
-  if (torque_on_ && !timed_out_) {
+  if (torque_on_ && !timed_out_ && !starting_) {
     for (int i = 0; i < kWheelCount; ++i) {
       out[i] = static_cast<int32_t>(
           largest > units::kVelocityLimitUnits
@@ -344,6 +344,53 @@ void Board::run_cycle(uint32_t now_ms) {
   }
   // Written every cycle (zeros when stopped): it also feeds the servos' bus watchdog.
   wheels_.write_goal_units(out);
+}
+
+bool Board::enable_and_verify() {
+  if (!wheels_.configure() || !wheels_.set_torque(true)) return false;
+  // A sync write has no answer: only the read-back says that torque is on and the watchdog armed.
+  wheels_.forget_health();
+  if (!wheels_.read_health()) return false;
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (!wheels_.torque_read_back(i) ||
+        wheels_.watchdog_read_back(i) != xl430::kBusWatchdogSetting) {
+      return false;
+    }
+  }
+  return true;
+}
+
+void Board::check_health() {
+  bool any_error = false;
+  for (int i = 0; i < kWheelCount; ++i) any_error = any_error || wheels_.hardware_error(i) != 0;
+  if (any_error && !hw_error_) {
+    hw_error_ = true;
+    fault_torque_off();
+    if (wheels_.set_torque(false)) torque_off_pending_ = false;
+    torque_on_ = false;
+  }
+  if (!torque_on_ || hw_error_) return;
+  // Torque is meant to be on: a servo that reads back torque off (a supply blip restarts it with
+  // torque off) or a fired watchdog (Goal Velocity refused) would ignore its goals.
+  uint8_t lost = 0;
+  uint8_t fired = 0;
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (!wheels_.health_fresh(i)) continue;
+    const uint8_t watchdog = wheels_.watchdog_read_back(i);
+    const uint8_t bit = static_cast<uint8_t>(1u << i);
+    if (watchdog == xl430::kBusWatchdogFired) {
+      fired = static_cast<uint8_t>(fired | bit);
+    } else if (!wheels_.torque_read_back(i) || watchdog != xl430::kBusWatchdogSetting) {
+      lost = static_cast<uint8_t>(lost | bit);  // torque off, or its RAM reset (watchdog 0)
+    }
+  }
+  if (lost == 0 && fired == 0) return;
+  torque_lost_ = true;
+  lost_torque_mask_ = lost;
+  fired_watchdog_mask_ = fired;
+  fault_torque_off();
+  if (wheels_.set_torque(false)) torque_off_pending_ = false;
+  torque_on_ = false;
 }
 
 void Board::refresh_registers(uint32_t now_ms) {
@@ -359,6 +406,13 @@ void Board::refresh_registers(uint32_t now_ms) {
     dxl::put_u16(mem_ + table::kPresentLoadAddr + 2 * i,
                  static_cast<uint16_t>(static_cast<int16_t>(units::directed(wheels_.load(i), mask, i))));
     mem_[table::kHwErrorStatusAddr + i] = wheels_.hardware_error(i);
+    uint8_t state = 0;
+    if (wheels_.dead(i)) state |= table::kWheelDead;
+    if (!wheels_.answered(i)) state |= table::kWheelMissed;
+    if (lost_torque_mask_ & (1u << i)) state |= table::kWheelTorqueLost;
+    if (fired_watchdog_mask_ & (1u << i)) state |= table::kWheelWatchdogFired;
+    if (wheels_.alert(i)) state |= table::kWheelAlert;
+    mem_[table::kWheelStateAddr + i] = state;
   }
   uint16_t status = 0;
   if (torque_on_) status |= table::kStatusTorqueEnabled;
@@ -367,6 +421,8 @@ void Board::refresh_registers(uint32_t now_ms) {
   if (hw_error_) status |= table::kStatusServoHwError;
   if (comm_error_) status |= table::kStatusServoCommError;
   if (imu_error_) status |= table::kStatusImuError;
+  if (starting_) status |= table::kStatusStarting;
+  if (torque_lost_) status |= table::kStatusServoTorqueLost;
   dxl::put_u16(mem_ + table::kBoardStatusAddr, status);
   dxl::put_u32(mem_ + table::kBadFrameCountAddr, parser_.bad_frame_count());
   dxl::put_u32(mem_ + table::kTimeoutCountAddr, timeout_count_);

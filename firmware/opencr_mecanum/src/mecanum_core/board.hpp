@@ -26,7 +26,9 @@ class ByteSink {
 // One reading of the board's own sensors.
 struct Sensors {
   uint16_t battery_mv = 0;
-  bool imu_ok = true;
+  bool imu_ok = true;           // the IMU answered at start-up (cIMU::bConnected)
+  bool imu_calibrating = false;  // gyro calibration still running: the robot must stand still
+  bool servo_bus_ready = true;   // the servo port is open (no servo traffic before)
   float gyro_rad_s[3] = {0.0f, 0.0f, 0.0f};
   float accel_m_s2[3] = {0.0f, 0.0f, 0.0f};
   float orientation_wxyz[4] = {1.0f, 0.0f, 0.0f, 0.0f};
@@ -35,7 +37,9 @@ struct Sensors {
 class Board {
  public:
   static constexpr uint32_t kCyclePeriodMs = 10;          // servo bus cycle: 100 Hz
-  static constexpr uint32_t kHwErrorReadEveryCycles = 10;  // Hardware Error Status at 10 Hz
+  // The health read (torque, Hardware Error Status, Bus Watchdog) every 5th cycle (50 ms), and
+  // at once when a status packet carries the alert bit.
+  static constexpr uint32_t kHealthReadEveryCycles = 5;
   static constexpr uint32_t kLowBatteryHoldMs = 2000;      // below the threshold this long
   static constexpr uint32_t kBatteryFilterTauMs = 500;     // first-order filter of the battery
   static constexpr uint32_t kRebootWaitMs = 500;           // after a servo REBOOT
@@ -45,7 +49,8 @@ class Board {
 
   Board(ServoBus& bus, ByteSink& out);
 
-  // Configures the servos and asks for torque on (the first cycles retry until they answer).
+  // Starts answering at once; asks for torque on, which the cycles do (set-up, enable, read back)
+  // once sensors.servo_bus_ready, retrying until the servos answer. No servo traffic here.
   void begin(uint32_t now_ms);
   // Bytes from the USB port: parses them and answers every complete request at once.
   void receive(const uint8_t* data, size_t size, uint32_t now_ms);
@@ -67,6 +72,8 @@ class Board {
   void fault_torque_off();
   void zero_goals();
   void refresh_registers(uint32_t now_ms);
+  void check_health();
+  bool enable_and_verify();
   bool battery_low_now() const;
 
   ByteSink& out_;
@@ -89,6 +96,10 @@ class Board {
   bool hw_error_ = false;
   bool comm_error_ = false;
   bool imu_error_ = false;
+  bool starting_ = true;
+  bool torque_lost_ = false;  // latched until torque_enable is written 1
+  uint8_t lost_torque_mask_ = 0;    // which wheels read back torque off (latched)
+  uint8_t fired_watchdog_mask_ = 0;  // which wheels read back a fired watchdog (latched)
 
   // Torque: what was asked (register 13) and what the servos were last told.
   bool enable_pending_ = false;

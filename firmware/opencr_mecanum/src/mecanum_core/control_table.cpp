@@ -30,6 +30,7 @@ constexpr Field kFields[] = {
     {kOrientationAddr, 16, false},
     {kBadFrameCountAddr, 4, false},
     {kTimeoutCountAddr, 4, false},
+    {kWheelStateAddr, 4, false},
 };
 
 const Field* field_at(uint16_t addr) {

@@ -12,8 +12,8 @@ namespace table {
 
 constexpr uint8_t kDeviceId = 200;
 constexpr uint16_t kModelNumber = 0x4D43;  // "MC": Mecanum Controller
-constexpr uint8_t kFirmwareVersion = 1;
-constexpr uint16_t kSize = 168;
+constexpr uint8_t kFirmwareVersion = 2;  // 2: wheel_state, status bits 6 and 7
+constexpr uint16_t kSize = 172;
 
 // Addresses.
 constexpr uint16_t kModelNumberAddr = 0;          // 2 R
@@ -38,12 +38,13 @@ constexpr uint16_t kAccelAddr = 132;              // 3 x float32 R, m/s^2
 constexpr uint16_t kOrientationAddr = 144;        // 4 x float32 R, w x y z
 constexpr uint16_t kBadFrameCountAddr = 160;      // 4 R
 constexpr uint16_t kTimeoutCountAddr = 164;       // 4 R
+constexpr uint16_t kWheelStateAddr = 168;         // 4 x uint8 R, bits below
 
 // The Pi's cycle: one WRITE of the goal block and one READ of the poll block.
 constexpr uint16_t kGoalBlockAddr = kHeartbeatAddr;
 constexpr uint16_t kGoalBlockSize = 20;
 constexpr uint16_t kPollBlockAddr = kMillisAddr;
-constexpr uint16_t kPollBlockSize = 104;
+constexpr uint16_t kPollBlockSize = 108;
 
 // Defaults and limits.
 constexpr uint16_t kCmdTimeoutDefault = 500;
@@ -61,6 +62,15 @@ constexpr uint16_t kStatusLowBattery = 1u << 2;
 constexpr uint16_t kStatusServoHwError = 1u << 3;
 constexpr uint16_t kStatusServoCommError = 1u << 4;
 constexpr uint16_t kStatusImuError = 1u << 5;
+constexpr uint16_t kStatusStarting = 1u << 6;         // servo port or IMU still starting
+constexpr uint16_t kStatusServoTorqueLost = 1u << 7;  // read back: torque off / watchdog fired
+
+// wheel_state bits (one byte per wheel).
+constexpr uint8_t kWheelDead = 1u << 0;           // no answer for Wheels::kDeadAfterMisses reads
+constexpr uint8_t kWheelMissed = 1u << 1;         // no answer to the last read
+constexpr uint8_t kWheelTorqueLost = 1u << 2;     // its torque read back off while on (latched)
+constexpr uint8_t kWheelWatchdogFired = 1u << 3;  // its Bus Watchdog read back fired (latched)
+constexpr uint8_t kWheelAlert = 1u << 4;          // its last status packet had the alert bit
 
 // One entry (an array element counts as one entry: it is written whole or not at all).
 struct Field {

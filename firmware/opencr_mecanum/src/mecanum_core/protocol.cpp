@@ -8,21 +8,17 @@ namespace {
 
 constexpr uint8_t kHeader[4] = {0xFF, 0xFF, 0xFD, 0x00};
 
-// The e-manual's 256-entry table for polynomial 0x8005, computed at compile time.
-struct CrcTable {
-  uint16_t entry[256];
-  constexpr CrcTable() : entry() {
-    for (uint16_t i = 0; i < 256; ++i) {
-      uint16_t crc = static_cast<uint16_t>(i << 8);
-      for (int bit = 0; bit < 8; ++bit) {
-        crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x8005)
-                             : static_cast<uint16_t>(crc << 1);
-      }
-      entry[i] = crc;
-    }
+// One CRC step per bit, polynomial 0x8005 (the e-manual's table holds these for each byte). The
+// table is not built at compile time: a constexpr constructor with a loop is C++14, and the board
+// builds C++11. Eight shifts per byte cost nothing at the link's rates.
+inline uint16_t crc_byte(uint16_t crc, uint8_t byte) {
+  crc = static_cast<uint16_t>(crc ^ (static_cast<uint16_t>(byte) << 8));
+  for (int bit = 0; bit < 8; ++bit) {
+    crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x8005)
+                         : static_cast<uint16_t>(crc << 1);
   }
-};
-constexpr CrcTable kCrcTable;
+  return crc;
+}
 
 // Appends payload bytes with stuffing: after every FF FF FD (counted on the un-stuffed payload,
 // as ROBOTIS's SDK does) an extra FD goes out.
@@ -60,10 +56,7 @@ class StuffingWriter {
 }  // namespace
 
 uint16_t crc16(uint16_t crc_accum, const uint8_t* data, size_t size) {
-  for (size_t j = 0; j < size; ++j) {
-    const uint8_t i = static_cast<uint8_t>(((crc_accum >> 8) ^ data[j]) & 0xFF);
-    crc_accum = static_cast<uint16_t>((crc_accum << 8) ^ kCrcTable.entry[i]);
-  }
+  for (size_t j = 0; j < size; ++j) crc_accum = crc_byte(crc_accum, data[j]);
   return crc_accum;
 }
 

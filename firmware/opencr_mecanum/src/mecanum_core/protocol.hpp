@@ -5,7 +5,7 @@
 // keeps a header out of the payload: every FF FF FD from INST onwards is sent as FF FF FD FD. The
 // CRC covers the stuffed packet from the header up to the last parameter byte.
 //
-// Portable C++17: no Arduino headers, no heap, no exceptions.
+// Portable C++11 (what the board builds: gnu++11): no Arduino headers, no heap, no exceptions.
 #pragma once
 
 #include <stddef.h>
@@ -46,7 +46,7 @@ enum class Error : uint8_t {
   kAccess = 0x07,
 };
 
-// CRC-16 (polynomial 0x8005, no reflection, initial value crc_accum), the e-manual's table method.
+// CRC-16 (polynomial 0x8005, no reflection, initial value crc_accum), as in the e-manual.
 uint16_t crc16(uint16_t crc_accum, const uint8_t* data, size_t size);
 
 // Builds a packet into out[0..capacity): header, id, length, instruction, the concatenation of

@@ -15,10 +15,13 @@ class ServoBus {
   // One SYNC WRITE: data holds count blocks of size bytes, in ids order. No status comes back.
   virtual bool sync_write(uint16_t addr, uint16_t size, const uint8_t* ids, uint8_t count,
                           const uint8_t* data) = 0;
-  // One SYNC READ into data (count blocks of size bytes, in ids order). Returns how many servos
-  // answered; ok[i] tells which (servo i's block is untouched when it did not answer).
+  // One SYNC READ into data (count blocks of size bytes, in ids order). The servos answer in
+  // the order of ids, and the master stops listening at the first one that does not answer
+  // (Dynamixel2Arduino's syncRead does exactly this): the return value n says that blocks
+  // 0..n-1 are fresh, the rest untouched. error[i] (i < n) is servo i's status error byte: bit 7
+  // is the alert bit (the servo has a hardware error), bits 0-6 the error code.
   virtual uint8_t sync_read(uint16_t addr, uint16_t size, const uint8_t* ids, uint8_t count,
-                            uint8_t* data, bool* ok) = 0;
+                            uint8_t* data, uint8_t* error) = 0;
   // REBOOT instruction (clears a Hardware Error Status; torque comes back off).
   virtual bool reboot(uint8_t id) = 0;
 
@@ -40,6 +43,11 @@ constexpr uint16_t kPresentVelocity = 128;   // 4 bytes, 0.229 rpm
 constexpr uint16_t kPresentPosition = 132;   // 4 bytes, ticks (4096/rev), multi-turn
 constexpr uint16_t kStateBlockAddr = kPresentLoad;
 constexpr uint16_t kStateBlockSize = 10;     // 126..135
+// The health block: Torque Enable (64) .. Bus Watchdog (98), with Hardware Error Status (70).
+constexpr uint16_t kHealthBlockAddr = kTorqueEnable;
+constexpr uint16_t kHealthBlockSize = kBusWatchdog - kTorqueEnable + 1;  // 35 bytes
+constexpr uint8_t kBusWatchdogFired = 0xFF;  // -1: fired; Goal Velocity refused until it is 0
+constexpr uint8_t kStatusAlert = 0x80;       // status error byte: the servo has a hardware error
 
 constexpr uint8_t kVelocityMode = 1;
 constexpr uint8_t kBusWatchdogSetting = 10;  // 10 x 20 ms = 200 ms without a packet -> stop

@@ -29,14 +29,17 @@ constexpr int32_t units_to_mrad_s(int32_t units) {
   return static_cast<int32_t>(div_round(static_cast<int64_t>(units) * kMicroMradPerSecPerUnit, 1000000));
 }
 
+// 2 pi * 1e12: nano-mrad per revolution, divided by 1000 (pico -> nano) below.
+constexpr int64_t kNanoMradPerRevDiv1000 = kNanoMradPerTick * kTicksPerRev / 1000;
+
 // Encoder ticks (any count, multi-turn) -> mrad, rounded; wraps modulo 2^32 like the register.
+// Split into whole turns and the rest to keep the products inside int64 for any realistic count.
+// One return statement: the board builds C++11 (gnu++11), where that is all a constexpr may hold.
 constexpr int32_t ticks_to_mrad(int64_t ticks) {
-  // Split to keep ticks * kNanoMradPerTick inside int64 for any realistic tick count.
-  const int64_t revs = ticks / kTicksPerRev;
-  const int64_t rest = ticks % kTicksPerRev;
-  const int64_t mrad_per_rev_nano = kNanoMradPerTick * kTicksPerRev;  // 2 pi * 1e12
-  const int64_t mrad = div_round(revs * (mrad_per_rev_nano / 1000) + div_round(rest * kNanoMradPerTick, 1000), 1000000);
-  return static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint64_t>(mrad)));
+  return static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint64_t>(
+      div_round((ticks / kTicksPerRev) * kNanoMradPerRevDiv1000 +
+                    div_round((ticks % kTicksPerRev) * kNanoMradPerTick, 1000),
+                1000000))));
 }
 
 // Applies a wheel's mounting direction: servo frame <-> wheel frame (the map is its own inverse).

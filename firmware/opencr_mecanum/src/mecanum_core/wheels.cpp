@@ -52,13 +52,76 @@ bool Wheels::write_goal_units(const int32_t (&units)[kWheelCount]) {
   return bus_.sync_write(xl430::kGoalVelocity, 4, ids_, kWheelCount, data);
 }
 
+bool Wheels::any_alert() const {
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (alert_[i]) return true;
+  }
+  return false;
+}
+
+void Wheels::forget_health() {
+  for (int i = 0; i < kWheelCount; ++i) health_fresh_[i] = false;
+}
+
+bool Wheels::read_all(uint16_t addr, uint16_t size, uint8_t* data, bool* got) {
+  static constexpr uint16_t kMaxSize = xl430::kHealthBlockSize;
+  if (size > kMaxSize) return false;
+  // The answering servos first, then the dead ones from a rotating start: the master stops
+  // listening at the first silent servo, so a dead one must not stand before a live one.
+  uint8_t order[kWheelCount];
+  uint8_t n = 0;
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (!dead(i)) order[n++] = static_cast<uint8_t>(i);
+  }
+  const uint8_t live = n;
+  for (int k = 0; k < kWheelCount; ++k) {
+    const int i = (probe_ + k) % kWheelCount;
+    if (dead(i)) order[n++] = static_cast<uint8_t>(i);
+  }
+  probe_ = static_cast<uint8_t>((probe_ + 1) % kWheelCount);
+
+  uint8_t buf[kMaxSize * kWheelCount];
+  uint8_t ids[kWheelCount];
+  uint8_t err[kWheelCount];
+  for (int i = 0; i < kWheelCount; ++i) got[i] = false;
+  uint8_t pos = 0;
+  while (pos < kWheelCount) {
+    const uint8_t count = static_cast<uint8_t>(kWheelCount - pos);
+    for (uint8_t k = 0; k < count; ++k) ids[k] = ids_[order[pos + k]];
+    uint8_t answered = bus_.sync_read(addr, size, ids, count, buf, err);
+    if (answered > count) answered = count;
+    for (uint8_t k = 0; k < answered; ++k) {
+      const uint8_t w = order[pos + k];
+      memcpy(data + size * w, buf + size * k, size);
+      got[w] = true;
+      alert_[w] = (err[k] & xl430::kStatusAlert) != 0;
+    }
+    pos = static_cast<uint8_t>(pos + answered);
+    if (pos >= kWheelCount) break;
+    const bool was_live = pos < live;
+    ++pos;  // the silent one; ask the ones behind it again
+    // A dead servo still silent: the rest are dead ones too, asked on later cycles (one
+    // time-out per cycle for all the dead servos together, not one each).
+    if (!was_live) break;
+  }
+  bool all = true;
+  for (int i = 0; i < kWheelCount; ++i) {
+    if (got[i]) {
+      misses_[i] = 0;
+    } else {
+      if (misses_[i] < 255) ++misses_[i];
+      all = false;
+    }
+  }
+  return all;
+}
+
 bool Wheels::read_state() {
   uint8_t data[xl430::kStateBlockSize * kWheelCount] = {};
-  bool ok[kWheelCount] = {};
-  const uint8_t answered =
-      bus_.sync_read(xl430::kStateBlockAddr, xl430::kStateBlockSize, ids_, kWheelCount, data, ok);
+  bool got[kWheelCount] = {};
+  const bool all = read_all(xl430::kStateBlockAddr, xl430::kStateBlockSize, data, got);
   for (int i = 0; i < kWheelCount; ++i) {
-    if (!ok[i]) continue;
+    if (!got[i]) continue;
     const uint8_t* block = data + xl430::kStateBlockSize * i;
     load_[i] = static_cast<int16_t>(dxl::get_u16(block + 0));
     velocity_units_[i] = static_cast<int32_t>(dxl::get_u32(block + 2));
@@ -74,18 +137,22 @@ bool Wheels::read_state() {
     last_raw_position_[i] = raw;
     have_position_[i] = true;
   }
-  return answered == kWheelCount;
+  return all;
 }
 
-bool Wheels::read_hardware_errors() {
-  uint8_t data[kWheelCount] = {};
-  bool ok[kWheelCount] = {};
-  const uint8_t answered =
-      bus_.sync_read(xl430::kHardwareErrorStatus, 1, ids_, kWheelCount, data, ok);
+bool Wheels::read_health() {
+  uint8_t data[xl430::kHealthBlockSize * kWheelCount] = {};
+  bool got[kWheelCount] = {};
+  const bool all = read_all(xl430::kHealthBlockAddr, xl430::kHealthBlockSize, data, got);
   for (int i = 0; i < kWheelCount; ++i) {
-    if (ok[i]) hw_error_[i] = data[i];
+    if (!got[i]) continue;
+    const uint8_t* block = data + xl430::kHealthBlockSize * i;
+    torque_[i] = block[xl430::kTorqueEnable - xl430::kHealthBlockAddr] != 0;
+    hw_error_[i] = block[xl430::kHardwareErrorStatus - xl430::kHealthBlockAddr];
+    watchdog_[i] = block[xl430::kBusWatchdog - xl430::kHealthBlockAddr];
+    health_fresh_[i] = true;
   }
-  return answered == kWheelCount;
+  return all;
 }
 
 bool Wheels::reboot(int wheel) {
