@@ -1,7 +1,8 @@
-"""The firmware core compiles for the OpenCR's Cortex-M7, with no heap and no exceptions.
+"""The firmware core compiles for the OpenCR's Cortex-M7 with the board's own C++ flags, warning
+free, with no heap and no exceptions.
 
-The sketch itself needs the OpenCR Arduino board package, which cannot be installed here; the
-core is everything but the thin glue, so this is the check that the board build can work.
+The whole sketch is built by test_firmware_arduino_build.py (which needs the vendored board
+package); this check needs only the cross compiler and is stricter about warnings.
 """
 
 from __future__ import annotations
@@ -16,15 +17,18 @@ from fw_build import CORE, run
 
 ARM_CXX = shutil.which("arm-none-eabi-g++")
 ARM_NM = shutil.which("arm-none-eabi-nm")
+# The OpenCR board package's compiler.cpp.flags (platform.txt) and boards.txt's cpu flags.
 FLAGS = [
-    "-std=c++17",
+    "-std=gnu++11",
     "-mcpu=cortex-m7",
     "-mthumb",
-    "-mfloat-abi=hard",
+    "-mfloat-abi=softfp",
     "-mfpu=fpv5-sp-d16",
     "-fno-exceptions",
     "-fno-rtti",
-    "-Os",
+    "-O2",
+    "-ffunction-sections",
+    "-fdata-sections",
     "-Wall",
     "-Wextra",
     "-Werror",
