@@ -26,7 +26,8 @@ FloatArray = NDArray[np.float64]
 DEVICE_ID = 200
 MODEL_NUMBER = 0x4D43
 """What the OpenCR firmware answers to PING and at address 0 ("MC": Mecanum Controller)."""
-FIRMWARE_VERSION = 1
+FIRMWARE_VERSION = 2
+"""2: ``wheel_state`` (168..171) and status bits 6-7; the poll block grew to 64..171."""
 
 
 class Access(enum.Enum):
@@ -97,6 +98,7 @@ FIELDS: tuple[Field, ...] = (
     Field("orientation", 144, 16, _R, "f", 4, unit="quaternion w x y z"),
     Field("bad_frame_count", 160, 4, _R, "I"),
     Field("timeout_count", 164, 4, _R, "I"),
+    Field("wheel_state", 168, 4, _R, "B", 4, unit="bits, see WheelState"),
 )
 
 FIELD = {f.name: f for f in FIELDS}
@@ -105,7 +107,7 @@ FIELD = {f.name: f for f in FIELDS}
 GOAL_BLOCK_ADDRESS = FIELD["heartbeat"].address
 GOAL_BLOCK_SIZE = FIELD["goal_velocity"].end - GOAL_BLOCK_ADDRESS
 POLL_BLOCK_ADDRESS = FIELD["millis"].address
-POLL_BLOCK_SIZE = FIELD["timeout_count"].end - POLL_BLOCK_ADDRESS
+POLL_BLOCK_SIZE = FIELD["wheel_state"].end - POLL_BLOCK_ADDRESS
 
 
 def _block_struct(first: str, last: str) -> struct.Struct:
@@ -115,7 +117,7 @@ def _block_struct(first: str, last: str) -> struct.Struct:
 
 
 GOAL_STRUCT = _block_struct("heartbeat", "goal_velocity")
-POLL_STRUCT = _block_struct("millis", "timeout_count")
+POLL_STRUCT = _block_struct("millis", "wheel_state")
 if GOAL_STRUCT.size != GOAL_BLOCK_SIZE or POLL_STRUCT.size != POLL_BLOCK_SIZE:  # pragma: no cover
     raise AssertionError("the block structs do not cover the blocks: the table has a gap")
 
@@ -133,6 +135,25 @@ class BoardStatus(enum.IntFlag):
     SERVO_HW_ERROR = 1 << 3
     SERVO_COMM_ERROR = 1 << 4
     IMU_ERROR = 1 << 5
+    STARTING = 1 << 6
+    """The board is still starting (servo port, IMU calibration): wheels held at zero."""
+    SERVO_TORQUE_LOST = 1 << 7
+    """A servo read back torque off or a fired bus watchdog: torque off on all four (latched)."""
+
+
+class WheelState(enum.IntFlag):
+    """Bits of each wheel's ``wheel_state`` byte (addresses 168..171)."""
+
+    DEAD = 1 << 0
+    """The servo did not answer 3 reads in a row (30 ms)."""
+    MISSED = 1 << 1
+    """The servo did not answer the last read."""
+    TORQUE_LOST = 1 << 2
+    """Its torque read back off while it should be on (a supply blip); latched."""
+    WATCHDOG_FIRED = 1 << 3
+    """Its Bus Watchdog read back fired: it refused goals; latched."""
+    ALERT = 1 << 4
+    """Its last status packet had the alert bit (a hardware error)."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +174,7 @@ class BoardState:
         orientation_wxyz: Shape (4,): orientation quaternion w, x, y, z.
         bad_frame_count: Frames the board has rejected since boot.
         timeout_count: Command time-outs the board has seen since boot.
+        wheel_state: Each wheel's :class:`WheelState` bits, FL FR RL RR.
     """
 
     millis_ms: int
@@ -168,6 +190,12 @@ class BoardState:
     orientation_wxyz: FloatArray
     bad_frame_count: int
     timeout_count: int
+    wheel_state: tuple[int, int, int, int] = (0, 0, 0, 0)
+
+    @property
+    def dead_wheels(self) -> tuple[int, ...]:
+        """Indices (0..3 = FL FR RL RR) of the wheels whose servo does not answer."""
+        return tuple(i for i, s in enumerate(self.wheel_state) if s & WheelState.DEAD)
 
 
 def _frozen(values: Sequence[float], scale: float = 1.0) -> FloatArray:
@@ -200,6 +228,7 @@ def decode_poll_block(data: bytes) -> BoardState:
         orientation_wxyz=_frozen(v[26:30]),
         bad_frame_count=v[30],
         timeout_count=v[31],
+        wheel_state=(v[32], v[33], v[34], v[35]),
     )
 
 
@@ -212,7 +241,7 @@ def _int32(values: ArrayLike, scale: float, name: str) -> list[int]:
 
 
 def encode_poll_block(state: BoardState) -> bytes:
-    """The bytes a device holds at 64..167 for ``state`` (the inverse of :func:`decode_poll_block`).
+    """The bytes a device holds at 64..171 for ``state`` (the inverse of :func:`decode_poll_block`).
 
     Used by device emulators and tests; values are rounded to the table's units.
     """
@@ -230,6 +259,7 @@ def encode_poll_block(state: BoardState) -> bytes:
         *(float(x) for x in state.orientation_wxyz),
         state.bad_frame_count,
         state.timeout_count,
+        *state.wheel_state,
     )
 
 

@@ -39,6 +39,14 @@ STATUS_TEXT = {
     ct.BoardStatus.SERVO_HW_ERROR: ("servo hardware error", "servo hardware error cleared"),
     ct.BoardStatus.SERVO_COMM_ERROR: ("servo bus communication error", "servo bus ok"),
     ct.BoardStatus.IMU_ERROR: ("IMU error", "IMU ok"),
+    ct.BoardStatus.STARTING: (
+        "starting (servo port, IMU calibration): wheels held still",
+        "start-up done",
+    ),
+    ct.BoardStatus.SERVO_TORQUE_LOST: (
+        "a servo lost torque or its bus watchdog fired: torque off; /motor_power true re-arms",
+        "servo torque fault cleared",
+    ),
 }
 """For each status bit: the words when it is set, and when it clears."""
 
@@ -48,8 +56,30 @@ PROBLEM_BITS = (
     | ct.BoardStatus.SERVO_HW_ERROR
     | ct.BoardStatus.SERVO_COMM_ERROR
     | ct.BoardStatus.IMU_ERROR
+    | ct.BoardStatus.STARTING
+    | ct.BoardStatus.SERVO_TORQUE_LOST
 )
-"""Status bits that mean something is wrong (a time-out only warns; the others are errors)."""
+"""Status bits that mean something is wrong (time-out and start-up warn; the others are errors)."""
+
+WARN_BITS = ct.BoardStatus.CMD_TIMEOUT | ct.BoardStatus.STARTING
+"""Problem bits that are warnings, not errors."""
+
+_WHEEL_STATE_TEXT = (
+    (ct.WheelState.DEAD, "not answering"),
+    (ct.WheelState.TORQUE_LOST, "torque lost (read back off)"),
+    (ct.WheelState.WATCHDOG_FIRED, "bus watchdog fired (goals refused)"),
+    (ct.WheelState.ALERT, "alert bit set"),
+)
+_WHEEL_ERROR_BITS = ct.WheelState.DEAD | ct.WheelState.TORQUE_LOST | ct.WheelState.WATCHDOG_FIRED
+
+
+def wheel_state_text(state: int) -> str:
+    """Words for a ``wheel_state`` byte ("ok" when no bit is set)."""
+    words = [text for bit, text in _WHEEL_STATE_TEXT if state & bit]
+    if state & ct.WheelState.MISSED and not state & ct.WheelState.DEAD:
+        words.append("missed the last read")
+    return ", ".join(words) or "ok"
+
 
 _SERVO_ERROR_BITS = (
     (0x01, "input voltage error"),
@@ -85,7 +115,7 @@ def status_changes(
         on = bool(state.status & flag)
         if flag is ct.BoardStatus.TORQUE_ENABLED:
             level = Level.OK
-        elif flag is ct.BoardStatus.CMD_TIMEOUT:
+        elif flag in WARN_BITS:
             level = Level.WARN if on else Level.OK
         else:
             level = Level.ERROR if on else Level.OK
@@ -117,7 +147,7 @@ def board_items(state: ct.BoardState | None, joint_names: Sequence[str]) -> list
     if not status & ct.BoardStatus.TORQUE_ENABLED:
         problems.append("torque off")
     level = Level.WARN if problems else Level.OK
-    if status & PROBLEM_BITS & ~ct.BoardStatus.CMD_TIMEOUT:
+    if status & PROBLEM_BITS & ~WARN_BITS:
         level = Level.ERROR
     values = (
         ("board_status", f"0x{int(status):04X}"),
@@ -128,13 +158,24 @@ def board_items(state: ct.BoardState | None, joint_names: Sequence[str]) -> list
         ("board_timeouts", str(state.timeout_count)),
     )
     items = [DiagnosticItem("mecanum_hw: board", level, "; ".join(problems) or "ok", values)]
-    for name, error in zip(joint_names, state.hw_error_status, strict=True):
+    wheels = zip(joint_names, state.hw_error_status, state.wheel_state, strict=True)
+    for name, error, wheel in wheels:
+        words = [w for w in (wheel_state_text(wheel), servo_error_text(error)) if w != "ok"]
+        if wheel & _WHEEL_ERROR_BITS or error:
+            wheel_level = Level.ERROR
+        elif wheel:
+            wheel_level = Level.WARN
+        else:
+            wheel_level = Level.OK
         items.append(
             DiagnosticItem(
                 f"mecanum_hw: servo {name}",
-                Level.ERROR if error else Level.OK,
-                servo_error_text(error),
-                (("hardware_error_status", f"0x{error:02X}"),),
+                wheel_level,
+                "; ".join(words) or "ok",
+                (
+                    ("hardware_error_status", f"0x{error:02X}"),
+                    ("wheel_state", f"0x{wheel:02X}"),
+                ),
             )
         )
     return items

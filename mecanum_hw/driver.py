@@ -143,12 +143,15 @@ class StepResult:
         goals_rad_s: Shape (4,): the wheel speeds sent, or None when nothing was sent.
         command_stale: True when zeros were sent because the command was missing or stale.
         events: Changes to log.
+        held: Why zeros were sent although a fresh command was there (the board is starting, a
+            wheel is dead), or None.
     """
 
     state: ct.BoardState | None
     goals_rad_s: FloatArray | None
     command_stale: bool
     events: tuple[DriverEvent, ...] = ()
+    held: str | None = None
 
 
 class CommandVerdict(enum.Enum):
@@ -239,6 +242,9 @@ class HwDriver:
         self._last_device_error: int | None = None
         self.last_state: ct.BoardState | None = None
         self.last_problem = "not connected yet"
+        self.wheel_fault: str | None = None
+        """Why the robot is stopped (a wheel's servo does not answer) until /motor_power true."""
+        self._starting_since_s: float | None = None
         self.counters = DriverCounters()
 
     @property
@@ -286,6 +292,9 @@ class HwDriver:
                 return StepResult(None, None, True, tuple(events))
         client = self._client
         goals, stale = self.goals(now_s)
+        held = self._hold_reason()
+        if held is not None:
+            goals = np.zeros(4)
         self._heartbeat = (self._heartbeat + 1) & 0xFFFFFFFF
         try:
             state = client.cycle(goals, self._heartbeat)
@@ -306,7 +315,51 @@ class HwDriver:
         self.counters.stale_cycles += int(stale)
         self.last_state = state
         self._report_status_change(state, events)
-        return StepResult(state, goals, stale, tuple(events))
+        self._watch_start_up(now_s, state, events)
+        self._watch_wheels(state, events)
+        return StepResult(state, goals, stale, tuple(events), held)
+
+    def _hold_reason(self) -> str | None:
+        """Why no command may reach the wheels now, from the last state (None: drive)."""
+        if self.wheel_fault is not None:
+            return self.wheel_fault
+        state = self.last_state
+        if state is not None and state.status & ct.BoardStatus.STARTING:
+            return "the board is starting (servo port, IMU calibration)"
+        return None
+
+    def _watch_start_up(
+        self, now_s: float, state: ct.BoardState, events: list[DriverEvent]
+    ) -> None:
+        starting = bool(state.status & ct.BoardStatus.STARTING)
+        if starting and self._starting_since_s is None:
+            self._starting_since_s = now_s
+            events.append(
+                DriverEvent(
+                    Level.WARN,
+                    "board starting (servo port, IMU calibration; keep the robot still): "
+                    "waiting, wheels held at zero",
+                )
+            )
+        elif not starting and self._starting_since_s is not None:
+            waited = now_s - self._starting_since_s
+            self._starting_since_s = None
+            events.append(DriverEvent(Level.OK, f"board ready after {waited:.1f} s of start-up"))
+
+    def _watch_wheels(self, state: ct.BoardState, events: list[DriverEvent]) -> None:
+        dead = state.dead_wheels
+        if not dead or self.wheel_fault is not None:
+            return
+        names = ", ".join(self.config.joint_names[i] for i in dead)
+        # Three driven Mecanum wheels do not follow a path: stop until someone has looked.
+        self.wheel_fault = f"servo of {names} not answering"
+        events.append(
+            DriverEvent(
+                Level.ERROR,
+                f"{self.wheel_fault}: robot stopped (zeros sent); fix it, then call "
+                "/motor_power true",
+            )
+        )
 
     def _cycle_failed(
         self, now_s: float, why: str, goals: FloatArray, stale: bool, events: list[DriverEvent]
@@ -335,6 +388,13 @@ class HwDriver:
                 msg = (
                     f"device {c.device_id} on {c.port} is model 0x{info.model_number:04X}, "
                     f"not the mecanum OpenCR firmware (0x{ct.MODEL_NUMBER:04X})"
+                )
+                raise HwError(msg)
+            if info.firmware_version != ct.FIRMWARE_VERSION:
+                msg = (
+                    f"the OpenCR on {c.port} runs firmware version {info.firmware_version}; this "
+                    f"mecanum_hw speaks version {ct.FIRMWARE_VERSION}: flash "
+                    "firmware/opencr_mecanum (see firmware/README.md)"
                 )
                 raise HwError(msg)
             timeout_ms = int(np.clip(round(c.cmd_timeout_s * 1e3), 20, 10000))
@@ -408,7 +468,14 @@ class HwDriver:
         """
         if self._client is None:
             raise LinkError(f"OpenCR not connected ({self.last_problem})")
+        state = self.last_state
+        if enabled and state is not None and state.dead_wheels:
+            names = ", ".join(self.config.joint_names[i] for i in state.dead_wheels)
+            raise HwError(f"servo of {names} still not answering: torque not switched on")
         self._client.set_torque(enabled)
+        if enabled and self.wheel_fault is not None:
+            self.wheel_fault = None
+            return "torque on; wheel fault cleared, commands pass again"
         return "torque on" if enabled else "torque off"
 
     def close(self, *, stop_wheels: bool = True) -> None:
@@ -436,4 +503,10 @@ class HwDriver:
         }
         problem = None if self.connected else self.last_problem
         items = [link_item(self.config.port, problem, counts)]
+        held = self._hold_reason()
+        if held is None:
+            items.append(DiagnosticItem("mecanum_hw: drive", Level.OK, "commands pass"))
+        else:
+            level = Level.ERROR if self.wheel_fault is not None else Level.WARN
+            items.append(DiagnosticItem("mecanum_hw: drive", level, f"wheels held at zero: {held}"))
         return items + board_items(self.last_state, self.config.joint_names)

@@ -163,7 +163,7 @@ class OpenCR:
         Args:
             packet: The instruction packet (see :mod:`mecanum_hw.protocol`).
             data_size: Expected number of data bytes in the answer (None: any).
-            what: Words for error messages, e.g. ``"READ 64..167"``.
+            what: Words for error messages, e.g. ``"READ 64..171"``.
 
         Returns:
             The status (error code 0).

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Build the OpenCR sketch the way the Arduino IDE (arduino-cli) builds it, with any arm-none-eabi-gcc.
+"""Build the OpenCR sketch as the Arduino IDE (arduino-cli) builds it, with any arm-none-eabi-gcc.
 
 What the IDE does, and so this script:
 
@@ -290,9 +290,7 @@ class Library:
 
 def _sources_under(folder: Path, *, recursive: bool) -> list[Path]:
     pattern = "**/*" if recursive else "*"
-    return sorted(
-        p for p in folder.glob(pattern) if p.suffix in SOURCE_SUFFIXES and p.is_file()
-    )
+    return sorted(p for p in folder.glob(pattern) if p.suffix in SOURCE_SUFFIXES and p.is_file())
 
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^>"]+)[>"]', re.M)
@@ -307,7 +305,9 @@ def includes_of(paths: Iterable[Path]) -> set[str]:
     return names
 
 
-def resolve_libraries(sketch_sources: Sequence[Path], candidates: Sequence[Library]) -> list[Library]:
+def resolve_libraries(
+    sketch_sources: Sequence[Path], candidates: Sequence[Library]
+) -> list[Library]:
     """The candidate libraries the sketch uses, directly or through another library."""
     used: list[Library] = []
     pending = set(includes_of(sketch_sources))
@@ -381,7 +381,7 @@ def _run(cmd: list[str], *, what: str) -> subprocess.CompletedProcess[str]:
     return proc
 
 
-def build(
+def build(  # noqa: PLR0912, PLR0915 (the IDE's build steps, in order, read top to bottom)
     *,
     sketch_dir: Path = SKETCH_DEFAULT,
     board_package: Path = BOARD_PACKAGE_DEFAULT,
@@ -449,9 +449,7 @@ def build(
     ino_files = sorted(sketch_dir.glob("*.ino"), key=lambda p: (p.stem != sketch_name, p.name))
     if not ino_files or ino_files[0].stem != sketch_name:
         raise BuildError(f"{sketch_dir} has no {sketch_name}.ino")
-    shutil.copytree(
-        sketch_dir, sketch_out, ignore=shutil.ignore_patterns("*.ino", "build", ".*")
-    )
+    shutil.copytree(sketch_dir, sketch_out, ignore=shutil.ignore_patterns("*.ino", "build", ".*"))
     main_cpp = sketch_out / (sketch_name + ".ino.cpp")
     main_cpp.write_text(preprocess_sketch(ino_files), encoding="utf-8")
     sketch_sources = [main_cpp, *_sources_under(sketch_out, recursive=True)]
@@ -577,9 +575,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--build-dir", type=Path, default=REPO / "firmware" / "build" / "arduino", help="output"
     )
     parser.add_argument("--toolchain-bin", type=Path, help="folder of arm-none-eabi-gcc")
-    parser.add_argument(
-        "--warnings", default="default", choices=["none", "default", "more", "all"]
-    )
+    parser.add_argument("--warnings", default="default", choices=["none", "default", "more", "all"])
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args(argv)
     try:

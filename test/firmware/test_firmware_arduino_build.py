@@ -61,7 +61,7 @@ def test_preprocessing_adds_arduino_h_and_prototypes_as_arduino_cli_does(tmp_pat
 
 
 def test_missing_board_package_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(ab.BuildError, match="board package folder .* does not exist"):
+    with pytest.raises(ab.BuildError, match=r"board package folder .* does not exist"):
         ab.build(board_package=tmp_path / "nowhere", build_dir=tmp_path / "b")
 
 
@@ -84,10 +84,24 @@ def test_sketch_builds_and_links_for_the_opencr_as_the_ide_does() -> None:
         "recipe.cpp.o.pattern",
         **{"compiler.warning_flags": "", "includes": "", "source_file": "x", "object_file": "y"},
         **dict.fromkeys(
-            ["build.mcu", "build.f_cpu", "runtime.ide.version", "build.board", "build.arch",
-             "build.extra_flags", "build.common_flags", "build.variant", "build.variant.path",
-             "build.inc1", "build.inc2", "build.inc3", "build.inc4", "build.inc5", "build.inc6",
-             "build.inc7"],
+            [
+                "build.mcu",
+                "build.f_cpu",
+                "runtime.ide.version",
+                "build.board",
+                "build.arch",
+                "build.extra_flags",
+                "build.common_flags",
+                "build.variant",
+                "build.variant.path",
+                "build.inc1",
+                "build.inc2",
+                "build.inc3",
+                "build.inc4",
+                "build.inc5",
+                "build.inc6",
+                "build.inc7",
+            ],
             "v",
         ),
     )

@@ -103,7 +103,7 @@ class FakeOpenCR:
                 address, size = struct.unpack("<HH", params)
                 if size == 0:
                     return status(StatusError.DATA_LENGTH_ERROR)
-                if address + size > 168:
+                if address + size > ct.FIELDS[-1].end:
                     return status(StatusError.ACCESS_ERROR)
                 return status(0, bytes(self.table[address : address + size]))
             if instruction == Instruction.WRITE and len(params) >= 3:
@@ -113,7 +113,7 @@ class FakeOpenCR:
 
     def _write(self, address: int, data: bytes) -> int:
         end = address + len(data)
-        if end > 168:
+        if end > ct.FIELDS[-1].end:
             return StatusError.ACCESS_ERROR
         for f in ct.FIELDS:
             overlaps = f.address < end and address < f.end

@@ -31,14 +31,14 @@ def client(board: FakeOpenCR) -> Iterator[OpenCR]:
 
 def test_ping_and_a_full_cycle(board: FakeOpenCR, client: OpenCR) -> None:
     info = client.ping()
-    assert (info.model_number, info.firmware_version) == (ct.MODEL_NUMBER, 1)
+    assert (info.model_number, info.firmware_version) == (ct.MODEL_NUMBER, 2)
     client.set_cmd_timeout_ms(1000)
     assert board.field("cmd_timeout_ms") == 1000
     state = client.cycle([1.0, -1.0, 2.0, -2.0], heartbeat=41)
     assert state.heartbeat_echo == 41
     np.testing.assert_allclose(state.wheel_velocity_rad_s, [1.0, -1.0, 2.0, -2.0])
     assert state.status & ct.BoardStatus.TORQUE_ENABLED
-    # One WRITE of 16..35 then one READ of 64..167, nothing else.
+    # One WRITE of 16..35 then one READ of 64..171, nothing else.
     assert board.writes[-1] == (16, ct.encode_goals([1.0, -1.0, 2.0, -2.0], 41))
     sent = client.stats.bytes_sent
     client.cycle(np.zeros(4), heartbeat=42)
@@ -67,7 +67,7 @@ def test_silent_board_gives_a_link_error_in_bounded_time(board: FakeOpenCR, clie
     board.silent = True
     start = time.monotonic()
     with pytest.raises(
-        LinkError, match=r"READ 64\.\.167 to device 200: no valid answer within 50 ms"
+        LinkError, match=r"READ 64\.\.171 to device 200: no valid answer within 50 ms"
     ):
         client.read_state()
     elapsed = time.monotonic() - start

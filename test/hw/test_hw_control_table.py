@@ -23,8 +23,8 @@ def test_fields_do_not_overlap_and_blocks_are_contiguous() -> None:
     for a, b in itertools.pairwise(ordered):
         assert a.end <= b.address, (a.name, b.name)
     assert (ct.GOAL_BLOCK_ADDRESS, ct.GOAL_BLOCK_SIZE) == (16, 20)
-    assert (ct.POLL_BLOCK_ADDRESS, ct.POLL_BLOCK_SIZE) == (64, 104)
-    poll = [f for f in ordered if ct.POLL_BLOCK_ADDRESS <= f.address < 168]
+    assert (ct.POLL_BLOCK_ADDRESS, ct.POLL_BLOCK_SIZE) == (64, 108)
+    poll = [f for f in ordered if ct.POLL_BLOCK_ADDRESS <= f.address < 172]
     assert sum(f.size for f in poll) == ct.POLL_BLOCK_SIZE
 
 
@@ -120,7 +120,7 @@ def test_the_firmware_header_has_the_same_table() -> None:
     assert constants["DeviceId"] == ct.DEVICE_ID
     assert constants["ModelNumber"] == ct.MODEL_NUMBER
     assert constants["FirmwareVersion"] == ct.FIRMWARE_VERSION
-    assert (constants["GoalBlockSize"], constants["PollBlockSize"]) == (20, 104)
+    assert (constants["GoalBlockSize"], constants["PollBlockSize"]) == (20, 108)
     timeout = ct.FIELD["cmd_timeout_ms"]
     assert (constants["CmdTimeoutMin"], constants["CmdTimeoutMax"]) == (
         timeout.min_value,
@@ -145,6 +145,13 @@ def test_the_firmware_header_has_the_same_table() -> None:
         "StatusServoHwError": ct.BoardStatus.SERVO_HW_ERROR,
         "StatusServoCommError": ct.BoardStatus.SERVO_COMM_ERROR,
         "StatusImuError": ct.BoardStatus.IMU_ERROR,
+        "StatusStarting": ct.BoardStatus.STARTING,
+        "StatusServoTorqueLost": ct.BoardStatus.SERVO_TORQUE_LOST,
+        "WheelDead": ct.WheelState.DEAD,
+        "WheelMissed": ct.WheelState.MISSED,
+        "WheelTorqueLost": ct.WheelState.TORQUE_LOST,
+        "WheelWatchdogFired": ct.WheelState.WATCHDOG_FIRED,
+        "WheelAlert": ct.WheelState.ALERT,
     }
     for name, bit in status_bits.items():
         assert f"k{name} = 1u << {int(bit).bit_length() - 1};" in text, name
@@ -162,5 +169,8 @@ def test_the_firmware_readme_documents_the_same_table() -> None:
     documented = {(int(a), int(s), n, acc) for a, s, n, acc in _README_ROW.findall(text)}
     ours = {(f.address, f.size, f.name, f.access.value) for f in ct.FIELDS}
     assert documented == ours
-    bits = {int(bit): name for bit, name in _README_BIT.findall(text)}
+    board_text, _, wheel_text = text.partition("`wheel_state` bits")
+    bits = {int(bit): name for bit, name in _README_BIT.findall(board_text)}
     assert bits == {int(f).bit_length() - 1: str(f.name).lower() for f in ct.BoardStatus}
+    bits = {int(bit): name for bit, name in _README_BIT.findall(wheel_text)}
+    assert bits == {int(f).bit_length() - 1: str(f.name).lower() for f in ct.WheelState}

@@ -21,10 +21,10 @@ def test_link_bench_reports_measured_figures() -> None:
     figures = json.loads(result.stdout.strip().splitlines()[-1])
     assert figures["cycles"] > 10 and figures["failed_cycles"] == 0
     assert figures["cycles_per_s"] > 0.0
-    # WRITE of the 20-byte goal block + READ of the 104-byte poll block, and their answers;
+    # WRITE of the 20-byte goal block + READ of the 108-byte poll block, and their answers;
     # stuffing may add a byte now and then.
     assert 46.0 <= figures["bytes_out_per_cycle"] < 47.0
-    assert 126.0 <= figures["bytes_in_per_cycle"] < 127.0
+    assert 130.0 <= figures["bytes_in_per_cycle"] < 131.0
     per_cycle = figures["bytes_out_per_cycle"] + figures["bytes_in_per_cycle"]
     assert abs(figures["max_cycles_per_s_at_estimate_baud"] - 11520.0 / per_cycle) < 0.1
 
