@@ -203,3 +203,70 @@ def test_board_status_changes_become_events(board: FakeOpenCR) -> None:
     time.sleep(0.02)
     assert [e.message for e in driver.step(t + 0.03).events] == ["board: battery ok (10.30 V)"]
     driver.close()
+
+
+def _cycle_until(driver: HwDriver, now: float, what, limit: int = 40):  # type: ignore[no-untyped-def]
+    for k in range(limit):
+        result = driver.step(now + 0.01 * k)
+        if what(result):
+            return result, now + 0.01 * k
+        time.sleep(0.005)
+    raise AssertionError("condition not reached")
+
+
+def test_a_dead_wheel_stops_the_robot_until_motor_power_on(board: FakeOpenCR) -> None:
+    driver = _driver(board.path)
+    now = time.monotonic()
+    driver.step(now)
+    driver.on_command([1.0, 1.0, 1.0, 1.0], stamp_s=now, now_s=now)
+    assert driver.step(now + 0.01).held is None
+    assert board.field("goal_velocity") == (1000, 1000, 1000, 1000)
+    board.table[169] = int(ct.WheelState.DEAD | ct.WheelState.MISSED)  # FR's servo is silent
+    result, now = _cycle_until(driver, now, lambda r: r.state and r.state.dead_wheels)
+    assert any("wheel_fr_joint not answering: robot stopped" in e.message for e in result.events)
+    driver.on_command([1.0, 1.0, 1.0, 1.0], stamp_s=now, now_s=now)
+    result = driver.step(now + 0.01)
+    assert result.held is not None and np.all(result.goals_rad_s == 0.0)
+    assert board.field("goal_velocity") == (0, 0, 0, 0)
+    items = {i.name: i for i in driver.diagnostics()}
+    assert items["mecanum_hw: servo wheel_fr_joint"].level is Level.ERROR
+    assert "not answering" in items["mecanum_hw: servo wheel_fr_joint"].message
+    assert items["mecanum_hw: drive"].level is Level.ERROR
+    # Still dead: /motor_power true is refused with the reason.
+    with pytest.raises(HwError, match="wheel_fr_joint still not answering"):
+        driver.set_torque(True)
+    board.table[169] = 0  # the connector is back
+    _cycle_until(driver, now, lambda r: r.state and not r.state.dead_wheels)
+    assert driver.step(now + 0.5).held is not None  # latched until someone says so
+    assert "wheel fault cleared" in driver.set_torque(True)
+    driver.on_command([1.0, 1.0, 1.0, 1.0], stamp_s=now + 0.6, now_s=now + 0.6)
+    assert driver.step(now + 0.6).held is None
+    assert board.field("goal_velocity") == (1000, 1000, 1000, 1000)
+    driver.close()
+
+
+def test_the_driver_waits_while_the_board_starts(board: FakeOpenCR) -> None:
+    board.extra_status = int(ct.BoardStatus.STARTING)
+    driver = _driver(board.path)
+    now = time.monotonic()
+    first = driver.step(now)
+    assert any("board starting" in e.message for e in first.events)
+    driver.on_command([2.0, 2.0, 2.0, 2.0], stamp_s=now, now_s=now)
+    result = driver.step(now + 0.01)
+    assert result.held is not None and "starting" in result.held
+    assert board.field("goal_velocity") == (0, 0, 0, 0)
+    assert {i.name: i for i in driver.diagnostics()}["mecanum_hw: drive"].level is Level.WARN
+    board.extra_status = 0
+    result = driver.step(now + 0.02)
+    assert any("board ready after" in e.message for e in result.events)
+    assert driver.step(now + 0.03).held is None
+    assert board.field("goal_velocity") == (2000, 2000, 2000, 2000)
+    driver.close()
+
+
+def test_an_old_firmware_is_refused_with_what_to_do(board: FakeOpenCR) -> None:
+    board.table[2] = 1
+    driver = _driver(board.path)
+    result = driver.step(time.monotonic())
+    assert not driver.connected
+    assert any("firmware version 1" in e.message and "flash" in e.message for e in result.events)
