@@ -64,6 +64,14 @@ constexpr char kUsage[] =
     "  --ly M                     half track, m (default 0.12)\n"
     "  --replug-delay S           after SIGUSR2, seconds until the new pty appears (default 1)\n"
     "  --seed N                   random seed for faults and noise (default 1)\n"
+    "  --start-up-ms N            the board reports 'starting' (servo port, IMU calibration)\n"
+    "                             for N ms after start, holding the wheels (default 0)\n"
+    "  --servo-dead-after W:S     wheel W's servo (0..3 = FL FR RL RR) stops answering S s\n"
+    "                             after start (unplugged); repeatable\n"
+    "  --servo-blip-after W:S     wheel W's servo loses its supply for a moment S s after start:\n"
+    "                             it comes back with torque off; repeatable\n"
+    "  --stall-after S:MS         the board's loop stalls for MS ms at S s after start (MS > 200:\n"
+    "                             every servo's Bus Watchdog fires)\n"
     "  --help                     this text\n"
     "\n"
     "signals: SIGUSR1 toggles answering (silence); SIGUSR2 unplugs the port (the pty closes, the\n"
@@ -85,6 +93,17 @@ struct Options {
   double ly_m = 0.12;
   double replug_delay_s = 1.0;
   unsigned long seed = 1;
+  double start_up_ms = 0.0;
+  struct ServoEvent {
+    int wheel;
+    double at_s;
+    bool dead;  // else a supply blip
+    bool done;
+  };
+  ServoEvent servo_events[8] = {};
+  int servo_event_count = 0;
+  double stall_at_s = -1.0;
+  double stall_ms = 0.0;
 };
 
 [[noreturn]] void usage_error(const std::string& message) {
@@ -129,6 +148,22 @@ Options parse(int argc, char** argv) {
     else if (a == "--lx") o.lx_m = number("--lx", v, 0.0, 10.0);
     else if (a == "--ly") o.ly_m = number("--ly", v, 0.0, 10.0);
     else if (a == "--replug-delay") o.replug_delay_s = number("--replug-delay", v, 0.0, 3600.0);
+    else if (a == "--start-up-ms") o.start_up_ms = number("--start-up-ms", v, 0.0, 60000.0);
+    else if (a == "--servo-dead-after" || a == "--servo-blip-after") {
+      const char* colon = std::strchr(v, ':');
+      if (colon == nullptr || o.servo_event_count >= 8) usage_error(a + " " + v + ": expected W:S");
+      const std::string wheel(v, colon);
+      Options::ServoEvent& e = o.servo_events[o.servo_event_count++];
+      e.wheel = static_cast<int>(number(a.c_str(), wheel.c_str(), 0.0, 3.0));
+      e.at_s = number(a.c_str(), colon + 1, 0.0, 1e6);
+      e.dead = a == "--servo-dead-after";
+    } else if (a == "--stall-after") {
+      const char* colon = std::strchr(v, ':');
+      if (colon == nullptr) usage_error(a + " " + v + ": expected S:MS");
+      const std::string at(v, colon);
+      o.stall_at_s = number(a.c_str(), at.c_str(), 0.0, 1e6);
+      o.stall_ms = number(a.c_str(), colon + 1, 0.0, 60000.0);
+    }
     else if (a == "--seed") o.seed = static_cast<unsigned long>(number("--seed", v, 0.0, 4294967295.0));
     else usage_error("unknown option: " + a);
   }
@@ -328,6 +363,7 @@ int main(int argc, char** argv) {
   const uint32_t start = now_ms();
   bus.advance_to(start);
   board.begin(start);
+  Options faults_left = opt;
   bool toggled = false;
   bool unplugged = false;
   uint32_t replug_at = 0;
@@ -368,7 +404,30 @@ int main(int argc, char** argv) {
         if (!sink.silent) board.receive(buf, kept, now);
       }
     }
+    const double since_s = (now - start) * 1e-3;
+    for (int k = 0; k < faults_left.servo_event_count; ++k) {
+      Options::ServoEvent& e = faults_left.servo_events[k];
+      if (e.done || since_s < e.at_s) continue;
+      e.done = true;
+      bus.advance_to(now);
+      if (e.dead) {
+        bus.set_responding(e.wheel, false);
+      } else {
+        bus.power_cycle(e.wheel);
+      }
+      std::fprintf(stderr, "virtual_opencr: servo of wheel %d %s\n", e.wheel,
+                   e.dead ? "stopped answering" : "lost its supply for a moment");
+    }
+    if (faults_left.stall_at_s >= 0 && since_s >= faults_left.stall_at_s) {
+      faults_left.stall_at_s = -1;
+      // The loop hangs (a blocking USB write): the servos hear nothing meanwhile.
+      std::fprintf(stderr, "virtual_opencr: loop stalled for %.0f ms\n", faults_left.stall_ms);
+      const uint32_t until = now + static_cast<uint32_t>(faults_left.stall_ms);
+      while (static_cast<int32_t>(now_ms() - until) < 0) ::poll(nullptr, 0, 1);
+      continue;
+    }
     bus.advance_to(now);
+    sensors.imu_calibrating = (now - start) < opt.start_up_ms;
     sensors.battery_mv = static_cast<uint16_t>(
         std::fmax(0.0, opt.battery_mv - opt.battery_drain_mv_s * (now - start) * 1e-3));
     imu.update(now, bus, &sensors);
