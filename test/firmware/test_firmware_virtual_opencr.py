@@ -23,7 +23,7 @@ sdk = pytest.importorskip("dynamixel_sdk", reason="pip install dynamixel-sdk")
 
 DEVICE_ID = 200
 MODEL_NUMBER = 0x4D43
-POLL_ADDR, POLL_SIZE = 64, 104
+POLL_ADDR, POLL_SIZE = 64, 108
 GOAL_ADDR = 16
 STATUS_TORQUE, STATUS_TIMEOUT, STATUS_LOW_BATTERY = 1, 2, 4
 
@@ -169,7 +169,7 @@ def test_sdk_pings_and_reads_the_device(board: Board) -> None:
     if result != sdk.COMM_SUCCESS:  # one retry for a machine busy with other tests
         found, result = board.packets.broadcastPing(board.port)
     assert result == sdk.COMM_SUCCESS
-    assert found == {DEVICE_ID: [MODEL_NUMBER, 1]}
+    assert found == {DEVICE_ID: [MODEL_NUMBER, 2]}  # firmware version 2
     reply = board.answered(lambda: board.packets.read1ByteTxRx(board.port, DEVICE_ID, 3))
     assert reply == (DEVICE_ID, sdk.COMM_SUCCESS, 0)
     first = board.poll()

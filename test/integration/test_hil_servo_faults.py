@@ -102,8 +102,9 @@ def test_a_servo_supply_blip_is_reported_and_motor_power_on_recovers() -> None:
             rig = Rig(h, board.path)
             assert rig.wheels_follow(timeout_s=5.0)
             assert h.spin_until(
-                lambda: "torque lost"
-                in (_diag(rig, "mecanum_hw: servo wheel_rl_joint") or (0, ""))[1],
+                lambda: (
+                    "torque lost" in (_diag(rig, "mecanum_hw: servo wheel_rl_joint") or (0, ""))[1]
+                ),
                 timeout_s=6.0,
             )
             assert _motor_power(h, rig, True).success
