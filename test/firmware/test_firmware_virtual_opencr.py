@@ -74,7 +74,7 @@ class Board:
 
     def poll(self) -> dict[str, object]:
         block = self.read(POLL_ADDR, POLL_SIZE, tries=3)
-        fields = struct.unpack("<IIHH4B4i4i4h3f3f4fII", block)
+        fields = struct.unpack("<IIHH4B4i4i4h3f3f4fII4B", block)
         return {
             "millis": fields[0],
             "heartbeat_echo": fields[1],
@@ -89,6 +89,7 @@ class Board:
             "orientation": fields[26:30],
             "bad_frames": fields[30],
             "timeouts": fields[31],
+            "wheel_state": fields[32:36],
         }
 
     def answered(
