@@ -416,8 +416,7 @@ def build(  # noqa: PLR0912, PLR0915 (the IDE's build steps, in order, read top 
 
     props = read_properties(platform_txt)
     board_props = board_properties(read_properties(boards_txt), board)
-    props.update({f"build.{k[len('build.') :]}": v for k, v in board_props.items()})
-    props.update({k: v for k, v in board_props.items() if not k.startswith("build.")})
+    props.update(board_props)  # the board's entries (build.*, upload.*) as the IDE merges them
     core = board_props.get("build.core", "arduino")
     variant = board_props["build.variant"]
     core_path = board_package / "cores" / core
