@@ -35,7 +35,7 @@ from mecanum_kinematics.drive import DriveConfig
 from mecanum_kinematics.odometry import arc_displacement
 from mecanum_sim import MecanumSim
 from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
-from mecanum_trajectory.controller import TrackerConfig
+from mecanum_trajectory.controller import ControllerConfig
 from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import make_trajectory
 
@@ -182,9 +182,9 @@ def pure_main(argv: list[str] | None = None) -> int:
 
     sim = MecanumSim.from_config()
     geometry = sim.geometry
-    defaults = TrackerConfig(geometry=geometry)
+    defaults = ControllerConfig(geometry=geometry)
     kp = defaults.kp_1_s if args.kp is None else args.kp
-    config = TrackerConfig(
+    config = ControllerConfig(
         geometry=geometry,
         kp_1_s=kp,
         k_yaw_1_s=kp,

@@ -22,7 +22,7 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TRACKER_PARAMS, TrackerParams
 from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
@@ -106,7 +106,7 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
 
 def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
     """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
-    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+    return TrackerParams.from_values(tracker).reference()
 
 
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:

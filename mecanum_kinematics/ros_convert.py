@@ -7,7 +7,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Pose, PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
 from numpy.typing import NDArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -28,6 +29,12 @@ def seconds_to_stamp(seconds: float) -> Time:
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Heading (rotation about z) of a quaternion, rad."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def planar_pose(pose: Pose) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a ``geometry_msgs/Pose`` (m, m, rad)."""
+    q = pose.orientation
+    return pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 def planar_covariance_6x6(cov3: NDArray[np.float64], *, fixed_var: float = 1e-9) -> list[float]:
@@ -89,3 +96,33 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
         if spec.durability is Durability.TRANSIENT_LOCAL
         else DurabilityPolicy.VOLATILE,
     )
+
+
+def twist_message(
+    twist_body: Sequence[float] | NDArray[np.float64],
+    *,
+    stamp: Time,
+    frame_id: str = "base_link",
+    stamped: bool = False,
+) -> Twist | TwistStamped:
+    """A planar body twist ``(vx, vy, wz)`` as ``Twist``, or ``TwistStamped`` when ``stamped``."""
+    twist = Twist()
+    twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in twist_body)
+    if not stamped:
+        return twist
+    out = TwistStamped(twist=twist)
+    out.header.stamp, out.header.frame_id = stamp, frame_id
+    return out
+
+
+def path_message(poses_xyyaw: NDArray[np.float64], *, stamp: Time, frame_id: str) -> Path:
+    """A ``nav_msgs/Path`` through planar poses ``(x, y, yaw)``, shape (N, 3)."""
+    path = Path()
+    path.header.frame_id, path.header.stamp = frame_id, stamp
+    for x, y, yaw in poses_xyyaw:
+        pose = PoseStamped(header=path.header)
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        pose.pose.orientation.z = math.sin(float(yaw) / 2.0)
+        pose.pose.orientation.w = math.cos(float(yaw) / 2.0)
+        path.poses.append(pose)
+    return path

@@ -4,7 +4,7 @@ Pure numpy; only :mod:`mecanum_trajectory.tracker_node` imports rclpy.
 
 * :mod:`~mecanum_trajectory.trajectories`: ``Lemniscate``, ``Circle``, ``Square``, ``Waypoints``,
   ``Laps``, ``SoftStart``, ``make_trajectory``, feasibility against ``TrajectoryLimits``;
-* :mod:`~mecanum_trajectory.controller`: ``TrackerConfig``, ``TrackingController``;
+* :mod:`~mecanum_trajectory.controller`: ``ControllerConfig``, ``TrackingController``;
 * :mod:`~mecanum_trajectory.metrics`: ``tracking_errors`` -> ``TrackingErrors``;
 * :mod:`~mecanum_trajectory.closed_loop`: controller + drive limits + plant without ROS;
 * :mod:`~mecanum_trajectory.tracker`: the node's state machine and parameter table.
@@ -12,7 +12,7 @@ Pure numpy; only :mod:`mecanum_trajectory.tracker_node` imports rclpy.
 
 from __future__ import annotations
 
-from mecanum_trajectory.controller import ControlOutput, TrackerConfig, TrackingController
+from mecanum_trajectory.controller import ControllerConfig, ControlOutput, TrackingController
 from mecanum_trajectory.errors import (
     ControllerError,
     InfeasibleTrajectoryError,
@@ -39,6 +39,7 @@ from mecanum_trajectory.trajectories import (
 __all__ = [
     "Circle",
     "ControlOutput",
+    "ControllerConfig",
     "ControllerError",
     "HeadingMode",
     "InfeasibleTrajectoryError",
@@ -46,7 +47,6 @@ __all__ = [
     "Lemniscate",
     "SoftStart",
     "Square",
-    "TrackerConfig",
     "TrackingController",
     "TrackingErrors",
     "Trajectory",

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from mecanum_kinematics.drive import DriveConfig, DriveCore
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D, WheelOdometry, arc_displacement
-from mecanum_trajectory.controller import TrackerConfig, TrackingController
+from mecanum_trajectory.controller import ControllerConfig, TrackingController
 from mecanum_trajectory.metrics import TrackingErrors, tracking_errors
 from mecanum_trajectory.trajectories import Trajectory
 
@@ -144,7 +144,7 @@ class ClosedLoopRun:
 def run_closed_loop(
     plant: Plant,
     trajectory: Trajectory,
-    config: TrackerConfig,
+    config: ControllerConfig,
     *,
     feedback: Feedback = Feedback.TRUE_POSE,
     latency_steps: int = 1,

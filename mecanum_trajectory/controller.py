@@ -45,7 +45,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class TrackerConfig:
+class ControllerConfig:
     """Gains, limits, latency and rate of the tracking controller.
 
     The default gains were tuned in the lockstep MuJoCo simulation (``bench/tracking.py``).
@@ -93,11 +93,11 @@ class TrackerConfig:
             ok = ok and math.isfinite(value) and (value > 0.0 or name in nonnegative)
             if not ok or value < 0.0:
                 bound = ">= 0" if name in nonnegative else "> 0"
-                msg = f"TrackerConfig.{name} must be a finite number {bound}, got {value!r}"
+                msg = f"ControllerConfig.{name} must be a finite number {bound}, got {value!r}"
                 raise ControllerError(msg)
         if self.kp_1_s / self.control_rate_hz > 1.0:
             msg = (
-                f"TrackerConfig.kp_1_s = {self.kp_1_s} is above the control rate "
+                f"ControllerConfig.kp_1_s = {self.kp_1_s} is above the control rate "
                 f"{self.control_rate_hz} Hz: the discrete loop would overshoot every step"
             )
             raise ControllerError(msg)
@@ -135,9 +135,9 @@ class TrackingController:
         config: Gains and limits.
     """
 
-    def __init__(self, trajectory: Trajectory, config: TrackerConfig | None = None) -> None:
+    def __init__(self, trajectory: Trajectory, config: ControllerConfig | None = None) -> None:
         self.trajectory = trajectory
-        self.config = config if config is not None else TrackerConfig()
+        self.config = config if config is not None else ControllerConfig()
         self._history: deque[tuple[float, FloatArray]] = deque(maxlen=256)
         self._last = np.zeros(3)
         self._integral = np.zeros(3)

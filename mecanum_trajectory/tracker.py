@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import enum
 import json
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +19,8 @@ from numpy.typing import NDArray
 from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
-from mecanum_kinematics.params import ParamSpec, ParamValue
-from mecanum_trajectory.controller import TrackerConfig, TrackingController
+from mecanum_kinematics.params import NodeParams, ParamSpec, param
+from mecanum_trajectory.controller import ControllerConfig, TrackingController
 from mecanum_trajectory.trajectories import (
     TRAJECTORY_NAMES,
     Trajectory,
@@ -35,86 +33,179 @@ from mecanum_trajectory.trajectories import (
 
 FloatArray = NDArray[np.float64]
 
-TRACKER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec(
-        "trajectory",
+_ROBOT = DEFAULT_ROBOT
+_LIMITS = _ROBOT.limits
+
+
+@dataclass(frozen=True)
+class TrackerParams(NodeParams):
+    """The ``trajectory_tracker`` node's parameters, declared once (see :mod:`..params`).
+
+    The fields give the ROS parameters (names, defaults, ranges, descriptions), their validation
+    and the typed config; :meth:`controller_config` and :meth:`reference` derive the controller's
+    gains and limits and the trajectory from them.
+    """
+
+    trajectory: str = param(
         "lemniscate",
         f"{'|'.join(TRAJECTORY_NAMES)} or a waypoint file (.csv/.yaml: x, y[, yaw][, t])",
-    ),
-    ParamSpec("heading", "fixed", "heading mode", choices=("fixed", "tangent")),
-    ParamSpec("heading_yaw", 0.0, "fixed yaw, or offset to the travel direction, rad", -7.0, 7.0),
-    ParamSpec("laps", 1, "number of laps", 1, 10000),
-    ParamSpec("peak_speed", 0.2, "peak reference speed (square: cruise), m/s", 1e-3, 10.0),
-    ParamSpec("lemniscate_a", 1.0, "lemniscate half width a, m", 1e-3, 100.0),
-    ParamSpec("lemniscate_b", 0.5, "lemniscate half height b, m", 1e-3, 100.0),
-    ParamSpec("circle_radius", 0.5, "circle radius, m", 1e-3, 100.0),
-    ParamSpec("circle_clockwise", True, "circle direction (the thesis's equations: clockwise)"),
-    ParamSpec("square_side", 1.0, "square side, m", 1e-3, 100.0),
-    ParamSpec("square_accel", 0.25, "peak acceleration along a side, m/s^2", 1e-3, 100.0),
-    ParamSpec("turn_rate", 1.0, "top yaw rate of the square's corner turns, rad/s", 1e-3, 100.0),
-    ParamSpec("ramp_time", 2.0, "soft start/stop of lemniscate, circle, s", 0.0, 600.0),
-    ParamSpec("fit_to_limits", True, "slow an infeasible trajectory down (false: refuse it)"),
-    ParamSpec(
-        "reference_wheel_margin",
+    )
+    heading: str = param("fixed", "heading mode", choices=("fixed", "tangent"))
+    heading_yaw_rad: float = param(
+        0.0, "fixed yaw, or offset to the travel direction, rad", -7.0, 7.0, name="heading_yaw"
+    )
+    laps: int = param(1, "number of laps", 1, 10000)
+    peak_speed_m_s: float = param(
+        0.2, "peak reference speed (square: cruise), m/s", 1e-3, 10.0, name="peak_speed"
+    )
+    lemniscate_a_m: float = param(
+        1.0, "lemniscate half width a, m", 1e-3, 100.0, name="lemniscate_a"
+    )
+    lemniscate_b_m: float = param(
+        0.5, "lemniscate half height b, m", 1e-3, 100.0, name="lemniscate_b"
+    )
+    circle_radius_m: float = param(0.5, "circle radius, m", 1e-3, 100.0, name="circle_radius")
+    circle_clockwise: bool = param(True, "circle direction (the thesis's equations: clockwise)")
+    square_side_m: float = param(1.0, "square side, m", 1e-3, 100.0, name="square_side")
+    square_accel_m_s2: float = param(
+        0.25, "peak acceleration along a side, m/s^2", 1e-3, 100.0, name="square_accel"
+    )
+    turn_rate_rad_s: float = param(
+        1.0, "top yaw rate of the square's corner turns, rad/s", 1e-3, 100.0, name="turn_rate"
+    )
+    ramp_time_s: float = param(
+        2.0, "soft start/stop of lemniscate, circle, s", 0.0, 600.0, name="ramp_time"
+    )
+    fit_to_limits: bool = param(True, "slow an infeasible trajectory down (false: refuse it)")
+    reference_wheel_margin: float = param(
         0.85,
         "share of max_wheel_speed the reference may use (the rest is for feedback)",
         0.05,
         1.0,
-    ),
-    ParamSpec("relative_to_start_pose", False, "move the trajectory to start at the robot's pose"),
-    ParamSpec("kp", 20.0, "position gain Kp, 1/s", 0.0, 1000.0),
-    ParamSpec("ki", 0.0, "position integral gain Ki, 1/s^2", 0.0, 1000.0),
-    ParamSpec("k_yaw", 20.0, "heading gain K_yaw, 1/s", 0.0, 1000.0),
-    ParamSpec("ki_yaw", 0.0, "heading integral gain, 1/s^2", 0.0, 1000.0),
-    ParamSpec(
-        "max_linear_speed",
-        DEFAULT_ROBOT.limits.max_linear_speed_m_s,
+    )
+    relative_to_start_pose: bool = param(False, "move the trajectory to start at the robot's pose")
+    kp_1_s: float = param(20.0, "position gain Kp, 1/s", 0.0, 1000.0, name="kp")
+    ki_1_s2: float = param(0.0, "position integral gain Ki, 1/s^2", 0.0, 1000.0, name="ki")
+    k_yaw_1_s: float = param(20.0, "heading gain K_yaw, 1/s", 0.0, 1000.0, name="k_yaw")
+    ki_yaw_1_s2: float = param(0.0, "heading integral gain, 1/s^2", 0.0, 1000.0, name="ki_yaw")
+    max_linear_speed_m_s: float = param(
+        _LIMITS.max_linear_speed_m_s,
         "largest |(vx, vy)| commanded, m/s",
         1e-4,
         100.0,
-    ),
-    ParamSpec(
-        "max_angular_speed",
-        DEFAULT_ROBOT.limits.max_angular_speed_rad_s,
+        name="max_linear_speed",
+    )
+    max_angular_speed_rad_s: float = param(
+        _LIMITS.max_angular_speed_rad_s,
         "largest |wz| commanded, rad/s",
         1e-4,
         100.0,
-    ),
-    ParamSpec(
-        "max_wheel_speed",
-        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
+        name="max_angular_speed",
+    )
+    max_wheel_speed_rad_s: float = param(
+        _ROBOT.servo.velocity_limit_rad_s,
         "largest |wheel speed|, rad/s",
         1e-3,
         1e3,
-    ),
-    ParamSpec("max_linear_accel", 2.0, "largest change of (vx, vy), m/s^2", 1e-3, 1000.0),
-    ParamSpec("max_angular_accel", 10.0, "largest change of wz, rad/s^2", 1e-3, 1000.0),
-    ParamSpec("latency", 0.02, "pose measurement to command effect, s (compensated)", 0.0, 5.0),
-    ParamSpec("control_rate", 50.0, "commands per second (timer mode), Hz", 1.0, 1000.0),
-    ParamSpec("wheel_radius", 0.04, "wheel rolling radius, m", 1e-3, 1.0),
-    ParamSpec("lx", 0.10, "half wheelbase, m", 0.0, 5.0),
-    ParamSpec("ly", 0.12, "half track, m", 0.0, 5.0),
-    ParamSpec("odom_topic", "odom", "odometry to follow (ground_truth/odom in simulation)"),
-    ParamSpec("start_delay", 1.0, "wait after the first odometry before starting, s", 0.0, 3600.0),
-    ParamSpec("first_odom_timeout", 30.0, "give up without odometry after, s", 0.1, 1e5),
-    ParamSpec("odom_timeout", 0.5, "stop the robot after no odometry for, s", 1e-3, 60.0),
-    ParamSpec(
-        "on_odometry_resume",
+        name="max_wheel_speed",
+    )
+    max_linear_accel_m_s2: float = param(
+        2.0, "largest change of (vx, vy), m/s^2", 1e-3, 1000.0, name="max_linear_accel"
+    )
+    max_angular_accel_rad_s2: float = param(
+        10.0, "largest change of wz, rad/s^2", 1e-3, 1000.0, name="max_angular_accel"
+    )
+    latency_s: float = param(
+        0.02, "pose measurement to command effect, s (compensated)", 0.0, 5.0, name="latency"
+    )
+    control_rate_hz: float = param(
+        50.0, "commands per second (timer mode), Hz", 1.0, 1000.0, name="control_rate"
+    )
+    wheel_radius_m: float = param(0.04, "wheel rolling radius, m", 1e-3, 1.0, name="wheel_radius")
+    lx_m: float = param(0.10, "half wheelbase, m", 0.0, 5.0, name="lx")
+    ly_m: float = param(0.12, "half track, m", 0.0, 5.0, name="ly")
+    odom_topic: str = param("odom", "odometry to follow (ground_truth/odom in simulation)")
+    start_delay_s: float = param(
+        1.0, "wait after the first odometry before starting, s", 0.0, 3600.0, name="start_delay"
+    )
+    first_odom_timeout_s: float = param(
+        30.0, "give up without odometry after, s", 0.1, 1e5, name="first_odom_timeout"
+    )
+    odom_timeout_s: float = param(
+        0.5, "stop the robot after no odometry for, s", 1e-3, 60.0, name="odom_timeout"
+    )
+    on_odometry_resume: str = param(
         "continue",
         "after an odometry stall: continue (from where it stopped) or abort",
         choices=("continue", "abort"),
-    ),
-    ParamSpec("exit_when_done", False, "exit the process when done or aborted"),
-    ParamSpec("use_stamped_cmd_vel", False, "publish geometry_msgs/TwistStamped, not Twist"),
-    ParamSpec(
-        "command_on_odometry",
+    )
+    exit_when_done: bool = param(False, "exit the process when done or aborted")
+    use_stamped_cmd_vel: bool = param(False, "publish geometry_msgs/TwistStamped, not Twist")
+    command_on_odometry: bool = param(
         False,
         "one command per odometry message, stamped with its stamp (lockstep), not a timer",
-    ),
-    ParamSpec("frame_id", "odom", "frame of the reference pose and path"),
-    ParamSpec("reference_child_frame_id", "base_link_reference", "reference child frame"),
-    ParamSpec("path_step", 0.05, "time between poses of /trajectory/path, s", 1e-3, 10.0),
-)  # fmt: skip
+    )
+    frame_id: str = param("odom", "frame of the reference pose and path")
+    reference_child_frame_id: str = param("base_link_reference", "reference child frame")
+    path_step_s: float = param(
+        0.05, "time between poses of /trajectory/path, s", 1e-3, 10.0, name="path_step"
+    )
+
+    @property
+    def on_resume(self) -> ResumePolicy:
+        """What to do when odometry resumes after a stall."""
+        return ResumePolicy(self.on_odometry_resume)
+
+    def controller_config(self) -> ControllerConfig:
+        """The feedback controller's gains and limits.
+
+        Raises:
+            GeometryError, ControllerError: Bad geometry or controller values.
+        """
+        return ControllerConfig(
+            geometry=MecanumGeometry(self.wheel_radius_m, self.lx_m, self.ly_m),
+            kp_1_s=self.kp_1_s,
+            ki_1_s2=self.ki_1_s2,
+            k_yaw_1_s=self.k_yaw_1_s,
+            ki_yaw_1_s2=self.ki_yaw_1_s2,
+            max_linear_speed_m_s=self.max_linear_speed_m_s,
+            max_angular_speed_rad_s=self.max_angular_speed_rad_s,
+            max_wheel_speed_rad_s=self.max_wheel_speed_rad_s,
+            max_linear_accel_m_s2=self.max_linear_accel_m_s2,
+            max_angular_accel_rad_s2=self.max_angular_accel_rad_s2,
+            latency_s=self.latency_s,
+            control_rate_hz=self.control_rate_hz,
+        )
+
+    def reference(self) -> Trajectory:
+        """The trajectory these parameters describe, fitted to the reference limits.
+
+        Raises:
+            TrajectoryError: Unknown trajectory, unreadable waypoint file, or an infeasible
+                trajectory with ``fit_to_limits`` false.
+            GeometryError, ControllerError: Bad geometry or controller values.
+        """
+        return make_trajectory(
+            self.trajectory,
+            heading=self.heading,
+            yaw_rad=self.heading_yaw_rad,
+            laps=self.laps,
+            peak_speed_m_s=self.peak_speed_m_s,
+            lemniscate_a_m=self.lemniscate_a_m,
+            lemniscate_b_m=self.lemniscate_b_m,
+            circle_radius_m=self.circle_radius_m,
+            clockwise=self.circle_clockwise,
+            square_side_m=self.square_side_m,
+            accel_m_s2=self.square_accel_m_s2,
+            turn_rate_rad_s=self.turn_rate_rad_s,
+            ramp_s=self.ramp_time_s,
+            limits=reference_limits(self.controller_config(), margin=self.reference_wheel_margin),
+            fit_to_limits=self.fit_to_limits,
+        )
+
+
+TRACKER_PARAMS: tuple[ParamSpec, ...] = TrackerParams.specs()
+"""The ``trajectory_tracker`` node's parameters (derived from :class:`TrackerParams`)."""
 
 
 class TrackerState(enum.Enum):
@@ -133,95 +224,7 @@ class ResumePolicy(enum.Enum):
     ABORT = "abort"
 
 
-@dataclass(frozen=True)
-class TrackerSettings:
-    """Everything the tracker core needs, from the parameters.
-
-    Attributes:
-        trajectory: The reference (in its own frame; moved at start if ``relative_to_start``).
-        heading: Heading mode name (for the status).
-        controller: Controller gains and limits.
-        start_delay_s: Delay from the first odometry to the start, s.
-        first_odom_timeout_s: Bounded wait for the first odometry, s.
-        odom_timeout_s: Odometry age that stops the robot, s.
-        on_resume: Policy after a stall.
-        relative_to_start: Move the trajectory so that it starts at the robot's first pose.
-        odom_topic: Name of the odometry topic (for messages).
-    """
-
-    trajectory: Trajectory
-    heading: str
-    controller: TrackerConfig
-    start_delay_s: float = 1.0
-    first_odom_timeout_s: float = 30.0
-    odom_timeout_s: float = 0.5
-    on_resume: ResumePolicy = ResumePolicy.CONTINUE
-    relative_to_start: bool = False
-    odom_topic: str = "odom"
-
-
-def settings_from_params(values: Mapping[str, ParamValue]) -> TrackerSettings:
-    """Build the tracker's settings (and its trajectory) from validated parameter values.
-
-    Raises:
-        TrajectoryError: Unknown trajectory, unreadable waypoint file, or an infeasible
-            trajectory with ``fit_to_limits`` false.
-        GeometryError, ControllerError: Bad geometry or controller values.
-    """
-
-    def number(name: str) -> float:
-        value = values[name]
-        assert isinstance(value, (int, float))  # guaranteed by validate_value
-        return float(value)
-
-    geometry = MecanumGeometry(number("wheel_radius"), number("lx"), number("ly"))
-    rate = number("control_rate")
-    config = TrackerConfig(
-        geometry=geometry,
-        kp_1_s=number("kp"),
-        ki_1_s2=number("ki"),
-        k_yaw_1_s=number("k_yaw"),
-        ki_yaw_1_s2=number("ki_yaw"),
-        max_linear_speed_m_s=number("max_linear_speed"),
-        max_angular_speed_rad_s=number("max_angular_speed"),
-        max_wheel_speed_rad_s=number("max_wheel_speed"),
-        max_linear_accel_m_s2=number("max_linear_accel"),
-        max_angular_accel_rad_s2=number("max_angular_accel"),
-        latency_s=number("latency"),
-        control_rate_hz=rate,
-    )
-    heading = str(values["heading"])
-    trajectory = make_trajectory(
-        str(values["trajectory"]),
-        heading=heading,
-        yaw_rad=number("heading_yaw"),
-        laps=int(number("laps")),
-        peak_speed_m_s=number("peak_speed"),
-        lemniscate_a_m=number("lemniscate_a"),
-        lemniscate_b_m=number("lemniscate_b"),
-        circle_radius_m=number("circle_radius"),
-        clockwise=bool(values["circle_clockwise"]),
-        square_side_m=number("square_side"),
-        accel_m_s2=number("square_accel"),
-        turn_rate_rad_s=number("turn_rate"),
-        ramp_s=number("ramp_time"),
-        limits=reference_limits(config, margin=number("reference_wheel_margin")),
-        fit_to_limits=bool(values["fit_to_limits"]),
-    )
-    return TrackerSettings(
-        trajectory=trajectory,
-        heading=heading,
-        controller=config,
-        start_delay_s=number("start_delay"),
-        first_odom_timeout_s=number("first_odom_timeout"),
-        odom_timeout_s=number("odom_timeout"),
-        on_resume=ResumePolicy(str(values["on_odometry_resume"])),
-        relative_to_start=bool(values["relative_to_start_pose"]),
-        odom_topic=str(values["odom_topic"]),
-    )
-
-
-def reference_limits(config: TrackerConfig, *, margin: float = 0.85) -> TrajectoryLimits:
+def reference_limits(config: ControllerConfig, *, margin: float = 0.85) -> TrajectoryLimits:
     """Limits for a reference that leave the controller ``1 - margin`` of headroom for feedback.
 
     Args:
@@ -264,13 +267,21 @@ class TrackerCore:
     """State machine of a tracking run.
 
     Args:
-        settings: Trajectory, controller and timing settings.
+        params: The node's parameters (trajectory, controller, timing).
         now_s: Clock time at construction, s (starts the bounded wait for odometry).
+        trajectory: The reference, if already built from ``params`` (else it is built here).
+
+    Raises:
+        TrajectoryError, GeometryError, ControllerError: See :meth:`TrackerParams.reference`.
     """
 
-    def __init__(self, settings: TrackerSettings, *, now_s: float) -> None:
-        self.settings = settings
-        self.trajectory = settings.trajectory
+    def __init__(
+        self, params: TrackerParams, *, now_s: float, trajectory: Trajectory | None = None
+    ) -> None:
+        self.params = params
+        self._controller_config = params.controller_config()
+        self._reference = trajectory if trajectory is not None else params.reference()
+        self.trajectory = self._reference
         self.state = TrackerState.WAITING
         self._created_s = now_s
         self._controller: TrackingController | None = None
@@ -290,6 +301,14 @@ class TrackerCore:
     def finished(self) -> bool:
         """True once the run is done or aborted."""
         return self.state in (TrackerState.DONE, TrackerState.ABORTED)
+
+    def waiting_message(self) -> str:
+        """What the tracker waits for at start-up (one log line)."""
+        p = self.params
+        return (
+            f"waiting for odometry on {p.odom_topic} (up to {p.first_odom_timeout_s:g} s) to "
+            f"start '{self.trajectory.name}' ({self.trajectory.duration_s:.2f} s)"
+        )
 
     @property
     def lap_duration_s(self) -> float:
@@ -323,7 +342,7 @@ class TrackerCore:
             "lap_duration_s": round(self.lap_duration_s, 6),
             "duration_s": round(duration, 6),
             "trajectory": self.trajectory.name,
-            "heading": self.settings.heading,
+            "heading": self.params.heading,
             "mean_error_m": self.mean_error_m,
             "max_error_m": self._errors_max,
         }
@@ -341,13 +360,13 @@ class TrackerCore:
         """Take an odometry sample; returns warnings to log (e.g. an abort on resume)."""
         warnings: tuple[str, ...] = ()
         if self._pose is None:
-            self._start_s = stamp_s + self.settings.start_delay_s
-            if self.settings.relative_to_start:
-                self.trajectory = Transformed.starting_at(self.settings.trajectory, pose)
-            self._controller = TrackingController(self.trajectory, self.settings.controller)
+            self._start_s = stamp_s + self.params.start_delay_s
+            if self.params.relative_to_start_pose:
+                self.trajectory = Transformed.starting_at(self._reference, pose)
+            self._controller = TrackingController(self.trajectory, self._controller_config)
         if self._stalled_since_s is not None and self.state is TrackerState.RUNNING:
             gap = now_s - self._stalled_since_s
-            if self.settings.on_resume is ResumePolicy.ABORT:
+            if self.params.on_resume is ResumePolicy.ABORT:
                 self.state = TrackerState.ABORTED
                 warnings = (f"odometry resumed after a {gap:.2f} s stall: aborting as configured",)
             else:
@@ -376,17 +395,17 @@ class TrackerCore:
         if self.finished:
             return self._final(now_s) if not self._final_sent else None
         if self._pose is None:
-            if now_s - self._created_s <= self.settings.first_odom_timeout_s:
+            if now_s - self._created_s <= self.params.first_odom_timeout_s:
                 return None
             self.state = TrackerState.ABORTED
             self._final_sent = True
             why = (
-                f"no odometry on {self.settings.odom_topic} within "
-                f"{self.settings.first_odom_timeout_s:g} s: aborting"
+                f"no odometry on {self.params.odom_topic} within "
+                f"{self.params.first_odom_timeout_s:g} s: aborting"
             )
             return TrackerStep(None, now_s, None, warnings=(why,), status_changed=True)
         age = now_s - self._pose_received_s
-        if self.state is not TrackerState.RUNNING or age <= self.settings.odom_timeout_s:
+        if self.state is not TrackerState.RUNNING or age <= self.params.odom_timeout_s:
             return None
         assert self._controller is not None
         warnings: tuple[str, ...] = ()
@@ -394,13 +413,13 @@ class TrackerCore:
             # The stall began when the odometry had been missing for odom_timeout, not when
             # this watchdog noticed: on sim time across a dead link the clock stops with the
             # odometry and jumps ahead when both come back.
-            self._stalled_since_s = self._pose_received_s + self.settings.odom_timeout_s
+            self._stalled_since_s = self._pose_received_s + self.params.odom_timeout_s
             if self._start_s is not None:  # the reference will resume from here
                 since = self._stalled_since_s - self._start_s
                 self._t_s = min(max(0.0, since), self.trajectory.duration_s)
             warnings = (
-                f"no odometry on {self.settings.odom_topic} for {age:.2f} s "
-                f"(> {self.settings.odom_timeout_s:g} s): robot stopped",
+                f"no odometry on {self.params.odom_topic} for {age:.2f} s "
+                f"(> {self.params.odom_timeout_s:g} s): robot stopped",
             )
         return TrackerStep(self._controller.stop(self._t_s), now_s, None, warnings=warnings)
 
@@ -427,7 +446,7 @@ class TrackerCore:
         if self.state is TrackerState.WAITING:
             self.state = TrackerState.RUNNING
             messages = (
-                f"started '{self.trajectory.name}' ({self.settings.heading} heading, "
+                f"started '{self.trajectory.name}' ({self.params.heading} heading, "
                 f"{lap_count(self.trajectory)} lap(s), {self.trajectory.duration_s:.2f} s)",
             )
         self._t_s = min(t, self.trajectory.duration_s)
@@ -458,8 +477,3 @@ class TrackerCore:
             return TrackerStep(np.zeros(3), now_s, None, messages=(line,), status_changed=True)
         line = f"aborted '{self.trajectory.name}' at t = {self._t_s:.2f} s: robot stopped"
         return TrackerStep(np.zeros(3), now_s, None, warnings=(line,), status_changed=True)
-
-
-def isfinite_pose(pose: Pose2D) -> bool:
-    """True when every component of the pose is finite."""
-    return all(math.isfinite(v) for v in pose)

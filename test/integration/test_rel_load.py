@@ -42,8 +42,7 @@ from ros_helpers import ros_harness
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from mecanum_kinematics.params import validate_all
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TrackerParams
 
 BIN = Path(sys.executable).parent
 LOAD_SECONDS = float(os.environ.get("MECANUM_LOAD_SECONDS", "60"))
@@ -249,8 +248,8 @@ def soak_laps(sim_seconds: float) -> int:
     """Circle laps lasting at least ``sim_seconds``, as the tracker builds them by default."""
 
     def duration_s(laps: int) -> float:
-        values = validate_all(TRACKER_PARAMS, {"trajectory": "circle", "laps": laps})
-        return settings_from_params(values).trajectory.duration_s
+        values = {"trajectory": "circle", "laps": laps}
+        return TrackerParams.from_values(values).reference().duration_s
 
     laps = max(1, int(sim_seconds // duration_s(1)))
     while duration_s(laps) < sim_seconds:

@@ -9,7 +9,7 @@ from mecanum_kinematics import MecanumGeometry, Pose2D
 from mecanum_kinematics.odometry import arc_displacement
 from mecanum_trajectory.closed_loop import KinematicPlant, run_closed_loop
 from mecanum_trajectory.controller import (
-    TrackerConfig,
+    ControllerConfig,
     TrackingController,
     body_twist_for_displacement,
 )
@@ -18,7 +18,7 @@ from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import make_trajectory
 
 GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)
-CONFIG = TrackerConfig(geometry=GEOMETRY)
+CONFIG = ControllerConfig(geometry=GEOMETRY)
 LIMITS = reference_limits(CONFIG)
 
 
@@ -52,12 +52,12 @@ def test_converges_from_an_initial_offset():
 
 def test_uncompensated_latency_leaves_a_lag():
     trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True)
-    blind = TrackerConfig(geometry=GEOMETRY, latency_s=0.0)
+    blind = ControllerConfig(geometry=GEOMETRY, latency_s=0.0)
     lagging = run_closed_loop(KinematicPlant(GEOMETRY), trajectory, blind, latency_steps=2)
     compensated = run_closed_loop(
         KinematicPlant(GEOMETRY),
         trajectory,
-        TrackerConfig(geometry=GEOMETRY, latency_s=0.04),
+        ControllerConfig(geometry=GEOMETRY, latency_s=0.04),
         latency_steps=2,
     )
     assert lagging.errors.mean_m > 100 * compensated.errors.mean_m
@@ -72,7 +72,7 @@ def test_integral_removes_a_steady_offset_from_a_biased_plant():
     trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True, laps=2)
     plain = run_closed_loop(Slipping(GEOMETRY), trajectory, CONFIG)
     with_i = run_closed_loop(
-        Slipping(GEOMETRY), trajectory, TrackerConfig(geometry=GEOMETRY, ki_1_s2=50.0)
+        Slipping(GEOMETRY), trajectory, ControllerConfig(geometry=GEOMETRY, ki_1_s2=50.0)
     )
     late = plain.t_s > 10.0
     assert np.mean(with_i.errors.position_error_m[late]) < 0.5 * np.mean(
@@ -81,7 +81,7 @@ def test_integral_removes_a_steady_offset_from_a_biased_plant():
 
 
 def test_acceleration_limit_bounds_command_changes():
-    config = TrackerConfig(geometry=GEOMETRY, max_linear_accel_m_s2=0.5)
+    config = ControllerConfig(geometry=GEOMETRY, max_linear_accel_m_s2=0.5)
     controller = TrackingController(make_trajectory("circle"), config)
     far = Pose2D(0.3, 0.3, 0.0)
     previous = np.zeros(3)
@@ -103,6 +103,6 @@ def test_body_twist_for_displacement_inverts_the_arc():
 
 def test_bad_config_is_refused():
     with pytest.raises(ControllerError, match="kp_1_s"):
-        TrackerConfig(kp_1_s=-1.0)
+        ControllerConfig(kp_1_s=-1.0)
     with pytest.raises(ControllerError, match="above the control rate"):
-        TrackerConfig(kp_1_s=80.0, control_rate_hz=50.0)
+        ControllerConfig(kp_1_s=80.0, control_rate_hz=50.0)

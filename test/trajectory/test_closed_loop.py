@@ -7,7 +7,7 @@ import pytest
 from mecanum_kinematics.drive import DriveConfig
 from mecanum_sim import MecanumSim
 from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
-from mecanum_trajectory.controller import TrackerConfig
+from mecanum_trajectory.controller import ControllerConfig
 from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import make_trajectory
 
@@ -18,7 +18,7 @@ def sim():
 
 
 def test_mujoco_circle_true_pose_within_a_tenth_of_the_thesis(sim):
-    config = TrackerConfig(geometry=sim.geometry)
+    config = ControllerConfig(geometry=sim.geometry)
     trajectory = make_trajectory("circle", limits=reference_limits(config), fit_to_limits=True)
     run = run_closed_loop(sim, trajectory, config, drive=DriveConfig(geometry=sim.geometry))
     # Thesis Table IV: mean 5.75 mm, max 16.7 mm; the target is a tenth of both.
@@ -28,7 +28,7 @@ def test_mujoco_circle_true_pose_within_a_tenth_of_the_thesis(sim):
 
 
 def test_mujoco_lemniscate_wheel_odometry_stays_on_the_figure(sim):
-    config = TrackerConfig(geometry=sim.geometry)
+    config = ControllerConfig(geometry=sim.geometry)
     trajectory = make_trajectory(
         "lemniscate", heading="tangent", limits=reference_limits(config), fit_to_limits=True
     )

@@ -9,21 +9,14 @@ import numpy as np
 import pytest
 
 from mecanum_kinematics import Pose2D
-from mecanum_kinematics.params import validate_all
 from mecanum_trajectory.errors import TrajectoryError
-from mecanum_trajectory.tracker import (
-    TRACKER_PARAMS,
-    ResumePolicy,
-    TrackerCore,
-    TrackerState,
-    settings_from_params,
-)
+from mecanum_trajectory.tracker import ResumePolicy, TrackerCore, TrackerParams, TrackerState
 
 
 def settings(**overrides):
     values = {"trajectory": "circle", "circle_radius": 0.1, "ramp_time": 0.5, "start_delay": 0.5}
     values.update(overrides)
-    return settings_from_params(validate_all(TRACKER_PARAMS, values))
+    return TrackerParams.from_values(values)
 
 
 def test_waits_then_runs_then_finishes_with_zero_and_metrics():
@@ -57,12 +50,12 @@ def test_first_odometry_wait_is_bounded():
     assert core.step(1.9).twist is None and core.state is TrackerState.WAITING
     step = core.step(2.1)
     assert core.state is TrackerState.ABORTED
-    assert "no odometry on /odom within 2 s" in step.warnings[0]
+    assert "no odometry on odom within 2 s" in step.warnings[0]
 
 
 @pytest.mark.parametrize("policy", [ResumePolicy.CONTINUE, ResumePolicy.ABORT])
 def test_stall_stops_robot_and_resume_follows_policy(policy):
-    s = replace(settings(start_delay=0.0), on_resume=policy)
+    s = replace(settings(start_delay=0.0), on_odometry_resume=policy.value)
     core = TrackerCore(s, now_s=0.0)
     core.on_odometry(Pose2D(0, 0, 0), stamp_s=0.0, now_s=0.0)
     for k in range(50):
@@ -97,9 +90,9 @@ def test_relative_to_start_pose_moves_the_trajectory():
 
 def test_bad_trajectory_parameter_fails_at_start_up():
     with pytest.raises(TrajectoryError, match="unknown trajectory 'eight'"):
-        settings(trajectory="eight")
+        TrackerCore(settings(trajectory="eight"), now_s=0.0)
     with pytest.raises(TrajectoryError, match="cannot be followed"):
-        settings(trajectory="circle", peak_speed=0.5, fit_to_limits=False)
+        TrackerCore(settings(trajectory="circle", peak_speed=0.5, fit_to_limits=False), now_s=0.0)
 
 
 def test_display_path_is_bounded_for_many_laps():

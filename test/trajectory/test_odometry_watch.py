@@ -1,0 +1,28 @@
+"""The tracker's wall-clock odometry watch: a silence is reported once, then its end."""
+
+from __future__ import annotations
+
+from mecanum_trajectory.odometry_watch import OdometryWatch
+
+
+def test_silence_is_reported_once_and_its_end_with_the_gap():
+    watch = OdometryWatch("odom", 0.5, now_s=0.0)
+    assert watch.on_message(1.0, now_s=0.1) == ((), ())
+    assert watch.check(now_s=0.5, expecting=True) == ((), ())  # 0.4 s: within the time-out
+    first = watch.check(now_s=1.0, expecting=True)
+    assert "no odometry on odom for 0.9 s" in first.warnings[0]
+    assert watch.check(now_s=2.0, expecting=True) == ((), ())  # once per silence
+    back = watch.on_message(1.02, now_s=3.1)
+    assert back.info == ("odometry on odom again after 3.0 s",)
+
+
+def test_no_warning_when_nothing_is_expected():
+    watch = OdometryWatch("odom", 0.5, now_s=0.0)
+    assert watch.check(now_s=10.0, expecting=False) == ((), ())
+
+
+def test_stamps_going_back_are_a_restarted_source():
+    watch = OdometryWatch("odom", 0.5, now_s=0.0)
+    watch.on_message(5.0, now_s=0.1)
+    lines = watch.on_message(1.0, now_s=0.2)
+    assert "went back from 5.000 s to 1.000 s" in lines.warnings[0]
