@@ -191,7 +191,7 @@ def pure_main(argv: list[str] | None = None) -> int:
         control_rate_hz=args.rate,
         latency_s=args.latency_steps / args.rate,
     )
-    drive = DriveConfig(geometry=geometry)
+    drive = DriveConfig.for_geometry(geometry)
     limits = reference_limits(config)
     drift = odometry_scale_errors(sim)
     scale = tuple(1.0 / (1.0 + value / 100.0) for _, value in drift)

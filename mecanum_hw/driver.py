@@ -11,7 +11,6 @@ the outcome comes back as a :class:`StepResult` with events for the log.
 from __future__ import annotations
 
 import contextlib
-import enum
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -30,10 +29,12 @@ from mecanum_hw.diagnostics import (
 )
 from mecanum_hw.errors import DeviceError, HwError, LinkError, PortLostError
 from mecanum_hw.opencr import LinkStats, OpenCR, SerialPort, open_serial
-from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
+from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT, CommandVerdict
 from mecanum_kinematics.params import NodeParams, ParamSpec, param
 
 FloatArray = NDArray[np.float64]
+
+__all__ = ["CommandVerdict", "HwConfig", "HwDriver"]  # CommandVerdict: the suite's one, re-exported
 
 
 LIPO_3S_DESIGN_CAPACITY_AH = 5.5
@@ -120,14 +121,6 @@ class StepResult:
     goals_rad_s: FloatArray | None
     command_stale: bool
     events: tuple[DriverEvent, ...] = ()
-
-
-class CommandVerdict(enum.Enum):
-    """What happened to a wheel command."""
-
-    ACCEPTED = "accepted"
-    STALE = "stale: stamped longer ago than cmd_timeout"
-    REJECTED = "rejected: not four finite wheel speeds"
 
 
 def command_from_joint_state(
@@ -224,9 +217,12 @@ class HwDriver:
     ) -> CommandVerdict:
         """Take a wheel command (FL FR RL RR, rad/s) stamped ``stamp_s``, received at ``now_s``."""
         speeds = np.asarray(speeds_rad_s, dtype=np.float64).reshape(-1)
-        if speeds.shape != (4,) or not np.all(np.isfinite(speeds)):
+        if speeds.shape != (4,):
             self.counters.rejected_commands += 1
-            return CommandVerdict.REJECTED
+            return CommandVerdict.REJECTED_MALFORMED
+        if not np.all(np.isfinite(speeds)):
+            self.counters.rejected_commands += 1
+            return CommandVerdict.REJECTED_NON_FINITE
         self.counters.commands += 1
         self._command = _Command(
             limit_wheel_speeds(speeds, self.config.max_wheel_speed_rad_s), stamp_s

@@ -11,7 +11,6 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Quaternion, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
@@ -30,7 +29,7 @@ from mecanum_hw import driver as hw
 from mecanum_hw.diagnostics import Level
 from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
-from mecanum_kinematics.ros_convert import qos_profile, stamp_to_seconds
+from mecanum_kinematics.ros_convert import fill_imu, qos_profile, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
 
@@ -99,13 +98,16 @@ class MecanumHwNode(Node):
         joints.velocity = [float(v) for v in state.wheel_velocity_rad_s]
         joints.effort = [float(v) * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load]
         self._joint_pub.publish(joints)
-        w = float(state.orientation_wxyz[0])
-
-        imu = Imu(orientation=Quaternion(**_xyz(state.orientation_wxyz[1:]), w=w))
-        imu.header.stamp = stamp
+        w, x, y, z = (float(v) for v in state.orientation_wxyz)
+        imu = Imu()
         imu.header.frame_id = self._config.imu_frame_id
-        imu.angular_velocity = Vector3(**_xyz(state.gyro_rad_s))
-        imu.linear_acceleration = Vector3(**_xyz(state.accel_m_s2))
+        fill_imu(
+            imu,
+            stamp=stamp,
+            orientation_xyzw=(x, y, z, w),
+            gyro_rad_s=state.gyro_rad_s,
+            accel_m_s2=state.accel_m_s2,
+        )
         self._imu_pub.publish(imu)
         low = bool(state.status & ct.BoardStatus.LOW_BATTERY)
         battery = BatteryState(
@@ -154,10 +156,6 @@ class MecanumHwNode(Node):
         """Stop the wheels and close the port, then destroy the node."""
         self._driver.close()
         super().destroy_node()
-
-
-def _xyz(values: Any) -> dict[str, float]:
-    return dict(zip("xyz", (float(v) for v in values), strict=True))
 
 
 def main(args: list[str] | None = None) -> int:

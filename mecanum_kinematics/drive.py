@@ -4,23 +4,34 @@ Pure: no rclpy. The node feeds it commands and clock readings; it answers with w
 must do now. A command that is not finite or is absurdly large is refused and counts as no
 command at all, so the wheels never see a non-finite value; with no valid command for
 ``cmd_timeout_s`` the wheels are commanded to zero.
+
+:class:`DriveConfig` is the node's parameters, declared once (:mod:`mecanum_kinematics.params`);
+:func:`build_odometry` makes the odometry they select, behind one interface
+(:class:`~mecanum_kinematics.estimator.OdometryEstimator`).
 """
 
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description import DEFAULT_ROBOT
+from mecanum_kinematics.estimator import OdometryEstimator
 from mecanum_kinematics.geometry import MecanumGeometry
-from mecanum_kinematics.odometry import OdometryCalibration, Pose2D
-from mecanum_kinematics.params import ParamSpec, ParamValue
+from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.params import NodeParams, ParamSpec, param
+from mecanum_kinematics.pose import Pose2D
+from mecanum_kinematics.wheel_odometry import OdometryCalibration, WheelOdometry
 
 FloatArray = NDArray[np.float64]
+
+JOINT_NAMES_DEFAULT = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
+"""The wheel joints, order FL FR RL RR (the URDF's names)."""
 
 
 class ImuHeading(enum.Enum):
@@ -32,44 +43,172 @@ class ImuHeading(enum.Enum):
     """Change of the yaw of ``orientation``, which the IMU integrated on board at its own rate."""
 
 
-@dataclass(frozen=True)
-class DriveConfig:
-    """Limits and time-out of the drive.
-
-    Attributes:
-        geometry: Wheel radius and spacing.
-        max_wheel_speed_rad_s: Largest |wheel speed| sent to a wheel.
-        max_linear_speed_m_s: Largest |(vx, vy)|.
-        max_angular_speed_rad_s: Largest |wz|.
-        cmd_timeout_s: With no valid command for this long the wheels are commanded to zero.
-        max_abs_component: A command component above this (in SI units) is refused as absurd.
-        odometry_calibration: Per-axis factors of the wheel odometry.
-        use_imu_heading: Take the odometry's heading from the IMU.
-        imu_heading: Which part of the IMU's message gives it.
-        initial_pose: Pose of the odometry at start and after a reset, m and rad.
-        imu_timeout_s: Longest wait (wall clock) for the gyro sample covering a wheel sample
-            before the wheels' heading is used, s.
-    """
-
-    geometry: MecanumGeometry
-    max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
-    max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
-    max_angular_speed_rad_s: float = DEFAULT_ROBOT.limits.max_angular_speed_rad_s
-    cmd_timeout_s: float = 0.5
-    max_abs_component: float = 1e3
-    odometry_calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
-    use_imu_heading: bool = False
-    imu_heading: ImuHeading = ImuHeading.GYRO_RATE
-    imu_timeout_s: float = 0.5
-    initial_pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
-
-
 class CommandVerdict(enum.Enum):
-    """What happened to a twist command."""
+    """What happened to a command (a twist to ``mecanum_drive``, wheel speeds to ``mecanum_hw``)."""
 
     ACCEPTED = "accepted"
-    REJECTED_NON_FINITE = "not finite"
-    REJECTED_ABSURD = "absurdly large"
+    STALE = "stale: stamped longer ago than cmd_timeout"
+    """Taken, but too old to act on: zeros are sent until a fresh one comes."""
+    REJECTED_MALFORMED = "rejected: not the expected number of values"
+    REJECTED_NON_FINITE = "rejected: not finite"
+    REJECTED_ABSURD = "rejected: absurdly large"
+
+
+@dataclass(frozen=True)
+class DriveConfig(NodeParams):
+    """The drive's settings: the ``mecanum_drive`` node's parameters, declared once.
+
+    ``DriveConfig()`` is the default robot's drive; :meth:`for_geometry` another robot's.
+    """
+
+    wheel_radius_m: float = param(
+        DEFAULT_ROBOT.wheel.radius_m, "wheel rolling radius, m", 1e-3, 1.0, name="wheel_radius"
+    )
+    lx_m: float = param(
+        DEFAULT_ROBOT.chassis.lx_m, "half wheelbase (centre to front axle), m", 0.0, 5.0, name="lx"
+    )
+    ly_m: float = param(
+        DEFAULT_ROBOT.chassis.ly_m, "half track (centre to wheel contact), m", 0.0, 5.0, name="ly"
+    )
+    max_wheel_speed_rad_s: float = param(
+        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
+        "largest |wheel speed| commanded, rad/s (default: XL430 velocity limit 265 x 0.229 rpm)",
+        1e-3,
+        1e3,
+        name="max_wheel_speed",
+    )
+    max_linear_speed_m_s: float = param(
+        DEFAULT_ROBOT.limits.max_linear_speed_m_s,
+        "largest |(vx, vy)| commanded, m/s",
+        1e-4,
+        100.0,
+        name="max_linear_speed",
+    )
+    max_angular_speed_rad_s: float = param(
+        DEFAULT_ROBOT.limits.max_angular_speed_rad_s,
+        "largest |wz| commanded, rad/s",
+        1e-4,
+        100.0,
+        name="max_angular_speed",
+    )
+    cmd_timeout_s: float = param(
+        0.5,
+        "zero the wheels after this long without a command, s",
+        1e-3,
+        60.0,
+        name="cmd_timeout",
+    )
+    command_rate_hz: float = param(
+        50.0,
+        "rate of repeating the wheel command, Hz (0: publish only on a new command)",
+        0.0,
+        1000.0,
+        name="command_rate",
+    )
+    use_stamped_cmd_vel: bool = param(False, "subscribe geometry_msgs/TwistStamped, not Twist")
+    publish_tf: bool = param(True, "broadcast odom -> base_link when tf2_ros is available")
+    initial_x_m: float = param(
+        0.0, "odometry pose at start and after a reset: x, m", -1e3, 1e3, name="initial_x"
+    )
+    initial_y_m: float = param(
+        0.0, "odometry pose at start and after a reset: y, m", -1e3, 1e3, name="initial_y"
+    )
+    initial_yaw_rad: float = param(
+        0.0, "odometry pose at start and after a reset: yaw, rad", -7.0, 7.0, name="initial_yaw"
+    )
+    odom_frame_id: str = param("odom", "frame of the odometry pose")
+    base_frame_id: str = param("base_link", "frame of the robot body")
+    joint_names: tuple[str, ...] = param(
+        tuple(JOINT_NAMES_DEFAULT),
+        "joint names, order FL FR RL RR",
+        length=4,
+        name="wheel_joint_names",
+    )
+    odom_scale_x: float = param(
+        1.0,
+        "wheel odometry: factor on the forward increment (mecanum-bringup calibrate)",
+        0.5,
+        1.5,
+    )
+    odom_scale_y: float = param(1.0, "wheel odometry: factor on the sideways increment", 0.5, 1.5)
+    odom_scale_yaw: float = param(
+        1.0, "wheel odometry: factor on the wheels' heading increment", 0.5, 1.5
+    )
+    use_imu_heading: bool = param(False, "odometry heading from the IMU's z gyro (imu_topic)")
+    imu_topic: str = param("imu", "sensor_msgs/Imu topic for use_imu_heading")
+    imu_heading: str = param(
+        ImuHeading.GYRO_RATE.value,
+        "use_imu_heading: heading changes from the gyro rate or the IMU's own orientation",
+        choices=tuple(h.value for h in ImuHeading),
+    )
+    imu_timeout_s: float = param(
+        0.5,
+        "use_imu_heading: wall seconds to wait for the gyro before using the wheels' heading",
+        1e-3,
+        10.0,
+        name="imu_timeout",
+    )
+    max_abs_component: float = 1e3
+    """A command component above this (in SI units) is refused as absurd (not a parameter)."""
+
+    @classmethod
+    def for_geometry(cls, geometry: MecanumGeometry, **overrides: Any) -> DriveConfig:
+        """The default drive for another robot's geometry (other fields by keyword)."""
+        return replace(
+            cls(),
+            wheel_radius_m=geometry.wheel_radius,
+            lx_m=geometry.lx,
+            ly_m=geometry.ly,
+            **overrides,
+        )
+
+    @cached_property
+    def geometry(self) -> MecanumGeometry:
+        """Wheel radius and spacing.
+
+        Raises:
+            GeometryError: The values do not describe a robot (e.g. lx + ly = 0).
+        """
+        return MecanumGeometry(self.wheel_radius_m, self.lx_m, self.ly_m)
+
+    @property
+    def odometry_calibration(self) -> OdometryCalibration:
+        """Per-axis factors of the wheel odometry."""
+        return OdometryCalibration(self.odom_scale_x, self.odom_scale_y, self.odom_scale_yaw)
+
+    @property
+    def initial_pose(self) -> Pose2D:
+        """Pose of the odometry at start and after a reset, m and rad."""
+        return Pose2D(self.initial_x_m, self.initial_y_m, self.initial_yaw_rad)
+
+    @property
+    def imu_heading_mode(self) -> ImuHeading:
+        """Which part of the IMU's message gives the heading."""
+        return ImuHeading(self.imu_heading)
+
+
+DRIVE_PARAMS: tuple[ParamSpec, ...] = DriveConfig.specs()
+"""The ``mecanum_drive`` node's parameters (derived from :class:`DriveConfig`)."""
+
+
+def build_odometry(config: DriveConfig) -> OdometryEstimator:
+    """The odometry the drive's parameters select, reset to the initial pose.
+
+    Raises:
+        GeometryError: The geometry values do not describe a robot.
+    """
+    wheels = WheelOdometry(
+        config.geometry,
+        max_wheel_speed=config.max_wheel_speed_rad_s,
+        calibration=config.odometry_calibration,
+    )
+    odometry: OdometryEstimator = wheels
+    if config.use_imu_heading:
+        orientation = config.imu_heading_mode is ImuHeading.ORIENTATION
+        track = ImuYawTrack() if orientation else GyroIntegrator()
+        odometry = GyroWheelOdometry(wheels, gyro_timeout_s=config.imu_timeout_s, track=track)
+    odometry.reset(config.initial_pose)
+    return odometry
 
 
 @dataclass(frozen=True)
@@ -111,7 +250,10 @@ class DriveCore:
             Whether the command was taken; a refused command leaves the previous one in force
             until its time-out.
         """
-        t = np.asarray(twist, dtype=np.float64).reshape(3)
+        t = np.asarray(twist, dtype=np.float64).reshape(-1)
+        if t.shape != (3,):
+            self.rejected_count += 1
+            return CommandVerdict.REJECTED_MALFORMED
         if not np.all(np.isfinite(t)):
             self.rejected_count += 1
             return CommandVerdict.REJECTED_NON_FINITE
@@ -142,107 +284,3 @@ class DriveCore:
         if received is None or not (0.0 <= now_s - received <= self.config.cmd_timeout_s):
             return WheelCommand(np.zeros(4), now_s, timed_out=True)
         return WheelCommand(self._wheels.copy(), self._stamp_s, timed_out=False)
-
-
-# The mecanum_drive node's parameters; the node declares exactly these (see ros_params).
-JOINT_NAMES_DEFAULT = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
-
-DRIVE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("wheel_radius", 0.04, "wheel rolling radius, m", 1e-3, 1.0),
-    ParamSpec("lx", 0.10, "half wheelbase (centre to front axle), m", 0.0, 5.0),
-    ParamSpec("ly", 0.12, "half track (centre to wheel contact), m", 0.0, 5.0),
-    ParamSpec(
-        "max_wheel_speed",
-        DEFAULT_ROBOT.servo.velocity_limit_rad_s,
-        "largest |wheel speed| commanded, rad/s (default: XL430 velocity limit 265 x 0.229 rpm)",
-        1e-3,
-        1e3,
-    ),
-    ParamSpec(
-        "max_linear_speed",
-        DEFAULT_ROBOT.limits.max_linear_speed_m_s,
-        "largest |(vx, vy)| commanded, m/s",
-        1e-4,
-        100.0,
-    ),
-    ParamSpec(
-        "max_angular_speed",
-        DEFAULT_ROBOT.limits.max_angular_speed_rad_s,
-        "largest |wz| commanded, rad/s",
-        1e-4,
-        100.0,
-    ),
-    ParamSpec(
-        "cmd_timeout", 0.5, "zero the wheels after this long without a command, s", 1e-3, 60.0
-    ),
-    ParamSpec(
-        "command_rate",
-        50.0,
-        "rate of repeating the wheel command, Hz (0: publish only on a new command)",
-        0.0,
-        1000.0,
-    ),
-    ParamSpec("use_stamped_cmd_vel", False, "subscribe geometry_msgs/TwistStamped, not Twist"),
-    ParamSpec("publish_tf", True, "broadcast odom -> base_link when tf2_ros is available"),
-    ParamSpec("initial_x", 0.0, "odometry pose at start and after a reset: x, m", -1e3, 1e3),
-    ParamSpec("initial_y", 0.0, "odometry pose at start and after a reset: y, m", -1e3, 1e3),
-    ParamSpec("initial_yaw", 0.0, "odometry pose at start and after a reset: yaw, rad", -7.0, 7.0),
-    ParamSpec("odom_frame_id", "odom", "frame of the odometry pose"),
-    ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
-    ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
-    ParamSpec(
-        "odom_scale_x",
-        1.0,
-        "wheel odometry: factor on the forward increment (mecanum-bringup calibrate)",
-        0.5,
-        1.5,
-    ),
-    ParamSpec("odom_scale_y", 1.0, "wheel odometry: factor on the sideways increment", 0.5, 1.5),
-    ParamSpec(
-        "odom_scale_yaw", 1.0, "wheel odometry: factor on the wheels' heading increment", 0.5, 1.5
-    ),
-    ParamSpec("use_imu_heading", False, "odometry heading from the IMU's z gyro (imu_topic)"),
-    ParamSpec("imu_topic", "imu", "sensor_msgs/Imu topic for use_imu_heading"),
-    ParamSpec(
-        "imu_heading",
-        ImuHeading.GYRO_RATE.value,
-        "use_imu_heading: heading changes from the gyro rate or the IMU's own orientation",
-        choices=tuple(h.value for h in ImuHeading),
-    ),
-    ParamSpec(
-        "imu_timeout",
-        0.5,
-        "use_imu_heading: wall seconds to wait for the gyro before using the wheels' heading",
-        1e-3,
-        10.0,
-    ),
-)
-
-
-def drive_config_from_params(values: Mapping[str, ParamValue]) -> DriveConfig:
-    """Build the drive's config from validated parameter values (see :data:`DRIVE_PARAMS`).
-
-    Raises:
-        GeometryError: The geometry values do not describe a robot (e.g. lx + ly = 0).
-    """
-
-    def number(name: str) -> float:
-        value = values[name]
-        assert isinstance(value, (int, float))  # guaranteed by validate_value
-        return float(value)
-
-    geometry = MecanumGeometry(number("wheel_radius"), number("lx"), number("ly"))
-    return DriveConfig(
-        geometry=geometry,
-        max_wheel_speed_rad_s=number("max_wheel_speed"),
-        max_linear_speed_m_s=number("max_linear_speed"),
-        max_angular_speed_rad_s=number("max_angular_speed"),
-        cmd_timeout_s=number("cmd_timeout"),
-        odometry_calibration=OdometryCalibration(
-            number("odom_scale_x"), number("odom_scale_y"), number("odom_scale_yaw")
-        ),
-        use_imu_heading=bool(values["use_imu_heading"]),
-        imu_heading=ImuHeading(str(values["imu_heading"])),
-        imu_timeout_s=number("imu_timeout"),
-        initial_pose=Pose2D(number("initial_x"), number("initial_y"), number("initial_yaw")),
-    )

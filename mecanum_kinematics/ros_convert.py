@@ -1,4 +1,8 @@
-"""Conversions between this suite's core types and ROS messages (used by the node adapters)."""
+"""Conversions between this suite's core types and ROS messages: the one place messages are built.
+
+Stamps, quaternions, planar covariances, ``nav_msgs/Odometry``, ``sensor_msgs/Imu``, the TF of an
+odometry, and QoS profiles from the contract (:mod:`mecanum_description.interfaces`).
+"""
 
 from __future__ import annotations
 
@@ -7,11 +11,14 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
 
 from mecanum_description.interfaces import Durability, QosSpec, Reliability
+from mecanum_kinematics.estimator import ImuSample, OdometrySample
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -62,10 +69,7 @@ def fill_odometry(
     msg.pose.pose.position.x = x
     msg.pose.pose.position.y = y
     msg.pose.pose.position.z = 0.0
-    msg.pose.pose.orientation.x = 0.0
-    msg.pose.pose.orientation.y = 0.0
-    msg.pose.pose.orientation.z = math.sin(yaw / 2.0)
-    msg.pose.pose.orientation.w = math.cos(yaw / 2.0)
+    msg.pose.pose.orientation = quaternion_from_yaw(yaw)
     vx, vy, wz = (float(v) for v in twist_body)
     msg.twist.twist.linear.x = vx
     msg.twist.twist.linear.y = vy
@@ -75,6 +79,20 @@ def fill_odometry(
     if twist_covariance is not None:
         msg.twist.covariance = planar_covariance_6x6(twist_covariance)
     return msg
+
+
+def odometry_from_sample(sample: OdometrySample, *, frame_id: str, child_frame_id: str) -> Odometry:
+    """A ``nav_msgs/Odometry`` of one odometry sample, with its pose and twist covariance."""
+    return fill_odometry(
+        Odometry(),
+        stamp=seconds_to_stamp(sample.stamp_s),
+        frame_id=frame_id,
+        child_frame_id=child_frame_id,
+        pose_xyyaw=sample.pose.as_array(),
+        twist_body=sample.twist,
+        pose_covariance=sample.pose_covariance,
+        twist_covariance=sample.twist_covariance,
+    )
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -89,3 +107,84 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
         if spec.durability is Durability.TRANSIENT_LOCAL
         else DurabilityPolicy.VOLATILE,
     )
+
+
+def quaternion_from_yaw(yaw_rad: float) -> Quaternion:
+    """The rotation about z by ``yaw_rad`` as a quaternion."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw_rad / 2.0), w=math.cos(yaw_rad / 2.0))
+
+
+def transform_from_odometry(odom: Odometry) -> TransformStamped:
+    """The ``frame_id -> child_frame_id`` transform of an odometry message (for TF)."""
+    t = TransformStamped()
+    t.header = odom.header
+    t.child_frame_id = odom.child_frame_id
+    t.transform.translation.x = odom.pose.pose.position.x
+    t.transform.translation.y = odom.pose.pose.position.y
+    t.transform.translation.z = odom.pose.pose.position.z
+    t.transform.rotation = odom.pose.pose.orientation
+    return t
+
+
+def _diagonal_3x3(variance: float | None) -> list[float] | None:
+    return None if variance is None else [float(v) for v in np.diag([variance] * 3).reshape(9)]
+
+
+def fill_imu(
+    msg: Imu,
+    *,
+    stamp: Time,
+    orientation_xyzw: Sequence[float] | NDArray[np.float64] | None,
+    gyro_rad_s: Sequence[float] | NDArray[np.float64],
+    accel_m_s2: Sequence[float] | NDArray[np.float64],
+    orientation_var: float | None = None,
+    gyro_var: float | None = None,
+    accel_var: float | None = None,
+) -> Imu:
+    """Fill a ``sensor_msgs/Imu`` (frame id left as it is).
+
+    Args:
+        msg: The message to fill (reused by publishers that send at a high rate).
+        stamp: Time of the measurement.
+        orientation_xyzw: The IMU's orientation estimate, or None when it has none (then
+            ``orientation_covariance[0] = -1``, as the message definition asks).
+        gyro_rad_s: Angular velocity, rad/s, shape (3,).
+        accel_m_s2: Specific force, m/s^2, shape (3,).
+        orientation_var: Variance of each orientation angle, rad^2 (None: leave as it is).
+        gyro_var: Variance of each gyro axis, (rad/s)^2 (None: leave as it is).
+        accel_var: Variance of each accelerometer axis, (m/s^2)^2 (None: leave as it is).
+    """
+    msg.header.stamp = stamp
+    if orientation_xyzw is None:
+        msg.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+        msg.orientation_covariance = [-1.0] + [0.0] * 8
+    else:
+        qx, qy, qz, qw = (float(v) for v in orientation_xyzw)
+        msg.orientation = Quaternion(x=qx, y=qy, z=qz, w=qw)
+        if msg.orientation_covariance[0] == -1.0:  # a reused message that had none
+            msg.orientation_covariance = [0.0] * 9
+    gx, gy, gz = (float(v) for v in gyro_rad_s)
+    msg.angular_velocity = Vector3(x=gx, y=gy, z=gz)
+    ax, ay, az = (float(v) for v in accel_m_s2)
+    msg.linear_acceleration = Vector3(x=ax, y=ay, z=az)
+    for name, variance in (
+        ("orientation_covariance", orientation_var if orientation_xyzw is not None else None),
+        ("angular_velocity_covariance", gyro_var),
+        ("linear_acceleration_covariance", accel_var),
+    ):
+        values = _diagonal_3x3(variance)
+        if values is not None:
+            setattr(msg, name, values)
+    return msg
+
+
+def imu_sample_from_msg(msg: Imu, *, fallback_stamp_s: float) -> ImuSample:
+    """The odometry's view of an IMU message: stamp, z rate and (if it has one) the yaw.
+
+    A zero stamp (an unstamped message) takes ``fallback_stamp_s``.
+    """
+    stamp = stamp_to_seconds(msg.header.stamp) or fallback_stamp_s
+    q = msg.orientation
+    has_orientation = msg.orientation_covariance[0] != -1.0
+    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w) if has_orientation else None
+    return ImuSample(stamp, float(msg.angular_velocity.z), yaw)

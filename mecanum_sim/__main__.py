@@ -59,7 +59,9 @@ def run_demo(
         if render_path is not None:
             from PIL import Image  # noqa: PLC0415 (Pillow comes with matplotlib)
 
-            Image.fromarray(sim.render(width=960, height=640)).save(render_path)
+            from mecanum_sim.render import render_frame  # noqa: PLC0415 (needs OpenGL)
+
+            Image.fromarray(render_frame(sim, width=960, height=640)).save(render_path)
     delta = arc_displacement(np.asarray(twist, dtype=np.float64) * seconds, 0.0)
     predicted = Pose2D(float(delta[0]), float(delta[1]), float(wrap_angle(delta[2])))
     return DemoResult(sim.pose, predicted, sim.time_s, render_path)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -262,9 +262,3 @@ class MecanumSim:
     def roller_count(self) -> int:
         """Rollers per wheel."""
         return self.index.roller_count
-
-    def render(self, **kwargs: Any) -> NDArray[np.uint8]:
-        """One offscreen RGB frame (see :func:`mecanum_sim.render.render_frame` for options)."""
-        from mecanum_sim.render import render_frame  # noqa: PLC0415 (needs an OpenGL backend)
-
-        return render_frame(self, **kwargs)

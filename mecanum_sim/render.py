@@ -1,8 +1,10 @@
 """Offscreen rendering: one frame, or a whole run to MP4/GIF, with a camera following the robot.
 
-Needs an OpenGL backend; on a machine without a display use OSMesa (CPU):
-``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa``. Videos need ``imageio`` (the ``render`` extra;
-``imageio-ffmpeg`` for MP4).
+This module sits above :mod:`mecanum_sim.core` (it films a :class:`~mecanum_sim.core.MecanumSim`);
+the core does not import it, so the simulator runs where there is no OpenGL. Needs an OpenGL
+backend; on a machine without a display use OSMesa (CPU): ``MUJOCO_GL=osmesa
+PYOPENGL_PLATFORM=osmesa``. Videos need ``imageio`` (the ``render`` extra; ``imageio-ffmpeg``
+for MP4).
 """
 
 from __future__ import annotations

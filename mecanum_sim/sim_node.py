@@ -30,6 +30,7 @@ from mecanum_description.interfaces import (
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
+    fill_imu,
     fill_odometry,
     qos_profile,
     seconds_to_stamp,
@@ -166,12 +167,13 @@ class MecanumSimNode(Node):
             twist_body=s.body_twist,
         )
         self._odom_pub.publish(odom)
-        imu = self._imu_msg
-        imu.header.stamp = stamp
-        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        imu = fill_imu(
+            self._imu_msg,
+            stamp=stamp,
+            orientation_xyzw=s.imu.orientation,
+            gyro_rad_s=s.imu.gyro,
+            accel_m_s2=s.imu.accel,
+        )
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
         if self._recorder is not None:

@@ -175,7 +175,7 @@ def run_closed_loop(
     """
     dt = config.period_s
     geometry = plant.geometry
-    core = DriveCore(drive if drive is not None else DriveConfig(geometry=geometry))
+    core = DriveCore(drive if drive is not None else DriveConfig.for_geometry(geometry))
     controller = TrackingController(trajectory, config)
     start = start_pose if start_pose is not None else trajectory.start_pose()
     plant.reset(start)

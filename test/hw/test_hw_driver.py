@@ -87,7 +87,9 @@ def test_stale_or_future_commands_send_zeros(board: FakeOpenCR) -> None:
     driver.on_command([1, 1, 1, 1], stamp_s=now, now_s=now)
     assert not driver.step(now + 0.1).command_stale
     assert driver.step(now + 0.25).command_stale  # the same command has aged out
-    assert driver.on_command([np.nan, 0, 0, 0], stamp_s=now, now_s=now) is CommandVerdict.REJECTED
+    verdict = driver.on_command([np.nan, 0, 0, 0], stamp_s=now, now_s=now)
+    assert verdict is CommandVerdict.REJECTED_NON_FINITE
+    assert driver.on_command([1, 2, 3], stamp_s=now, now_s=now) is CommandVerdict.REJECTED_MALFORMED
     driver.close()
 
 

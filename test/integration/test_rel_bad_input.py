@@ -15,7 +15,7 @@
 
 Covered elsewhere and not repeated here: the firmware parser under libFuzzer
 (test/firmware/test_firmware_fuzz.py), the Python codec under hypothesis
-(test/hw/test_hw_protocol.py), the pure drive core's limits (test/kinematics/test_drive_core.py),
+(test/hw/test_hw_protocol.py), the pure drive core's limits (test/kinematics/test_drive.py),
 the robot YAML's field checks (test/bringup/test_robot_config.py).
 """
 
@@ -59,7 +59,7 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
 
 BIN = Path(sys.executable).parent
-LIMITS = DriveConfig(MecanumGeometry(0.04, 0.10, 0.12))
+LIMITS = DriveConfig.for_geometry(MecanumGeometry(0.04, 0.10, 0.12))
 BATCH = 8  # below the drive's queue depth (10): a burst is never dropped by DDS history
 BATCHES = 1000  # x BATCH = 8000 messages
 SUFFIX = f"{os.getpid()}_{random.SystemRandom().randrange(1 << 30)}"

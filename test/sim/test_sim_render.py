@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mecanum_sim import MecanumSim
-from mecanum_sim.render import record_run
+from mecanum_sim.render import record_run, render_frame
 
 
 def _osmesa_available() -> bool:
@@ -33,7 +33,7 @@ def sim() -> MecanumSim:
 
 def test_a_frame_shows_the_robot_against_the_floor(sim: MecanumSim) -> None:
     sim.reset()
-    frame = sim.render(width=160, height=120)
+    frame = render_frame(sim, width=160, height=120)
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     # The orange rollers are in the picture (the floor is grey-blue).
     orange = (frame[..., 0] > 180) & (frame[..., 1] > 80) & (frame[..., 2] < 80)

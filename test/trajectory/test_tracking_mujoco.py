@@ -20,7 +20,7 @@ def sim():
 def test_mujoco_circle_true_pose_within_a_tenth_of_the_thesis(sim):
     config = TrackerConfig(geometry=sim.geometry)
     trajectory = make_trajectory("circle", limits=reference_limits(config), fit_to_limits=True)
-    run = run_closed_loop(sim, trajectory, config, drive=DriveConfig(geometry=sim.geometry))
+    run = run_closed_loop(sim, trajectory, config, drive=DriveConfig.for_geometry(sim.geometry))
     # Thesis Table IV: mean 5.75 mm, max 16.7 mm; the target is a tenth of both.
     assert run.errors.mean_m < 0.575e-3
     assert run.errors.max_m < 1.667e-3

@@ -16,15 +16,17 @@ from mecanum_kinematics.drive import (
     CommandVerdict,
     DriveConfig,
     DriveCore,
-    drive_config_from_params,
+    build_odometry,
 )
+from mecanum_kinematics.heading import GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.odometry import Pose2D, WheelOdometry
 from mecanum_kinematics.params import validate_all
 
 G = MecanumGeometry(0.04, 0.10, 0.12)
 
 
 def core() -> DriveCore:
-    return DriveCore(DriveConfig(geometry=G))
+    return DriveCore(DriveConfig.for_geometry(G))
 
 
 def test_default_wheel_limit_is_the_xl430_velocity_limit() -> None:
@@ -107,11 +109,65 @@ def test_wheels_always_finite_and_within_limits(vx: float, vy: float, wz: float)
     assert abs(twist[2]) <= 2.84 * (1 + 1e-9)
 
 
-def test_config_from_parameter_table() -> None:
-    values = validate_all(DRIVE_PARAMS, {"wheel_radius": 0.05, "cmd_timeout": 1})
-    config = drive_config_from_params(values)
+def test_config_from_parameter_values() -> None:
+    config = DriveConfig.from_values({"wheel_radius": 0.05, "cmd_timeout": 1, "initial_yaw": 0.5})
     assert config.geometry == MecanumGeometry(0.05, 0.10, 0.12)
     assert config.cmd_timeout_s == 1.0
+    assert isinstance(config.cmd_timeout_s, float)
+    assert config.initial_pose == Pose2D(0.0, 0.0, 0.5)
+    assert config.joint_names == (
+        "wheel_fl_joint",
+        "wheel_fr_joint",
+        "wheel_rl_joint",
+        "wheel_rr_joint",
+    )
+    assert DriveConfig.from_values(config.as_values()) == config
+
+
+def test_the_parameter_table_keeps_every_name_and_default() -> None:
+    names = [s.name for s in DRIVE_PARAMS]
+    assert names == [
+        "wheel_radius", "lx", "ly", "max_wheel_speed", "max_linear_speed", "max_angular_speed",
+        "cmd_timeout", "command_rate", "use_stamped_cmd_vel", "publish_tf", "initial_x",
+        "initial_y", "initial_yaw", "odom_frame_id", "base_frame_id", "wheel_joint_names",
+        "odom_scale_x", "odom_scale_y", "odom_scale_yaw", "use_imu_heading", "imu_topic",
+        "imu_heading", "imu_timeout",
+    ]  # fmt: skip
+    defaults = {s.name: s.default for s in DRIVE_PARAMS}
+    assert (defaults["wheel_radius"], defaults["lx"], defaults["ly"]) == (0.04, 0.10, 0.12)
+    assert defaults["max_linear_speed"] == DEFAULT_ROBOT.limits.max_linear_speed_m_s
+    assert (defaults["cmd_timeout"], defaults["command_rate"], defaults["imu_timeout"]) == (
+        0.5,
+        50.0,
+        0.5,
+    )
+    assert defaults["imu_heading"] == "gyro_rate" and defaults["use_imu_heading"] is False
+
+
+def test_for_geometry_keeps_the_other_defaults() -> None:
+    config = DriveConfig.for_geometry(MecanumGeometry(0.05, 0.2, 0.3), cmd_timeout_s=2.0)
+    assert config.geometry == MecanumGeometry(0.05, 0.2, 0.3)
+    assert config.cmd_timeout_s == 2.0
+    assert config.max_linear_speed_m_s == DriveConfig().max_linear_speed_m_s
+
+
+def test_the_parameters_select_the_odometry() -> None:
+    wheels = build_odometry(DriveConfig.from_values({"initial_x": 1.0}))
+    assert isinstance(wheels, WheelOdometry) and wheels.imu_timeout_s is None
+    assert wheels.pose == Pose2D(1.0, 0.0, 0.0)
+    gyro = build_odometry(
+        DriveConfig.from_values(
+            {"use_imu_heading": True, "imu_heading": "orientation", "imu_timeout": 0.2}
+        )
+    )
+    assert isinstance(gyro, GyroWheelOdometry) and isinstance(gyro.gyro, ImuYawTrack)
+    assert gyro.imu_timeout_s == 0.2
+
+
+def test_a_twist_of_the_wrong_length_is_refused() -> None:
+    c = core()
+    assert c.on_twist([0.1, 0.0], now_s=0.0) is CommandVerdict.REJECTED_MALFORMED
+    assert c.rejected_count == 1
 
 
 @pytest.mark.parametrize(

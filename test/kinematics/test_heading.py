@@ -1,4 +1,5 @@
-"""Calibrated wheel odometry, gyro heading, and pairing wheel samples with their gyro data."""
+"""Heading fusion (mecanum_kinematics.heading): the gyro and orientation tracks, and pairing wheel
+samples with their IMU data; also the wheel odometry's calibration."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from mecanum_kinematics.odometry import (
     GyroIntegrator,
     GyroWheelOdometry,
     HeadingSource,
+    ImuSample,
     ImuYawTrack,
     OdometryCalibration,
 )
@@ -208,3 +210,33 @@ def test_odometry_can_follow_the_imu_orientation_instead_of_the_rate() -> None:
     assert fused.odometry.pose.yaw == pytest.approx(0.3, abs=1e-12)
     with pytest.raises(TypeError, match="on_gyro needs a GyroIntegrator"):
         fused.on_gyro(12.0, 0.0)
+
+
+def test_the_estimator_interface_takes_the_part_of_the_imu_sample_its_track_needs() -> None:
+    rate = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5)
+    yaw = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.5, track=ImuYawTrack())
+    for k in range(26):
+        t = 10.0 + k / RATE_HZ
+        q = wheel_positions((0.1, 0.0, 0.0), k / RATE_HZ)
+        # The orientation says 0.2 rad/s, the rate says 0.4 rad/s: each odometry takes its own.
+        sample = ImuSample(t, 0.4, 0.2 * (k / RATE_HZ))
+        for odometry in (rate, yaw):
+            odometry.on_wheels(q, t, now_s=0.0)
+            odometry.on_imu(sample, now_s=0.0)
+    assert rate.odometry.pose.yaw == pytest.approx(0.2, abs=1e-12)
+    assert yaw.odometry.pose.yaw == pytest.approx(0.1, abs=1e-12)
+    assert rate.take_warnings() == [] and yaw.take_warnings() == []
+
+
+def test_warnings_say_when_the_imu_is_lost_or_gives_no_orientation() -> None:
+    fused = GyroWheelOdometry(WheelOdometry(G), gyro_timeout_s=0.2, track=ImuYawTrack())
+    fused.on_imu(ImuSample(10.0, 0.0, None), now_s=0.0)
+    assert any("no orientation" in w for w in fused.take_warnings())
+    fused.on_wheels(wheel_positions((0.1, 0.0, 0.0), 0.0), 10.0, now_s=0.0)
+    fused.on_wheels(wheel_positions((0.1, 0.0, 0.0), 0.02), 10.02, now_s=0.0)
+    assert len(fused.poll(1.0)) == 1
+    warnings = fused.take_warnings()
+    assert len(warnings) == 1 and "no IMU data for 0.2 s" in warnings[0]
+    assert fused.take_warnings() == []  # said once
+    fused.on_imu(ImuSample(10.04, math.nan, math.nan), now_s=1.0)
+    assert fused.take_warnings() == ["IMU sample not finite: ignored"]
