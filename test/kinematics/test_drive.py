@@ -25,8 +25,11 @@ from mecanum_kinematics.params import validate_all
 G = MecanumGeometry(0.04, 0.10, 0.12)
 
 
+CONFIG = DriveConfig.for_geometry(G)
+
+
 def core() -> DriveCore:
-    return DriveCore(DriveConfig.for_geometry(G))
+    return DriveCore(CONFIG)
 
 
 def test_default_wheel_limit_is_the_xl430_velocity_limit() -> None:
