@@ -73,7 +73,9 @@ def test_launch_file_compiles_and_names_only_suite_executables_and_existing_file
         and isinstance(c.value, str)
         and c.value.endswith((".yaml", ".xacro", ".urdf"))
     ]
-    assert named_files, "the launch file names no robot file"
+    # The default robot comes from mecanum_description (DEFAULT_ROBOT_CONFIG); a file the launch
+    # file names itself must exist.
+    assert "DEFAULT_ROBOT_CONFIG" in source
     for name in named_files:
         assert (BRINGUP / name).is_file(), f"{name} does not exist under mecanum_bringup/"
 
@@ -207,7 +209,9 @@ def test_installed_layout_is_found_by_ament_index(prefix, monkeypatch):
     share = Path(get_package_share_directory("mecanum_bringup"))
     assert (share / "launch" / "sim.launch.py").is_file()
     assert (share / "launch" / "robot.launch.py").is_file()
-    assert (share / "config" / "robot.yaml").is_file()
+    description = Path(get_package_share_directory("mecanum_description"))
+    assert (description / "config" / "robot.yaml").is_file()
+    assert (description / "urdf" / "mecanum.urdf.xacro").is_file()
     assert (Path(get_package_share_directory("mecanum")) / "package.xml").is_file()
 
 
