@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mecanum_bringup.errors import RunOptionsError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
@@ -22,7 +23,7 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TRACKER_PARAMS, TrackerParams
 from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
@@ -79,13 +80,13 @@ class SimRunOptions:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.laps < 1:
             msg = f"laps must be >= 1, got {self.laps!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.storage not in ("mcap", "sqlite3"):
             msg = f"storage must be mcap or sqlite3, got {self.storage!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
 
     @property
     def label(self) -> str:
@@ -106,7 +107,7 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
 
 def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
     """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
-    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+    return TrackerParams.from_values(tracker).reference()
 
 
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:
