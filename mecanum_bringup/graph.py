@@ -118,6 +118,8 @@ class GraphSpec:
         bag: Bag directory to create.
         storage: ``mcap`` or ``sqlite3``.
         wall_timeout_s: Give up (error) after this much wall time.
+        namespace: Namespace of every node (``/r1``; empty: none). ``/clock`` moves with it, so
+            two simulated robots on one ROS domain keep their own time.
     """
 
     parameters: dict[str, dict[str, ParamValue]]
@@ -127,6 +129,7 @@ class GraphSpec:
     bag: Path
     storage: str
     wall_timeout_s: float
+    namespace: str = ""
 
 
 def run_graph(
@@ -148,8 +151,9 @@ def run_graph(
         RunError: The run did not finish within ``spec.wall_timeout_s``.
     """
     context = Context()
+    remaps = ["-r", f"__ns:={spec.namespace}", "-r", f"/clock:={spec.namespace}/clock"]
     rclpy.init(
-        args=["--ros-args", "--log-level", log_level],
+        args=["--ros-args", "--log-level", log_level, *(remaps if spec.namespace else [])],
         context=context,
         signal_handler_options=SignalHandlerOptions.NO,
     )

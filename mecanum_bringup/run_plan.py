@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -46,6 +47,23 @@ class OdomSource(enum.Enum):
         return GROUND_TRUTH_ODOM.name if self is OdomSource.GROUND_TRUTH else ODOM.name
 
 
+_NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> None:
+    """Refuse a namespace ROS would refuse (``/r1`` and ``/lab/r1`` are fine, empty is none).
+
+    Raises:
+        RunOptionsError: Not of the form ``/name[/name...]``.
+    """
+    if namespace and not _NAMESPACE.fullmatch(namespace):
+        msg = (
+            f"namespace {namespace!r} is not a ROS namespace: /name[/name...], names of letters, "
+            "digits and _ not starting with a digit"
+        )
+        raise RunOptionsError(msg)
+
+
 @dataclass(frozen=True)
 class SimRunOptions:
     """One simulated run.
@@ -63,6 +81,8 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
+            robots share one ROS domain; their topics and bags stay apart.
     """
 
     trajectory: str = "lemniscate"
@@ -76,8 +96,10 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    namespace: str = ""
 
     def __post_init__(self) -> None:
+        check_namespace(self.namespace)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise RunOptionsError(msg)

@@ -88,8 +88,10 @@ def _run_and_analyse(
     analysis = None
     summary_path = None
     figure_paths: dict[str, Path] = {}
-    if outcome.recorded.get(TRAJECTORY_REFERENCE.absolute, 0) > 1:
-        analysis = analyze_bag(spec.bag, actual_topic=actual_topic)
+    if outcome.recorded.get(spec.namespace + TRAJECTORY_REFERENCE.absolute, 0) > 1:
+        analysis = analyze_bag(
+            spec.bag, actual_topic=spec.namespace + actual_topic, namespace=spec.namespace
+        )
         written = write_outputs(
             analysis,
             out_dir,
@@ -165,6 +167,7 @@ def run_sim(
         bag=_fresh_bag(out_dir),
         storage=options.storage,
         wall_timeout_s=_wall_timeout_s(duration_s, options.start_delay_s, pace=pace),
+        namespace=options.namespace,
     )
     result = _run_and_analyse(
         spec,

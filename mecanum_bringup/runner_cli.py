@@ -87,6 +87,13 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     parser.add_argument("-v", "--verbose", action="store_true", help="show the nodes' info logs")
     if not benchmark:
         parser.add_argument(
+            "--namespace",
+            default="",
+            metavar="NS",
+            help="run the whole graph under this ROS namespace (/r1), beside other robots",
+        )
+    if not benchmark:
+        parser.add_argument(
             "--render", action="store_true", help="also render the run to an MP4/GIF (slow)"
         )
 
@@ -167,6 +174,7 @@ def _options_from_args(
         rate_hz=args.rate,
         config_path=args.config,
         storage=args.storage,
+        namespace=getattr(args, "namespace", ""),
     )
 
 

@@ -31,15 +31,18 @@ def analyze_bag(
     path: Path | str,
     *,
     actual_topic: str | None = None,
-    reference_topic: str = REFERENCE_TOPIC,
+    reference_topic: str | None = None,
+    namespace: str | None = None,
 ) -> BagAnalysis:
     """Analyse one bag.
 
     Args:
         path: rosbag2 directory (or a bare ``.mcap``/``.db3`` file).
-        actual_topic: Topic of the actual pose; default ``/ground_truth/odom`` when the bag has
-            messages on it, else ``/odom``.
-        reference_topic: Topic of the desired pose.
+        actual_topic: Topic of the actual pose; default ``<ns>/ground_truth/odom`` when the bag
+            has messages on it, else ``<ns>/odom``.
+        reference_topic: Topic of the desired pose (default ``<ns>/trajectory/reference``).
+        namespace: The robot's namespace (``/r1``); None: the bag's, found from its topics (a
+            bag of one namespaced robot holds ``/r1/trajectory/reference``).
 
     Returns:
         The aligned samples and metrics.
@@ -50,7 +53,7 @@ def analyze_bag(
     """
     path = Path(path)
     try:
-        return _analyze(path, actual_topic, reference_topic)
+        return _analyze(path, actual_topic, reference_topic, namespace)
     except (BagError, AnalysisError) as err:
         msg = f"{path}: {err}"
         raise type(err)(msg) from err
@@ -59,13 +62,33 @@ def analyze_bag(
         raise AnalysisError(msg) from err
 
 
-def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagAnalysis:
+def bag_namespace(topics: Mapping[str, bagio.TopicInfo]) -> str:
+    """The namespace of the robot a bag recorded: ``""``, or ``/r1`` for ``/r1/trajectory/...``.
+
+    Raises:
+        BagError: The bag holds the trajectory of several namespaces (name one).
+    """
+    if REFERENCE_TOPIC in topics:
+        return ""
+    prefixes = sorted(t[: -len(REFERENCE_TOPIC)] for t in topics if t.endswith(REFERENCE_TOPIC))
+    if len(prefixes) > 1:
+        msg = f"the bag holds several robots ({', '.join(prefixes)}): name one with --namespace"
+        raise BagError(msg)
+    return prefixes[0] if prefixes else ""
+
+
+def _analyze(
+    path: Path, actual_topic: str | None, reference_topic: str | None, namespace: str | None
+) -> BagAnalysis:
     with bagio.open_bag(path) as reader:
         topics = bagio.list_topics(reader)
         if sum(t.count for t in topics.values()) == 0:
             msg = "bag is empty (no messages)"
             raise BagError(msg)
-        actual_topic = actual_topic or _default_actual(topics)
+        ns = bag_namespace(topics) if namespace is None else "/" + namespace.strip("/")
+        ns = "" if ns == "/" else ns
+        reference_topic = reference_topic or ns + REFERENCE_TOPIC
+        actual_topic = actual_topic or _default_actual(topics, ns)
         for topic in (reference_topic, actual_topic):
             info = topics.get(topic)
             if info is None or info.count == 0:
@@ -77,8 +100,8 @@ def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagA
                 raise BagError(msg)
         reference = bagio.decode_odometry(bagio.read_raw(reader, reference_topic))
         actual = bagio.decode_odometry(bagio.read_raw(reader, actual_topic))
-        status = _read_status(reader, topics)
-        command_raw = _read_commands(reader, topics)
+        status = _read_status(reader, topics, ns + STATUS_TOPIC)
+        command_raw = _read_commands(reader, topics, ns + COMMAND_TOPIC)
         warnings = reader.warnings
     return align_and_measure(
         path,
@@ -92,22 +115,22 @@ def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagA
     )
 
 
-def _default_actual(topics: Mapping[str, bagio.TopicInfo]) -> str:
+def _default_actual(topics: Mapping[str, bagio.TopicInfo], namespace: str) -> str:
     for topic in ACTUAL_TOPICS:
-        info = topics.get(topic)
+        info = topics.get(namespace + topic)
         if info is not None and info.count > 0:
-            return topic
-    return ACTUAL_TOPICS[-1]
+            return namespace + topic
+    return namespace + ACTUAL_TOPICS[-1]
 
 
 def _read_status(
-    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo]
+    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo], status_topic: str
 ) -> list[tuple[float, dict[str, Any]]]:
     """(bag time s, JSON object) of every parseable status message."""
-    info = topics.get(STATUS_TOPIC)
+    info = topics.get(status_topic)
     if info is None or info.count == 0 or info.msgtype != "std_msgs/msg/String":
         return []
-    raw = bagio.read_raw(reader, STATUS_TOPIC)
+    raw = bagio.read_raw(reader, status_topic)
     out: list[tuple[float, dict[str, Any]]] = []
     for t_ns, msg in zip(raw.log_time_ns, bagio.deserialize_all(raw), strict=True):
         try:
@@ -120,18 +143,18 @@ def _read_status(
 
 
 def _read_commands(
-    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo]
+    reader: bagio.Bag, topics: Mapping[str, bagio.TopicInfo], command_topic: str
 ) -> CommandSamples | None:
     """Header stamps (s), bag times (s) and twists (M, 3) of ``/cmd_vel``.
 
     A plain Twist has no header: its stamps are its bag times.
     """
-    info = topics.get(COMMAND_TOPIC)
+    info = topics.get(command_topic)
     if info is None or info.count == 0:
         return None
     if info.msgtype not in ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"):
         return None
-    raw = bagio.read_raw(reader, COMMAND_TOPIC)
+    raw = bagio.read_raw(reader, command_topic)
     msgs = bagio.deserialize_all(raw)
     bag_times = raw.log_time_ns.astype(np.float64) * 1e-9
     stamps = bag_times.copy()

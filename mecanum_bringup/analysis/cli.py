@@ -29,10 +29,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--actual",
         default=None,
         metavar="TOPIC",
-        help="actual pose topic (default: /ground_truth/odom when present, else /odom)",
+        help="actual pose topic (default: <namespace>/ground_truth/odom when present, else "
+        "<namespace>/odom)",
     )
     parser.add_argument(
-        "--reference", default=REFERENCE_TOPIC, metavar="TOPIC", help="desired pose topic"
+        "--reference",
+        default=None,
+        metavar="TOPIC",
+        help=f"desired pose topic (default: <namespace>{REFERENCE_TOPIC})",
+    )
+    parser.add_argument(
+        "--namespace",
+        default=None,
+        metavar="NS",
+        help="the robot's namespace, e.g. /r1 (default: found from the bag's topics)",
     )
     parser.add_argument(
         "-o",
@@ -63,7 +73,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     failed = False
     for bag in args.bags:
         try:
-            result = analyze_bag(bag, actual_topic=args.actual, reference_topic=args.reference)
+            result = analyze_bag(
+                bag,
+                actual_topic=args.actual,
+                reference_topic=args.reference,
+                namespace=args.namespace,
+            )
             for warning in result.warnings:
                 print(f"warning: {bag}: {warning}", file=sys.stderr)
             outputs = write_outputs(
