@@ -361,13 +361,18 @@ def plan_sim_run(options: SimRunOptions, *, sim_specs: tuple[ParamSpec, ...]) ->
     Used by the runner and by ``launch/sim.launch.py``, so both start the same graph.
     """
     robot, geometry = robot_description(options.config_path)
-    return sim_node_parameters(
+    params = sim_node_parameters(
         options,
         geometry,
         max_wheel_speed_rad_s=usable_wheel_speed_rad_s(robot),
         sim_specs=sim_specs,
         odometry_calibration=odometry_calibration_of(robot),
     )
+    if options.namespace:  # frames of a second robot: r1/odom, r1/base_link, ...
+        prefix = options.namespace.strip("/") + "/"
+        for values in params.values():
+            values["frame_prefix"] = prefix
+    return params
 
 
 def plan_hw_run(options: HwRunOptions, *, hw_specs: tuple[ParamSpec, ...]) -> NodeParameters:

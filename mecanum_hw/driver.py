@@ -89,6 +89,15 @@ class HwConfig(NodeParams):
     )
     torque_on_start: bool = param(True, "switch torque on at the first connection")
     imu_frame_id: str = param("imu_link", "frame of the /imu messages")
+    frame_prefix: str = param(
+        "", "prefix of every frame id this node publishes (e.g. 'r1/' for a second robot)"
+    )
+
+    @property
+    def imu_frame(self) -> str:
+        """The IMU's frame, with the frame prefix."""
+        return self.frame_prefix + self.imu_frame_id
+
     diagnostics_period_s: float = param(
         1.0, "period of /diagnostics, s", 0.05, 60.0, name="diagnostics_period"
     )

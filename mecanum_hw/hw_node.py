@@ -100,7 +100,7 @@ class MecanumHwNode(Node):
         self._joint_pub.publish(joints)
         w, x, y, z = (float(v) for v in state.orientation_wxyz)
         imu = Imu()
-        imu.header.frame_id = self._config.imu_frame_id
+        imu.header.frame_id = self._config.imu_frame
         fill_imu(
             imu,
             stamp=stamp,

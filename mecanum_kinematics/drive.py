@@ -118,6 +118,20 @@ class DriveConfig(NodeParams):
     )
     odom_frame_id: str = param("odom", "frame of the odometry pose")
     base_frame_id: str = param("base_link", "frame of the robot body")
+    frame_prefix: str = param(
+        "", "prefix of every frame id this node publishes (e.g. 'r1/' for a second robot)"
+    )
+
+    @property
+    def odom_frame(self) -> str:
+        """The odometry frame, with the frame prefix."""
+        return self.frame_prefix + self.odom_frame_id
+
+    @property
+    def base_frame(self) -> str:
+        """The robot body frame, with the frame prefix."""
+        return self.frame_prefix + self.base_frame_id
+
     joint_names: tuple[str, ...] = param(
         tuple(JOINT_NAMES_DEFAULT),
         "joint names, order FL FR RL RR",

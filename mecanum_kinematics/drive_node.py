@@ -125,9 +125,7 @@ class MecanumDriveNode(Node):
                 self.get_logger().warning(
                     f"odometry sample skipped: {sample.result.value}", throttle_duration_sec=1.0
                 )
-            odom = odometry_from_sample(
-                sample, frame_id=c.odom_frame_id, child_frame_id=c.base_frame_id
-            )
+            odom = odometry_from_sample(sample, frame_id=c.odom_frame, child_frame_id=c.base_frame)
             self._odom_pub.publish(odom)
             if self._tf is not None:
                 self._tf.sendTransform(transform_from_odometry(odom))

@@ -82,7 +82,7 @@ class MecanumSimNode(Node):
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = c.imu_frame_id
+        self._imu_msg.header.frame_id = c.frame(c.imu_frame_id)
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
@@ -161,8 +161,8 @@ class MecanumSimNode(Node):
         odom = fill_odometry(
             self._odom_msg,
             stamp=stamp,
-            frame_id=self._config.odom_frame_id,
-            child_frame_id=self._config.base_frame_id,
+            frame_id=self._config.frame(self._config.odom_frame_id),
+            child_frame_id=self._config.frame(self._config.base_frame_id),
             pose_xyyaw=s.pose,
             twist_body=s.body_twist,
         )

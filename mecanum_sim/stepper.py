@@ -58,6 +58,14 @@ class SimNodeConfig(NodeParams):
     odom_frame_id: str = param("odom", "frame of the ground-truth pose")
     base_frame_id: str = param("base_link", "frame of the robot body")
     imu_frame_id: str = param("imu_link", "frame of the IMU")
+    frame_prefix: str = param(
+        "", "prefix of every frame id this node publishes (e.g. 'r1/' for a second robot)"
+    )
+
+    def frame(self, frame_id: str) -> str:
+        """A frame id with the frame prefix."""
+        return self.frame_prefix + frame_id
+
     joint_names: tuple[str, ...] = param(
         tuple(JOINT_NAMES_DEFAULT),
         "joint names, order FL FR RL RR",

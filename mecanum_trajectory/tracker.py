@@ -147,6 +147,20 @@ class TrackerParams(NodeParams):
     )
     frame_id: str = param("odom", "frame of the reference pose and path")
     reference_child_frame_id: str = param("base_link_reference", "reference child frame")
+    frame_prefix: str = param(
+        "", "prefix of every frame id this node publishes (e.g. 'r1/' for a second robot)"
+    )
+
+    @property
+    def frame(self) -> str:
+        """Frame of the reference pose and path, with the frame prefix."""
+        return self.frame_prefix + self.frame_id
+
+    @property
+    def reference_child_frame(self) -> str:
+        """The reference's child frame, with the frame prefix."""
+        return self.frame_prefix + self.reference_child_frame_id
+
     path_step_s: float = param(
         0.05, "time between poses of /trajectory/path, s", 1e-3, 10.0, name="path_step"
     )

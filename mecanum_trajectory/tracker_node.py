@@ -111,8 +111,8 @@ class TrajectoryTrackerNode(Node):
             self._cmd_pub.publish(rc.twist_message(step.twist, stamp=stamp, stamped=stamped))
         if step.reference is not None:
             self._ref_pub.publish(rc.fill_odometry(
-                Odometry(), stamp=stamp, frame_id=self.params.frame_id,
-                child_frame_id=self.params.reference_child_frame_id,
+                Odometry(), stamp=stamp, frame_id=self.params.frame,
+                child_frame_id=self.params.reference_child_frame,
                 pose_xyyaw=step.reference.pose, twist_body=step.reference.body_twist,
             ))  # fmt: skip
         if step.status_changed:
@@ -125,7 +125,7 @@ class TrajectoryTrackerNode(Node):
 
     def _publish_path(self) -> None:
         poses, stamp = self.core.path(self.params.path_step_s).pose, self.get_clock().now().to_msg()
-        self._path_pub.publish(rc.path_message(poses, stamp=stamp, frame_id=self.params.frame_id))
+        self._path_pub.publish(rc.path_message(poses, stamp=stamp, frame_id=self.params.frame))
 
 
 def _run_until_done(node: TrajectoryTrackerNode) -> int:

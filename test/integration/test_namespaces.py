@@ -16,11 +16,13 @@ from pathlib import Path
 
 import pytest
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 
 from mecanum_bringup.analysis import analyze_bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+STORE = get_typestore(Stores.ROS2_JAZZY)
 RUNS = {"/r1": "circle", "/r2": "square"}
 
 
@@ -71,6 +73,12 @@ def test_two_namespaced_robots_share_a_domain_without_crosstalk(tmp_path: Path) 
             "trajectory/reference",
         ):
             assert topics.get(f"{ns}/{name}", 0) > 0, (ns, name, sorted(topics))
+        with Reader(out / "bag") as reader:
+            odom = next(c for c in reader.connections if c.topic == f"{ns}/odom")
+            _, _, raw = next(reader.messages(connections=[odom]))
+            msg = STORE.deserialize_cdr(raw, odom.msgtype)
+        prefix = ns.strip("/") + "/"
+        assert (msg.header.frame_id, msg.child_frame_id) == (prefix + "odom", prefix + "base_link")
         # mecanum-analyze finds the robot's namespace in the bag by itself.
         analysis = analyze_bag(out / "bag")
         assert analysis.actual_topic == f"{ns}/ground_truth/odom"
