@@ -364,6 +364,7 @@ int main(int argc, char** argv) {
   bus.advance_to(start);
   board.begin(start);
   Options faults_left = opt;
+  uint32_t last_loop_ms = start;
   bool toggled = false;
   bool unplugged = false;
   uint32_t replug_at = 0;
@@ -404,6 +405,14 @@ int main(int argc, char** argv) {
         if (!sink.silent) board.receive(buf, kept, now);
       }
     }
+    // The simulated servos count wall time: a host too busy to run this loop for 200 ms trips
+    // their Bus Watchdog as a stalled board would. Say so, so that a test failure can be told
+    // from a firmware fault.
+    if (now - last_loop_ms > 150) {
+      std::fprintf(stderr, "virtual_opencr: the host did not run this loop for %u ms\n",
+                   now - last_loop_ms);
+    }
+    last_loop_ms = now;
     const double since_s = (now - start) * 1e-3;
     for (int k = 0; k < faults_left.servo_event_count; ++k) {
       Options::ServoEvent& e = faults_left.servo_events[k];
@@ -424,6 +433,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "virtual_opencr: loop stalled for %.0f ms\n", faults_left.stall_ms);
       const uint32_t until = now + static_cast<uint32_t>(faults_left.stall_ms);
       while (static_cast<int32_t>(now_ms() - until) < 0) ::poll(nullptr, 0, 1);
+      last_loop_ms = now_ms();  // asked for: not the host's doing
       continue;
     }
     bus.advance_to(now);
