@@ -7,8 +7,8 @@
 // C++11, built and tested on the host). CI builds the whole sketch as the Arduino IDE does
 // (firmware/tools/arduino_build.py) against the real board package and library.
 //
-// Needs: Arduino IDE, board package "OpenCR" (ROBOTIS, 1.5.x), library "Dynamixel2Arduino"
-// (ROBOTIS, 0.8.0).
+// Needs: Arduino IDE, board package "OpenCR" (ROBOTIS; CI builds its sources of 2023-08-01),
+// library "Dynamixel2Arduino" (ROBOTIS, 0.8.0).
 #include <Dynamixel2Arduino.h>
 #include <IMU.h>
 
