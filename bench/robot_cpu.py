@@ -40,6 +40,34 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
+class _StateCounter:
+    """Counts /joint_states in this process (raw messages: no deserialising)."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        import rclpy  # noqa: PLC0415 (only the bench needs ROS, and after the environment is set)
+        from sensor_msgs.msg import JointState  # noqa: PLC0415
+
+        from mecanum_description.interfaces import JOINT_STATES  # noqa: PLC0415
+
+        self._rclpy = rclpy
+        rclpy.init()
+        self.node = rclpy.create_node("robot_cpu_bench")
+        self.count = 0
+        self.node.create_subscription(JointState, JOINT_STATES.name, self._on_state, 100, raw=True)
+
+    def _on_state(self, _msg: bytes) -> None:
+        self.count += 1
+
+    def run_for(self, seconds: float) -> None:
+        self.count = 0
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self._rclpy.spin_once(self.node, timeout_sec=0.05)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="measuring window, s")
@@ -55,7 +83,11 @@ def main() -> int:
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
     }
     board = subprocess.Popen(
-        [str(VIRTUAL_OPENCR), "--pty"], stdout=subprocess.PIPE, text=True, env=env
+        [str(VIRTUAL_OPENCR), "--pty"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
     )
     assert board.stdout is not None
     port = board.stdout.readline().strip()
@@ -82,10 +114,13 @@ def main() -> int:
                 err = proc.stderr.read().decode() if proc.stderr else ""
                 print(f"{name} exited {proc.returncode}:\n{err}", file=sys.stderr)
                 return 1
+        # /joint_states counted in the window: proof that mecanum_hw polled at the rate.
+        counter = _StateCounter(env)
         start_cpu = {name: cpu_seconds(p.pid) for name, p in procs.items()}
         start = time.monotonic()
-        time.sleep(args.seconds)
+        counter.run_for(args.seconds)
         wall = time.monotonic() - start
+        polls_per_s = counter.count / wall
         figures = {}
         for name, proc in procs.items():
             share = 100.0 * (cpu_seconds(proc.pid) - start_cpu[name]) / wall
@@ -106,6 +141,7 @@ def main() -> int:
         print(
             f"{name:20s} {f['cpu_percent_of_one_core']:5.1f} % of one core  {f['rss_mib']:6.1f} MiB"
         )
+    print(f"{'/joint_states':20s} {polls_per_s:5.1f} /s in the window (mecanum_hw's polls)")
     verdict = "meets" if total <= TARGET_PERCENT else "misses"
     print(
         f"{'together':20s} {total:5.1f} % of one core ({verdict} the {TARGET_PERCENT:.0f} % target)"
@@ -117,6 +153,7 @@ def main() -> int:
                 "seconds": args.seconds,
                 "processes": figures,
                 "total_cpu_percent": round(total, 1),
+                "polls_per_s": round(polls_per_s, 1),
             }
         )
     )
