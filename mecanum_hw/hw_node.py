@@ -6,11 +6,10 @@ logic; this file converts messages and wires the timers and the ``/motor_power``
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
@@ -26,11 +25,18 @@ from mecanum_description.interfaces import (
 )
 from mecanum_hw import control_table as ct
 from mecanum_hw import driver as hw
-from mecanum_hw.diagnostics import Level
 from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
-from mecanum_kinematics.ros_convert import fill_imu, qos_profile, stamp_to_seconds
-from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_convert import (
+    battery_message,
+    contract_publisher,
+    contract_subscription,
+    diagnostic_array,
+    fill_imu,
+    joint_state_message,
+    stamp_to_seconds,
+)
+from mecanum_kinematics.ros_main import log_at_level, spin_node
 from mecanum_kinematics.ros_params import declare_node_params
 
 
@@ -42,19 +48,11 @@ class MecanumHwNode(Node):
         self._config = declare_node_params(self, hw.HwConfig)
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
-        self._joint_pub = self.create_publisher(
-            JointState, JOINT_STATES.name, qos_profile(JOINT_STATES.qos)
-        )
-        self._imu_pub = self.create_publisher(Imu, IMU.name, qos_profile(IMU.qos))
-        self._battery_pub = self.create_publisher(
-            BatteryState, BATTERY_STATE.name, qos_profile(BATTERY_STATE.qos)
-        )
-        self._diag_pub = self.create_publisher(
-            DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos)
-        )
-        self.create_subscription(
-            JointState, WHEEL_COMMANDS.name, self._on_command, qos_profile(WHEEL_COMMANDS.qos)
-        )
+        self._joint_pub = contract_publisher(self, JointState, JOINT_STATES)
+        self._imu_pub = contract_publisher(self, Imu, IMU)
+        self._battery_pub = contract_publisher(self, BatteryState, BATTERY_STATE)
+        self._diag_pub = contract_publisher(self, DiagnosticArray, DIAGNOSTICS)
+        contract_subscription(self, JointState, WHEEL_COMMANDS, self._on_command)
         self.create_service(SetBool, MOTOR_POWER.name, self._on_motor_power)
         self.create_timer(1.0 / self._config.rate_hz, self._on_tick)
         self.create_timer(self._config.diagnostics_period_s, self._publish_diagnostics)
@@ -78,26 +76,22 @@ class MecanumHwNode(Node):
 
     def _on_tick(self) -> None:
         result = self._driver.step(self._now_s())
-        log = self.get_logger()
-        for event in result.events:  # one call site per severity: rclpy insists
-            if event.level is Level.OK:
-                log.info(event.message)
-            elif event.level is Level.WARN:
-                log.warning(event.message)
-            else:
-                log.error(event.message)
+        for event in result.events:
+            log_at_level(self, int(event.level), event.message)
         if result.state is not None:
             self._publish_state(result.state)
 
     def _publish_state(self, state: ct.BoardState) -> None:
         stamp = self.get_clock().now().to_msg()
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.name = list(self._config.joint_names)
-        joints.position = [float(v) for v in state.wheel_position_rad]
-        joints.velocity = [float(v) for v in state.wheel_velocity_rad_s]
-        joints.effort = [float(v) * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load]
-        self._joint_pub.publish(joints)
+        self._joint_pub.publish(
+            joint_state_message(
+                stamp=stamp,
+                names=self._config.joint_names,
+                position_rad=state.wheel_position_rad,
+                velocity_rad_s=state.wheel_velocity_rad_s,
+                effort_nm=[v * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load],
+            )
+        )
         w, x, y, z = (float(v) for v in state.orientation_wxyz)
         imu = Imu()
         imu.header.frame_id = self._config.imu_frame
@@ -109,37 +103,24 @@ class MecanumHwNode(Node):
             accel_m_s2=state.accel_m_s2,
         )
         self._imu_pub.publish(imu)
-        low = bool(state.status & ct.BoardStatus.LOW_BATTERY)
-        battery = BatteryState(
-            voltage=float(state.battery_v),
-            current=math.nan,
-            charge=math.nan,
-            capacity=math.nan,
-            design_capacity=hw.LIPO_3S_DESIGN_CAPACITY_AH,
-            percentage=ct.battery_fraction(state.battery_v),
-            power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
-            power_supply_health=BatteryState.POWER_SUPPLY_HEALTH_DEAD
-            if low
-            else BatteryState.POWER_SUPPLY_HEALTH_GOOD,
-            power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO,
-            present=True,
+        self._battery_pub.publish(
+            battery_message(
+                stamp=stamp,
+                voltage_v=state.battery_v,
+                fraction=ct.battery_fraction(state.battery_v),
+                low=bool(state.status & ct.BoardStatus.LOW_BATTERY),
+                design_capacity_ah=hw.LIPO_3S_DESIGN_CAPACITY_AH,
+            )
         )
-        battery.header.stamp = stamp
-        self._battery_pub.publish(battery)
 
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        for item in self._driver.diagnostics():
-            status = DiagnosticStatus(
-                level=bytes([int(item.level)]),
-                name=item.name,
-                message=item.message,
+        self._diag_pub.publish(
+            diagnostic_array(
+                self._driver.diagnostics(),
+                stamp=self.get_clock().now().to_msg(),
                 hardware_id=f"opencr:{self._config.port}",
             )
-            status.values = [KeyValue(key=k, value=v) for k, v in item.values]
-            array.status.append(status)
-        self._diag_pub.publish(array)
+        )
 
     def _on_motor_power(
         self, request: SetBool.Request, response: SetBool.Response

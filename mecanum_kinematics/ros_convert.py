@@ -7,10 +7,12 @@ odometry, and QoS profiles from the contract (:mod:`mecanum_description.interfac
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (
     Pose,
     PoseStamped,
@@ -22,10 +24,13 @@ from geometry_msgs.msg import (
 )
 from nav_msgs.msg import Odometry, Path
 from numpy.typing import NDArray
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu
+from rclpy.subscription import Subscription
+from sensor_msgs.msg import BatteryState, Imu, JointState
 
-from mecanum_description.interfaces import Durability, QosSpec, Reliability
+from mecanum_description.interfaces import Durability, QosSpec, Reliability, Topic
 from mecanum_kinematics.estimator import ImuSample, OdometrySample
 
 
@@ -232,3 +237,95 @@ def imu_sample_from_msg(msg: Imu, *, fallback_stamp_s: float) -> ImuSample:
     has_orientation = msg.orientation_covariance[0] != -1.0
     yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w) if has_orientation else None
     return ImuSample(stamp, float(msg.angular_velocity.z), yaw)
+
+
+class DiagnosticLike(Protocol):
+    """What :func:`diagnostic_array` needs of one item (``mecanum_hw.diagnostics`` has them)."""
+
+    @property
+    def level(self) -> int:
+        """0 OK, 1 WARN, 2 ERROR, 3 STALE."""
+
+    @property
+    def name(self) -> str:
+        """The item's name."""
+
+    @property
+    def message(self) -> str:
+        """One line for a person."""
+
+    @property
+    def values(self) -> Sequence[tuple[str, str]]:
+        """Key-value pairs."""
+
+
+def diagnostic_array(
+    items: Sequence[DiagnosticLike], *, stamp: Time, hardware_id: str
+) -> DiagnosticArray:
+    """A ``diagnostic_msgs/DiagnosticArray`` of items of one piece of hardware."""
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    for item in items:
+        status = DiagnosticStatus(
+            level=bytes([int(item.level)]),
+            name=item.name,
+            message=item.message,
+            hardware_id=hardware_id,
+        )
+        status.values = [KeyValue(key=k, value=v) for k, v in item.values]
+        array.status.append(status)
+    return array
+
+
+def battery_message(
+    *, stamp: Time, voltage_v: float, fraction: float, low: bool, design_capacity_ah: float
+) -> BatteryState:
+    """A ``sensor_msgs/BatteryState`` of a LiPo pack of which only the voltage is measured."""
+    battery = BatteryState(
+        voltage=float(voltage_v),
+        current=math.nan,
+        charge=math.nan,
+        capacity=math.nan,
+        design_capacity=design_capacity_ah,
+        percentage=float(fraction),
+        power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+        power_supply_health=BatteryState.POWER_SUPPLY_HEALTH_DEAD
+        if low
+        else BatteryState.POWER_SUPPLY_HEALTH_GOOD,
+        power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO,
+        present=True,
+    )
+    battery.header.stamp = stamp
+    return battery
+
+
+def joint_state_message(
+    *,
+    stamp: Time,
+    names: Sequence[str],
+    position_rad: Sequence[float] | NDArray[np.float64],
+    velocity_rad_s: Sequence[float] | NDArray[np.float64],
+    effort_nm: Sequence[float] | NDArray[np.float64] = (),
+) -> JointState:
+    """A ``sensor_msgs/JointState`` of the wheels (positions not wrapped)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(v) for v in position_rad]
+    msg.velocity = [float(v) for v in velocity_rad_s]
+    msg.effort = [float(v) for v in effort_nm]
+    return msg
+
+
+def contract_publisher(node: Node, msg_type: Any, topic: Topic, **kwargs: Any) -> Publisher:
+    """A publisher on a contract topic, with its name and its QoS (the contract's)."""
+    return node.create_publisher(msg_type, topic.name, qos_profile(topic.qos), **kwargs)
+
+
+def contract_subscription(
+    node: Node, msg_type: Any, topic: Topic, callback: Callable[[Any], None], **kwargs: Any
+) -> Subscription:
+    """A subscription to a contract topic: its name and its QoS."""
+    return node.create_subscription(
+        msg_type, topic.name, callback, qos_profile(topic.qos), **kwargs
+    )

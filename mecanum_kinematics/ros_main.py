@@ -61,3 +61,17 @@ def spin_node(
             node.destroy_node()
         try_shutdown()
     return 0
+
+
+def log_at_level(node: Node, level: int, message: str) -> None:
+    """Log a line at a diagnostic level: 0 OK as info, 1 WARN as warning, else error.
+
+    One call site per severity, as rclpy's logger insists.
+    """
+    log = node.get_logger()
+    if level == 0:
+        log.info(message)
+    elif level == 1:
+        log.warning(message)
+    else:
+        log.error(message)
