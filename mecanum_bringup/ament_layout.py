@@ -9,8 +9,12 @@ package, ``mecanum`` (the root ``package.xml``), whose ``setup.py`` adds to the 
 * a launcher per console script under ``lib/<package>/<script>``, where ``<package>`` is the
   Python package of the script's entry point (``mecanum_sim = mecanum_sim.sim_node:main`` gives
   ``lib/mecanum_sim/mecanum_sim``): where ``ros2 run <package> <executable>`` looks;
-* ``package.xml`` in ``share/mecanum``, and the launch files, robot YAML and xacro of
-  ``mecanum_bringup`` in ``share/mecanum_bringup/``.
+* ``package.xml`` in ``share/mecanum``, and a manifest per Python package in
+  ``share/<package>/package.xml`` (so ``ros2 pkg xml mecanum_sim`` and
+  ``get_package_share_directory('mecanum_sim')`` work): the root manifest with the package's
+  name and the first line of its docstring as description (the dependencies are those of the
+  one distribution that installs them all);
+* the launch files, robot YAML and xacro of ``mecanum_bringup`` in ``share/mecanum_bringup/``.
 
 The launchers are generated from ``[project.scripts]``, so they cannot drift from the console
 scripts. See docs/ros.md.
@@ -70,6 +74,47 @@ def script_package(target: str) -> str:
     return target.split(":", 1)[0].split(".", 1)[0]
 
 
+def package_manifest(root_manifest: str, package: str, description: str) -> str:
+    """The ``share/<package>/package.xml`` of one Python package, from the root manifest.
+
+    Args:
+        root_manifest: The text of the repository's ``package.xml`` (package ``mecanum``).
+        package: The Python package (ROS package name).
+        description: One line saying what the package holds.
+
+    Returns:
+        The root manifest with ``<name>`` and ``<description>`` replaced.
+
+    Raises:
+        ValueError: The root manifest has no ``<name>`` or ``<description>`` element.
+    """
+    text, names = re.subn(r"<name>[^<]*</name>", f"<name>{package}</name>", root_manifest, count=1)
+    text, descriptions = re.subn(
+        r"<description>.*?</description>",
+        f"<description>{_xml_escape(description)}</description>",
+        text,
+        count=1,
+        flags=re.S,
+    )
+    if not (names and descriptions):
+        raise ValueError("package.xml needs a <name> and a <description> element")
+    note = f"<!-- Generated from the root package.xml (package {ROS_PACKAGE}) for {package}. -->"
+    return text.replace("<package format=", f"{note}\n<package format=", 1)
+
+
+def _xml_escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def package_description(package_dir: Path) -> str:
+    """The first line of a Python package's docstring (its ``__init__.py``), or its name."""
+    import ast  # noqa: PLC0415
+
+    init = package_dir / "__init__.py"
+    doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))) if init.is_file() else None
+    return doc.strip().splitlines()[0] if doc else package_dir.name
+
+
 def data_files(root: Path, generated: Path) -> list[tuple[str, list[str]]]:
     """``setup(data_files=...)`` for the ament layout; writes the generated files.
 
@@ -98,6 +143,14 @@ def data_files(root: Path, generated: Path) -> list[tuple[str, list[str]]]:
         (INDEX_DIR, markers),
         (f"share/{ROS_PACKAGE}", ["package.xml"]),
     ]
+    root_manifest = (root / "package.xml").read_text(encoding="utf-8")
+    for package in PYTHON_PACKAGES:
+        manifest = out / "share" / package / "package.xml"
+        manifest.parent.mkdir(parents=True, exist_ok=True)
+        manifest.write_text(
+            package_manifest(root_manifest, package, package_description(root / package))
+        )
+        files.append((f"share/{package}", [rel(manifest)]))
     by_package: dict[str, list[str]] = {}
     for name, target in sorted(console_scripts(root / "pyproject.toml").items()):
         package = script_package(target)

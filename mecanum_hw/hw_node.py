@@ -147,7 +147,11 @@ def _xyz(values: Any) -> dict[str, float]:
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_hw``."""
-    return spin_node(MecanumHwNode, args if args is not None else sys.argv)
+    return spin_node(
+        MecanumHwNode,
+        args if args is not None else sys.argv,
+        usage=("mecanum_hw", __doc__ or "", hw.HW_PARAMS),
+    )
 
 
 if __name__ == "__main__":

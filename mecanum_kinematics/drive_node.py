@@ -209,7 +209,11 @@ class MecanumDriveNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_drive``."""
-    return spin_node(MecanumDriveNode, args if args is not None else sys.argv)
+    return spin_node(
+        MecanumDriveNode,
+        args if args is not None else sys.argv,
+        usage=("mecanum_drive", __doc__ or "", DRIVE_PARAMS),
+    )
 
 
 if __name__ == "__main__":

@@ -127,3 +127,44 @@ def validate_all(specs: Sequence[ParamSpec], values: Mapping[str, object]) -> di
         msg = f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
         raise ParameterError(msg)
     return {s.name: validate_value(s, values.get(s.name, s.default)) for s in specs}
+
+
+HELP_FLAGS = ("-h", "--help")
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """Whether a node's command line asks for help (``-h``/``--help`` before ``--ros-args``).
+
+    Args:
+        argv: The command line, program name first (``sys.argv``).
+    """
+    own = list(argv[1:])
+    if "--ros-args" in own:
+        own = own[: own.index("--ros-args")]
+    return any(arg in HELP_FLAGS for arg in own)
+
+
+def node_help(executable: str, summary: str, specs: Sequence[ParamSpec]) -> str:
+    """The usage text of a node: how to run it and every parameter with default and range.
+
+    Args:
+        executable: The console script (and ``ros2 run`` executable) name.
+        summary: One paragraph on what the node does.
+        specs: The node's parameter table.
+
+    Returns:
+        The text, ending with a newline.
+    """
+    lines = [
+        f"usage: {executable} [-h] [--ros-args -p NAME:=VALUE ... --params-file FILE.yaml]",
+        "",
+        summary.strip(),
+        "",
+        "parameters (set with --ros-args -p NAME:=VALUE):",
+    ]
+    for spec in specs:
+        default = spec.default
+        shown = str(default).lower() if isinstance(default, bool) else repr(default)
+        lines.append(f"  {spec.name} (default {shown}; {spec.range_text})")
+        lines.append(f"      {spec.description}")
+    return "\n".join(lines) + "\n"

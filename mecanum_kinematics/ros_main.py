@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
 from mecanum_kinematics.errors import MecanumError
+from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
@@ -27,6 +28,7 @@ def spin_node(
     args: Sequence[str] | None = None,
     *,
     run: Callable[[N], int] = _spin_forever,
+    usage: tuple[str, str, Sequence[ParamSpec]] | None = None,
 ) -> int:
     """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
 
@@ -37,10 +39,15 @@ def spin_node(
         factory: Builds the node.
         args: Command-line arguments (ROS arguments after ``--ros-args``).
         run: Spins the node and returns the exit status (default: spin until shutdown, 0).
+        usage: ``(executable, summary, parameter table)``: with ``-h``/``--help`` on the command
+            line the node prints its usage and parameters and exits 0 without starting.
 
     Returns:
         The process exit status.
     """
+    if usage is not None and wants_help(list(args) if args is not None else sys.argv):
+        print(node_help(*usage), end="")
+        return 0
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None
     try:

@@ -179,7 +179,11 @@ class MecanumSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_sim``."""
-    return spin_node(MecanumSimNode, args if args is not None else sys.argv)
+    return spin_node(
+        MecanumSimNode,
+        args if args is not None else sys.argv,
+        usage=("mecanum_sim", __doc__ or "", SIM_PARAMS),
+    )
 
 
 if __name__ == "__main__":

@@ -207,7 +207,10 @@ def _run_until_done(node: TrajectoryTrackerNode) -> int:
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
     return spin_node(
-        TrajectoryTrackerNode, args if args is not None else sys.argv, run=_run_until_done
+        TrajectoryTrackerNode,
+        args if args is not None else sys.argv,
+        run=_run_until_done,
+        usage=("trajectory_tracker", __doc__ or "", TRACKER_PARAMS),
     )
 
 

@@ -7,7 +7,9 @@ For a Raspberry Pi with ROS 2 Jazzy, after ``colcon build`` (see docs/ros.md)::
 Starts ``mecanum_hw`` (the OpenCR driver), ``mecanum_drive`` (wheel commands and wheel
 odometry), ``trajectory_tracker`` on wheel odometry (``/odom``: the real robot has no ground
 truth) and, with ``record:=true`` (the default), ``mecanum_record``. Give ``start:=false`` to
-bring up the driver and the drive only (e.g. to drive the robot with a teleop node on /cmd_vel).
+bring up the driver and the drive only (e.g. to drive the robot with ``mecanum_teleop``). With
+the tracker, the launch ends by itself when the trajectory is done (status 0, bag closed); an
+aborted run ends it with status 1.
 
 The node parameters are those of ``mecanum-bringup hw`` (``mecanum_bringup.run_plan``): the wheel
 radius and spacing from the URDF, the servo limits and odometry calibration from the robot YAML.
@@ -24,6 +26,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 import mecanum_bringup
+from mecanum_bringup.launch_support import end_with, tracker_overrides
 from mecanum_bringup.run_plan import HwRunOptions, plan_hw_run
 from mecanum_hw.driver import HW_PARAMS
 
@@ -38,6 +41,7 @@ ARGUMENTS = (
     ("rate", "50.0", "control rate of the tracker and the drive, Hz"),
     ("poll_rate", "100.0", "serial poll rate of mecanum_hw, Hz"),
     ("config", "", "robot YAML (default: the package's config/robot.yaml)"),
+    ("tracker_params", "", "YAML mapping of extra trajectory_tracker parameters (e.g. peak_speed)"),
     ("record", "true", "record the run to a bag with mecanum_record"),
     ("bag", "", "bag directory (default: ./mecanum_<UTC date-time>)"),
 )
@@ -62,6 +66,7 @@ def _nodes(context: Any) -> list[Any]:
         rate_hz=float(arg("rate")),
         poll_rate_hz=float(arg("poll_rate")),
         config_path=config.resolve(),
+        tracker_overrides=tracker_overrides(arg("tracker_params")),
     )
     # The same parameters as `mecanum-bringup hw` (one plan for both; see run_plan.py).
     params = plan_hw_run(options, hw_specs=HW_PARAMS)
@@ -83,15 +88,15 @@ def _nodes(context: Any) -> list[Any]:
         ),
     ]
     if _true(arg("start")):
-        nodes.append(
-            Node(
-                package="mecanum_trajectory",
-                executable="trajectory_tracker",
-                name="trajectory_tracker",
-                output="screen",
-                parameters=[params["trajectory_tracker"]],
-            )
+        # The tracker exits when the trajectory is done (or aborted); the launch ends with it.
+        tracker = Node(
+            package="mecanum_trajectory",
+            executable="trajectory_tracker",
+            name="trajectory_tracker",
+            output="screen",
+            parameters=[{**params["trajectory_tracker"], "exit_when_done": True}],
         )
+        nodes += [tracker, end_with(tracker)]
     if _true(arg("record")):
         nodes.append(
             Node(

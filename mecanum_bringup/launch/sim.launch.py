@@ -6,7 +6,8 @@ For a full ROS 2 Jazzy install, after ``colcon build`` (see docs/ros.md)::
 
 Starts ``mecanum_sim`` (MuJoCo), ``mecanum_drive``, ``trajectory_tracker`` and, with
 ``record:=true`` (the default), ``mecanum_record``. The same graph as ``mecanum-bringup sim``,
-without its progress bar, automatic stop and analysis: run ``mecanum-analyze BAG`` afterwards.
+without its progress bar and analysis: run ``mecanum-analyze BAG`` afterwards. The launch ends by
+itself when the trajectory is done (status 0, bag closed); an aborted run ends it with status 1.
 
 The node parameters are those of ``mecanum-bringup sim`` (``mecanum_bringup.run_plan``): the
 wheel radius and spacing come from the URDF the simulator is built from, so the controller and the
@@ -24,6 +25,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 import mecanum_bringup
+from mecanum_bringup.launch_support import end_with, tracker_overrides
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions, plan_sim_run
 from mecanum_sim.stepper import SIM_PARAMS
 
@@ -37,6 +39,7 @@ ARGUMENTS = (
     ("real_time_factor", "1.0", "pace of the simulation when not in lockstep"),
     ("rate", "50.0", "state and control rate, Hz"),
     ("config", "", "robot YAML (default: the package's config/robot.yaml)"),
+    ("tracker_params", "", "YAML mapping of extra trajectory_tracker parameters (e.g. peak_speed)"),
     ("record", "true", "record the run to a bag with mecanum_record"),
     ("bag", "", "bag directory (default: ./mecanum_<UTC date-time>)"),
 )
@@ -62,10 +65,19 @@ def _nodes(context: Any) -> list[Any]:
         laps=int(arg("laps")),
         rate_hz=float(arg("rate")),
         config_path=config.resolve(),
+        tracker_overrides=tracker_overrides(arg("tracker_params")),
     )
     # The same parameters as `mecanum-bringup sim` (one plan for both; see run_plan.py).
     params = plan_sim_run(options, sim_specs=SIM_PARAMS)
     sim_time = {"use_sim_time": True}
+    # The tracker exits when the trajectory is done (or aborted); the launch ends with it.
+    tracker = Node(
+        package="mecanum_trajectory",
+        executable="trajectory_tracker",
+        name="trajectory_tracker",
+        output="screen",
+        parameters=[{**params["trajectory_tracker"], **sim_time, "exit_when_done": True}],
+    )
     nodes = [
         Node(
             package="mecanum_sim",
@@ -81,13 +93,8 @@ def _nodes(context: Any) -> list[Any]:
             output="screen",
             parameters=[{**params["mecanum_drive"], **sim_time}],
         ),
-        Node(
-            package="mecanum_trajectory",
-            executable="trajectory_tracker",
-            name="trajectory_tracker",
-            output="screen",
-            parameters=[{**params["trajectory_tracker"], **sim_time}],
-        ),
+        tracker,
+        end_with(tracker),
     ]
     if _true(arg("record")):
         nodes.append(
