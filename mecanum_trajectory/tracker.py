@@ -229,8 +229,14 @@ class TrackerStep:
     Attributes:
         twist: Body twist to command, or None to publish nothing (no odometry yet, or finished
             and the final zero already sent).
-        stamp_s: Stamp for the command and the reference, s (node clock / odometry stamp).
-        reference: The reference at the pose's time while running, else None.
+        stamp_s: Stamp for the command, s (node clock / odometry stamp).
+        reference: The reference at the pose's time, once per odometry sample while running
+            (the sample the tracker's own error is taken on), else None.
+        reference_stamp_s: Stamp for the reference: the time it is the reference for, i.e.
+            the stamp of the pose it was compared with. In lockstep it equals ``stamp_s``; on a
+            paced clock the command goes out later than the pose it answers, and stamping the
+            reference with the command's time would shift it against the actual pose by that
+            delay (an analysis of the bag would see the speed times the delay as extra error).
         messages: Info lines to log (start, finish with metrics).
         warnings: Warning lines to log (stall, time-out, abort).
         status_changed: The status changed; publish it now.
@@ -242,6 +248,7 @@ class TrackerStep:
     messages: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     status_changed: bool = False
+    reference_stamp_s: float | None = None
 
 
 class TrackerCore:
@@ -420,13 +427,19 @@ class TrackerCore:
             return self._final(now_s)
         pose_t = self._pose_stamp_s - self._start_s
         out = self._controller.command(t, self._pose, pose_time_s=pose_t)
-        if self._last_counted_stamp != self._pose_stamp_s and pose_t >= 0.0:
+        fresh = self._last_counted_stamp != self._pose_stamp_s and pose_t >= 0.0
+        if fresh:
             self._last_counted_stamp = self._pose_stamp_s
             self._errors_sum += out.position_error_m
             self._errors_n += 1
             self._errors_max = max(self._errors_max, out.position_error_m)
         return TrackerStep(
-            out.twist, now_s, out.reference, messages=messages, status_changed=bool(messages)
+            out.twist,
+            now_s,
+            out.reference if fresh else None,
+            messages=messages,
+            status_changed=bool(messages),
+            reference_stamp_s=self._pose_stamp_s if fresh else None,
         )
 
     def _final(self, now_s: float) -> TrackerStep:

@@ -2,7 +2,8 @@
 
 A thin adapter over :mod:`mecanum_trajectory.tracker`. Publishes ``/cmd_vel``,
 ``/trajectory/reference`` (nav_msgs/Odometry: desired pose in ``frame_id``, desired twist in the
-desired body frame, stamped like the command it goes with), ``/trajectory/path`` (transient
+desired body frame; one per odometry sample, stamped with that sample's stamp: the time it is the
+reference for), ``/trajectory/path`` (transient
 local) and ``/trajectory/status`` (std_msgs/String, a JSON object; on change and at 2 Hz).
 """
 
@@ -164,11 +165,12 @@ class TrajectoryTrackerNode(Node):
             stamped = TwistStamped(twist=twist)
             stamped.header.stamp, stamped.header.frame_id = stamp, "base_link"
             self._cmd_pub.publish(stamped if self._stamped else twist)
-        if step.reference is not None:
+        if step.reference is not None and step.reference_stamp_s is not None:
             ref = step.reference
             self._ref_pub.publish(
                 fill_odometry(
-                    Odometry(), stamp=stamp, frame_id=self._frame, child_frame_id=self._child,
+                    Odometry(), stamp=seconds_to_stamp(step.reference_stamp_s),
+                    frame_id=self._frame, child_frame_id=self._child,
                     pose_xyyaw=ref.pose, twist_body=ref.body_twist,
                 )
             )  # fmt: skip
