@@ -13,3 +13,26 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def ros_tools(tmp_path_factory):
+    """colcon and the ros2 command line (real, see test/ros_tools.py), built once per session."""
+    from ros_tools import build_ros_tools  # noqa: PLC0415
+
+    return build_ros_tools(tmp_path_factory.mktemp("ros-tools"))
+
+
+@pytest.fixture(scope="session")
+def colcon_workspace(ros_tools, tmp_path_factory):
+    """A colcon workspace holding a clean copy of the repository, built with ``colcon build``."""
+    from ros_tools import clean_copy  # noqa: PLC0415
+
+    ws = tmp_path_factory.mktemp("ws")
+    clean_copy(ws / "src" / "mecanum")
+    done = ros_tools.run(["colcon", "build"], cwd=ws)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return ws

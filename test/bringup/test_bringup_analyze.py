@@ -20,7 +20,6 @@ from bringup_bags import (
     twist_stamped_msg,
     write_bag,
 )
-from evo.tools import file_interface
 from rosbags.rosbag2 import Reader
 
 from mecanum_bringup.analyze import analyze_bag, format_table, main, write_outputs
@@ -178,6 +177,8 @@ def test_outputs_summary_csv_tum_and_figures(tmp_path):
     rows = np.loadtxt(out.aligned_csv, delimiter=",", skiprows=1)
     assert rows.shape == (len(result.t_s), 10)
     np.testing.assert_allclose(rows[:, 7], result.error_m, rtol=1e-8)
+    # evo (the bench extra) reads them as an independent check of the TUM format.
+    file_interface = pytest.importorskip("evo.tools.file_interface", reason="pip install evo")
     ref = file_interface.read_tum_trajectory_file(str(out.reference_tum))
     act = file_interface.read_tum_trajectory_file(str(out.actual_tum))
     assert ref.num_poses == 1001 and act.num_poses == 4001

@@ -1,10 +1,9 @@
-"""ROS-native use: launch files, package.xml and the colcon/ament install layout.
+"""ROS-native use: launch files, package.xml and the colcon/ament install layout, statically.
 
-``launch`` and ``launch_ros`` are not installable here, so the launch files are checked twice:
-statically (they compile; every executable they name is a console script of this suite in the
-package ``ros2 run`` will look in; every file they name exists) and by running them against a
-small stand-in of the launch API, whose ``Node`` records its arguments: every parameter must be
-one the node declares, with a value its table accepts.
+The launch files are also run by the real ``ros2 launch``, on a ``colcon build`` of a clean copy
+(test/bringup/test_ros_tools.py); here they are checked without ROS tools: they compile, every
+executable they name is a console script of this suite in the package ``ros2 run`` looks in, and
+every file they name exists. The ament layout of setup.py is checked with ``ament_index_python``.
 """
 
 from __future__ import annotations
@@ -12,10 +11,8 @@ from __future__ import annotations
 import ast
 import os
 import re
-import runpy
 import subprocess
 import sys
-import types
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -30,7 +27,6 @@ from mecanum_bringup.ament_layout import PYTHON_PACKAGES, console_scripts, scrip
 from mecanum_bringup.recorder import RECORDER_PARAMS
 from mecanum_hw.driver import HW_PARAMS
 from mecanum_kinematics.drive import DRIVE_PARAMS
-from mecanum_kinematics.params import validate_value
 from mecanum_sim.stepper import SIM_PARAMS
 from mecanum_trajectory.tracker import TRACKER_PARAMS
 
@@ -76,92 +72,6 @@ def test_launch_file_compiles_and_names_only_suite_executables_and_existing_file
     assert named_files, "the launch file names no robot file"
     for name in named_files:
         assert (BRINGUP / name).is_file(), f"{name} does not exist under mecanum_bringup/"
-
-
-class _Recorded:
-    """Stand-in for a launch action: keeps its arguments."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        self.args, self.kwargs = args, kwargs
-
-
-class _LaunchConfiguration:
-    def __init__(self, name: str) -> None:
-        self.name = name
-
-    def perform(self, context: dict[str, str]) -> str:
-        return context[self.name]
-
-
-def _stub_launch_api(monkeypatch: pytest.MonkeyPatch) -> None:
-    modules = {
-        "launch": {"LaunchDescription": _Recorded},
-        "launch.actions": {"DeclareLaunchArgument": _Recorded, "OpaqueFunction": _Recorded},
-        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
-        "launch_ros": {},
-        "launch_ros.actions": {"Node": _Recorded},
-    }
-    for name, attrs in modules.items():
-        module = types.ModuleType(name)
-        for key, value in attrs.items():
-            setattr(module, key, value)
-        monkeypatch.setitem(sys.modules, name, module)
-
-
-def _launch(path: Path, monkeypatch: pytest.MonkeyPatch, **overrides: str) -> list[_Recorded]:
-    _stub_launch_api(monkeypatch)
-    namespace = runpy.run_path(str(path))
-    description = namespace["generate_launch_description"]()
-    (actions,) = description.args
-    arguments = {
-        a.args[0]: a.kwargs["default_value"] for a in actions if "default_value" in a.kwargs
-    }
-    unknown = set(overrides) - set(arguments)
-    assert not unknown, f"no launch arguments {unknown}"
-    (opaque,) = [a for a in actions if "function" in a.kwargs]
-    return opaque.kwargs["function"]({**arguments, **overrides})
-
-
-@pytest.mark.parametrize(
-    ("name", "overrides", "expected"),
-    [
-        (
-            "sim.launch.py",
-            {},
-            ["mecanum_sim", "mecanum_drive", "trajectory_tracker", "mecanum_record"],
-        ),
-        (
-            "sim.launch.py",
-            {"lockstep": "true", "odom": "wheel", "record": "false", "trajectory": "square"},
-            ["mecanum_sim", "mecanum_drive", "trajectory_tracker"],
-        ),
-        (
-            "robot.launch.py",
-            {},
-            ["mecanum_hw", "mecanum_drive", "trajectory_tracker", "mecanum_record"],
-        ),
-        ("robot.launch.py", {"start": "false", "record": "false"}, ["mecanum_hw", "mecanum_drive"]),
-    ],
-)
-def test_launch_file_parameters_are_declared_by_their_nodes(monkeypatch, name, overrides, expected):
-    nodes = _launch(BRINGUP / "launch" / name, monkeypatch, **overrides)
-    assert [n.kwargs["executable"] for n in nodes] == expected
-    for node in nodes:
-        executable = node.kwargs["executable"]
-        specs = {s.name: s for s in PARAM_TABLES[executable]}
-        for params in node.kwargs["parameters"]:
-            for key, value in params.items():
-                if key == "use_sim_time":
-                    assert value is True
-                    continue
-                assert key in specs, f"{executable} declares no parameter {key}"
-                validate_value(specs[key], value)  # raises on a value the node refuses
-    tracker = next((n for n in nodes if n.kwargs["executable"] == "trajectory_tracker"), None)
-    if tracker is not None and name == "sim.launch.py":
-        params = tracker.kwargs["parameters"][0]
-        wheel = overrides.get("odom") == "wheel"
-        assert params["odom_topic"] == ("/odom" if wheel else "/ground_truth/odom")
-        assert params["command_on_odometry"] is (overrides.get("lockstep") == "true")
 
 
 def test_package_xml_is_format_3_ament_python_with_the_ros_dependencies():
@@ -230,6 +140,10 @@ def test_every_console_script_has_a_ros2_run_launcher(prefix):
     [
         ("mecanum_bringup", "mecanum_record", "--storage"),
         ("mecanum_bringup", "mecanum-analyze", "--thesis"),
+        ("mecanum_sim", "mecanum_sim", "real_time_factor"),
+        ("mecanum_trajectory", "trajectory_tracker", "exit_when_done"),
+        ("mecanum_kinematics", "mecanum_drive", "wheel_radius"),
+        ("mecanum_hw", "mecanum_hw", "response_timeout"),
     ],
 )
 def test_launchers_run(prefix, package, script, expected):
@@ -244,15 +158,9 @@ def test_launchers_run(prefix, package, script, expected):
     assert expected in done.stdout
 
 
-def test_the_sim_launcher_imports_the_sim_node(prefix):
-    # Importing (not running: mecanum_sim has no --help) the launcher's entry point.
-    code = (
-        "import runpy, sys\n"
-        "import mecanum_sim.sim_node as node\n"
-        "node.main = lambda: 0\n"
-        f"runpy.run_path({str(prefix / 'lib' / 'mecanum_sim' / 'mecanum_sim')!r}, run_name='x')\n"
-    )
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
-    )
-    assert done.returncode == 0, done.stderr
+def test_every_python_package_has_its_manifest(prefix):
+    for package in PYTHON_PACKAGES:
+        root = ET.parse(prefix / "share" / package / "package.xml").getroot()
+        assert root.findtext("name") == package
+        assert root.find("export/build_type").text == "ament_python"
+        assert "rclpy" in {e.text for e in root.findall("exec_depend")}

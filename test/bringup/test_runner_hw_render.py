@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-import imageio.v2 as imageio
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
@@ -44,6 +43,7 @@ def test_hw_run_on_the_virtual_opencr_follows_a_circle(tmp_path: Path) -> None:
 
 
 def test_render_replays_the_recorded_run(tmp_path: Path) -> None:
+    imageio = pytest.importorskip("imageio.v2", reason="the render extra is not installed")
     options = SimRunOptions(
         trajectory="circle",
         start_delay_s=0.2,
