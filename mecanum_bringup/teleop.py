@@ -82,8 +82,20 @@ TELEOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("config_file", "", "robot YAML (empty: the default robot) for the wheel limits"),
     ParamSpec("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist"),
     ParamSpec("frame_id", "base_link", "frame of the TwistStamped header"),
-    ParamSpec("max_linear_speed", 0.22, "linear speed at full speed, m/s", 1e-3, 10.0),
-    ParamSpec("max_angular_speed", 2.84, "turn rate at full speed, rad/s", 1e-3, 50.0),
+    ParamSpec(
+        "max_linear_speed",
+        0.0,
+        "linear speed at full speed, m/s (0: robot.yaml's limit)",
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        "max_angular_speed",
+        0.0,
+        "turn rate at full speed, rad/s (0: robot.yaml's limit)",
+        0.0,
+        50.0,
+    ),
     ParamSpec("speed", 0.5, "starting speed, fraction of the limits", MIN_SPEED_FRACTION, 1.0),
     ParamSpec(
         "key_timeout", 0.5, "a key's motion lasts this long after its last press, s", 0.05, 10.0
@@ -165,6 +177,41 @@ def settings_from_params(p: Mapping[str, ParamValue]) -> TeleopSettings:
             int(number("joy_deadman_button")),
         ),
         joy_timeout_s=number("joy_timeout"),
+    )
+
+
+def limits_for(
+    robot_linear_m_s: float,
+    robot_angular_rad_s: float,
+    wheel_rad_s: float,
+    geometry: MecanumGeometry,
+    *,
+    linear_m_s: float = 0.0,
+    angular_rad_s: float = 0.0,
+) -> TeleopLimits:
+    """The teleop's limits: the robot's (``limits:`` of robot.yaml), lowered by the parameters.
+
+    Args:
+        robot_linear_m_s: The robot's ``max_linear_speed_m_s``.
+        robot_angular_rad_s: The robot's ``max_angular_speed_rad_s``.
+        wheel_rad_s: The servos' usable wheel speed, rad/s.
+        geometry: The robot's wheel geometry.
+        linear_m_s: The ``max_linear_speed`` parameter; 0 = the robot's limit; more than the
+            robot's limit is refused.
+        angular_rad_s: The ``max_angular_speed`` parameter, likewise.
+
+    Raises:
+        TeleopError: A parameter above the robot's limit.
+    """
+    for name, asked, allowed in (
+        ("max_linear_speed", linear_m_s, robot_linear_m_s),
+        ("max_angular_speed", angular_rad_s, robot_angular_rad_s),
+    ):
+        if asked > allowed:
+            msg = f"parameter '{name}' = {asked:g} exceeds the robot's limit {allowed:g}"
+            raise TeleopError(msg)
+    return TeleopLimits(
+        linear_m_s or robot_linear_m_s, angular_rad_s or robot_angular_rad_s, wheel_rad_s, geometry
     )
 
 

@@ -42,9 +42,10 @@ class TeleopNode(Node):
         super().__init__("mecanum_teleop", **node_kwargs)
         c = teleop.settings_from_params(declare_parameters(self, teleop.TELEOP_PARAMS))
         robot, geometry = robot_description(Path(c.config_file) if c.config_file else None)
-        limits = teleop.TeleopLimits(
-            c.max_linear_speed_m_s, c.max_angular_speed_rad_s,
+        limits = teleop.limits_for(
+            robot.limits.max_linear_speed_m_s, robot.limits.max_angular_speed_rad_s,
             usable_wheel_speed_rad_s(robot), geometry,
+            linear_m_s=c.max_linear_speed_m_s, angular_rad_s=c.max_angular_speed_rad_s,
         )  # fmt: skip
         self._keys = teleop.KeyTeleop(
             limits, speed_fraction=c.speed_fraction, key_timeout_s=c.key_timeout_s

@@ -33,10 +33,14 @@ def _check_install_tree(prefix: Path) -> None:
     for name, target in SCRIPTS.items():
         launcher = prefix / "lib" / script_package(target) / name
         assert launcher.is_file(), launcher
-    share = prefix / "share" / "mecanum_bringup"
-    for path in ("launch/sim.launch.py", "launch/robot.launch.py", "config/robot.yaml"):
+    share = prefix / "share"
+    for path in (
+        "mecanum_bringup/launch/sim.launch.py",
+        "mecanum_bringup/launch/robot.launch.py",
+        "mecanum_description/config/robot.yaml",
+    ):
         assert (share / path).is_file(), path
-    assert list((share / "description").glob("*.xacro")), "no xacro installed"
+    assert list((share / "mecanum_description" / "urdf").glob("*.xacro")), "no xacro installed"
 
 
 def test_colcon_build_installs_the_ros_layout(colcon_workspace):

@@ -22,10 +22,22 @@ from mecanum_bringup.teleop import (
     TeleopError,
     TeleopLimits,
     joy_twist,
+    limits_for,
 )
 
 ROBOT, GEOMETRY = robot_description(None)
 LIMITS = TeleopLimits(0.22, 2.84, usable_wheel_speed_rad_s(ROBOT), GEOMETRY)
+
+
+def test_limits_come_from_robot_yaml_and_parameters_only_lower_them():
+    lim = ROBOT.limits
+    wheel = usable_wheel_speed_rad_s(ROBOT)
+    robot = limits_for(lim.max_linear_speed_m_s, lim.max_angular_speed_rad_s, wheel, GEOMETRY)
+    assert (robot.max_linear_speed_m_s, robot.max_angular_speed_rad_s) == (0.22, 2.84)
+    slower = limits_for(0.22, 2.84, wheel, GEOMETRY, linear_m_s=0.1)
+    assert (slower.max_linear_speed_m_s, slower.max_angular_speed_rad_s) == (0.1, 2.84)
+    with pytest.raises(TeleopError, match="'max_angular_speed' = 5 exceeds the robot's limit"):
+        limits_for(0.22, 2.84, wheel, GEOMETRY, angular_rad_s=5.0)
 
 
 def test_keys_give_holonomic_motions_at_one_speed():
