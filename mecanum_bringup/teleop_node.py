@@ -31,6 +31,8 @@ from sensor_msgs.msg import Joy
 
 from mecanum_bringup import teleop
 from mecanum_bringup.run_plan import robot_description, usable_wheel_speed_rad_s
+from mecanum_description.interfaces import CMD_VEL, JOY
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_parameters
 
@@ -53,8 +55,9 @@ class TeleopNode(Node):
         self._limits, self._stamped, self._frame = limits, c.stamped, c.frame_id
         self._mapping = c.joy_mapping
         self._deadman_s, self._joy_timeout_s = c.deadman_timeout_s, c.joy_timeout_s
-        self._pub = self.create_publisher(TwistStamped if self._stamped else Twist, "cmd_vel", 10)
-        self.create_subscription(Joy, "joy", self._on_joy, 10)
+        cmd_type = TwistStamped if self._stamped else Twist
+        self._pub = self.create_publisher(cmd_type, CMD_VEL.name, qos_profile(CMD_VEL.qos))
+        self.create_subscription(Joy, JOY.name, self._on_joy, qos_profile(JOY.qos))
         self._lock = threading.Lock()
         self._joy: tuple[tuple[float, float, float], float] | None = None
         self._heard_s = time.monotonic()

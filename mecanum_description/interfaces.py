@@ -196,6 +196,15 @@ TRAJECTORY_STATUS = Topic(
     "run state (waiting, running, done, aborted) and the tracker's own error figures, JSON",
 )
 
+JOY = Topic(
+    "joy",
+    "sensor_msgs/msg/Joy",
+    STATE,
+    ("joy_node",),
+    ("mecanum_teleop",),
+    "gamepad axes (-1..1) and buttons from the ROS joy driver (external); see mecanum_teleop",
+)
+
 TOPICS: tuple[Topic, ...] = (
     CMD_VEL,
     WHEEL_COMMANDS,
@@ -209,6 +218,7 @@ TOPICS: tuple[Topic, ...] = (
     TRAJECTORY_REFERENCE,
     TRAJECTORY_PATH,
     TRAJECTORY_STATUS,
+    JOY,
 )
 """Every topic of the graph."""
 
