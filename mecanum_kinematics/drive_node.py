@@ -145,7 +145,7 @@ def main(args: list[str] | None = None) -> int:
     return spin_node(
         MecanumDriveNode,
         args if args is not None else sys.argv,
-        usage=("mecanum_drive", __doc__ or "", DRIVE_PARAMS),
+        usage=("mecanum_drive", __doc__ or "", DriveConfig.specs()),
     )
 
 

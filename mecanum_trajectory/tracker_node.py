@@ -146,7 +146,7 @@ def main(args: list[str] | None = None) -> int:
         TrajectoryTrackerNode,
         args if args is not None else sys.argv,
         run=_run_until_done,
-        usage=("trajectory_tracker", __doc__ or "", TRACKER_PARAMS),
+        usage=("trajectory_tracker", __doc__ or "", TrackerParams.specs()),
     )
 
 
