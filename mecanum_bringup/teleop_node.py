@@ -143,12 +143,7 @@ def _run(node: TeleopNode) -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_teleop``: 0 after Ctrl-C, 1 on a bad setting or lost terminal."""
-    return spin_node(
-        TeleopNode,
-        args if args is not None else sys.argv,
-        run=_run,
-        usage=("mecanum_teleop", (__doc__ or "") + "\n" + teleop.HELP, teleop.TELEOP_PARAMS),
-    )
+    return spin_node(TeleopNode, args or sys.argv, run=_run, usage=teleop.TELEOP_PARAMS)
 
 
 if __name__ == "__main__":

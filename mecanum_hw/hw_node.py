@@ -160,11 +160,7 @@ class MecanumHwNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_hw``."""
-    return spin_node(
-        MecanumHwNode,
-        args if args is not None else sys.argv,
-        usage=("mecanum_hw", __doc__ or "", hw.HW_PARAMS),
-    )
+    return spin_node(MecanumHwNode, args or sys.argv, usage=hw.HW_PARAMS)
 
 
 if __name__ == "__main__":

@@ -142,11 +142,7 @@ class MecanumDriveNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_drive``."""
-    return spin_node(
-        MecanumDriveNode,
-        args if args is not None else sys.argv,
-        usage=("mecanum_drive", __doc__ or "", DriveConfig.specs()),
-    )
+    return spin_node(MecanumDriveNode, args or sys.argv, usage=DriveConfig.specs())
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 import rclpy
@@ -28,7 +29,7 @@ def spin_node(
     args: Sequence[str] | None = None,
     *,
     run: Callable[[N], int] = _spin_forever,
-    usage: tuple[str, str, Sequence[ParamSpec]] | None = None,
+    usage: Sequence[ParamSpec] | None = None,
 ) -> int:
     """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
 
@@ -39,14 +40,17 @@ def spin_node(
         factory: Builds the node.
         args: Command-line arguments (ROS arguments after ``--ros-args``).
         run: Spins the node and returns the exit status (default: spin until shutdown, 0).
-        usage: ``(executable, summary, parameter table)``: with ``-h``/``--help`` on the command
-            line the node prints its usage and parameters and exits 0 without starting.
+        usage: The node's parameter table: with ``-h``/``--help`` on the command line the node
+            prints its usage (the docstring of the factory's module) and parameters and exits 0
+            without starting.
 
     Returns:
         The process exit status.
     """
-    if usage is not None and wants_help(list(args) if args is not None else sys.argv):
-        print(node_help(*usage), end="")
+    argv = list(args) if args is not None else sys.argv
+    if usage is not None and wants_help(argv):
+        doc = getattr(sys.modules.get(factory.__module__), "__doc__", None) or ""
+        print(node_help(Path(argv[0]).name if argv else "node", doc, usage), end="")
         return 0
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None

@@ -200,11 +200,7 @@ class MecanumSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_sim``."""
-    return spin_node(
-        MecanumSimNode,
-        args if args is not None else sys.argv,
-        usage=("mecanum_sim", __doc__ or "", SimNodeConfig.specs()),
-    )
+    return spin_node(MecanumSimNode, args or sys.argv, usage=SimNodeConfig.specs())
 
 
 if __name__ == "__main__":

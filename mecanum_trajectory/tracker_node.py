@@ -1,7 +1,6 @@
 """``trajectory_tracker``: odometry in, ``cmd_vel`` out; a thin adapter over :mod:`.tracker`.
 
-Also publishes ``trajectory/reference`` (desired pose and body twist, one per odometry sample,
-stamped with that sample's stamp: the time it is the reference for),
+Also publishes ``trajectory/reference`` (desired pose and twist, stamped like the pose it judges),
 ``trajectory/path`` (transient local) and ``trajectory/status`` (JSON; on change and at 2 Hz).
 """
 
@@ -143,10 +142,7 @@ def _run_until_done(node: TrajectoryTrackerNode) -> int:
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
     return spin_node(
-        TrajectoryTrackerNode,
-        args if args is not None else sys.argv,
-        run=_run_until_done,
-        usage=("trajectory_tracker", __doc__ or "", TrackerParams.specs()),
+        TrajectoryTrackerNode, args or sys.argv, run=_run_until_done, usage=TrackerParams.specs()
     )
 
 
