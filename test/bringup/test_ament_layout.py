@@ -69,9 +69,11 @@ def test_launch_file_compiles_and_names_only_suite_executables_and_existing_file
         and isinstance(c.value, str)
         and c.value.endswith((".yaml", ".xacro", ".urdf"))
     ]
-    assert named_files, "the launch file names no robot file"
+    # The robot files come from mecanum_description (DEFAULT_ROBOT_CONFIG); any other file a
+    # launch file names must exist in one of the packages.
     for name in named_files:
-        assert (BRINGUP / name).is_file(), f"{name} does not exist under mecanum_bringup/"
+        assert any((ROOT / pkg / name).is_file() for pkg in PYTHON_PACKAGES), name
+    assert "DEFAULT_ROBOT_CONFIG" in source, "the launch file does not use the default robot"
 
 
 def test_package_xml_is_format_3_ament_python_with_the_ros_dependencies():
@@ -117,7 +119,9 @@ def test_installed_layout_is_found_by_ament_index(prefix, monkeypatch):
     share = Path(get_package_share_directory("mecanum_bringup"))
     assert (share / "launch" / "sim.launch.py").is_file()
     assert (share / "launch" / "robot.launch.py").is_file()
-    assert (share / "config" / "robot.yaml").is_file()
+    description = Path(get_package_share_directory("mecanum_description"))
+    assert (description / "config" / "robot.yaml").is_file()
+    assert list((description / "urdf").glob("*.xacro"))
     assert (Path(get_package_share_directory("mecanum")) / "package.xml").is_file()
 
 

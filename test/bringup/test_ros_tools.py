@@ -109,8 +109,8 @@ def test_colcon_test_collects_and_runs(ros_tools, colcon_workspace):
     run = ros_tools.run(
         [
             "colcon", "test", "--pytest-args",
-            "test/kinematics/test_geometry.py", "test/bringup/test_bringup_analyze.py",
-            "test/bringup/test_bringup_ros_layout.py",
+            "test/kinematics/test_geometry.py", "test/bringup/test_outputs.py",
+            "test/bringup/test_ament_layout.py",
         ],
         cwd=colcon_workspace,
         setup=colcon_workspace / "install" / "setup.bash",
