@@ -168,3 +168,47 @@ def test_every_python_package_has_its_manifest(prefix):
         assert root.findtext("name") == package
         assert root.find("export/build_type").text == "ament_python"
         assert "rclpy" in {e.text for e in root.findall("exec_depend")}
+
+
+# Import name -> rosdep key (None: no key, see the comments in package.xml; lz4 and zstandard
+# come with rosbags, setuptools with colcon).
+ROSDEP_KEYS = {
+    "numpy": "python3-numpy", "yaml": "python3-yaml", "serial": "python3-serial",
+    "matplotlib": "python3-matplotlib", "mujoco": "python3-mujoco-pip",
+    "rosbags": "python3-rosbags-pip", "xacro": "xacro", "yourdfpy": None, "evo": None,
+    "rclpy": "rclpy", "geometry_msgs": "geometry_msgs", "nav_msgs": "nav_msgs",
+    "sensor_msgs": "sensor_msgs", "std_msgs": "std_msgs", "std_srvs": "std_srvs",
+    "rosgraph_msgs": "rosgraph_msgs", "diagnostic_msgs": "diagnostic_msgs",
+    "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces",
+    "ament_index_python": "ament_index_python", "launch": "launch", "launch_ros": "launch_ros",
+    "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
+    "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
+    "PIL": "python3-pil", "lz4": None, "zstandard": None,
+}  # fmt: skip
+OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
+       "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip
+
+
+def _third_party_imports(paths: list[Path]) -> set[str]:
+    found = set()
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            found |= {n.split(".")[0] for n in names}
+    return found - set(sys.stdlib_module_names) - OWN - {"__future__"}
+
+
+def test_package_xml_declares_every_dependency_by_its_rosdep_key():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    declared = {e.text for e in root if e.tag.endswith("depend")}
+    suite = [p for pkg in PYTHON_PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+    tests = list((ROOT / "test").rglob("*.py"))
+    for module in sorted(_third_party_imports(suite + tests + [ROOT / "setup.py"])):
+        assert module in ROSDEP_KEYS, f"{module} is imported: give it a rosdep key here"
+        key = ROSDEP_KEYS[module]
+        assert key is None or key in declared, f"package.xml does not declare {key} ({module})"
