@@ -133,6 +133,11 @@ def data_files(root: Path, generated: Path) -> list[tuple[str, list[str]]]:
     def rel(path: Path) -> str:
         return str(path.relative_to(root)) if not generated.is_absolute() else str(path)
 
+    out.mkdir(parents=True, exist_ok=True)
+    # The generated manifests are named package.xml (setuptools installs a file under its own
+    # name): keep colcon and rosdep from taking them for packages of the source tree.
+    for ignore in ("COLCON_IGNORE", "AMENT_IGNORE", "CATKIN_IGNORE"):
+        (out / ignore).write_text("")
     index = out / "index"
     index.mkdir(parents=True, exist_ok=True)
     markers = []

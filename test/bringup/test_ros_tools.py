@@ -14,7 +14,8 @@ import pytest
 
 from mecanum_bringup.ament_layout import PYTHON_PACKAGES, console_scripts, script_package
 
-pytestmark = pytest.mark.slow
+# The first test also builds the tools venv (about 40 s, minutes on a loaded machine).
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = console_scripts(ROOT / "pyproject.toml")
