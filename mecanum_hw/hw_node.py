@@ -141,7 +141,7 @@ class MecanumHwNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_hw``."""
-    return spin_node(MecanumHwNode, args if args is not None else sys.argv)
+    return spin_node(MecanumHwNode, args or sys.argv, usage=hw.HW_PARAMS)
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 import rclpy
@@ -13,6 +14,7 @@ from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
 from mecanum_description.errors import MecanumError
+from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
@@ -27,6 +29,7 @@ def spin_node(
     args: Sequence[str] | None = None,
     *,
     run: Callable[[N], int] = _spin_forever,
+    usage: Sequence[ParamSpec] | None = None,
 ) -> int:
     """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
 
@@ -37,10 +40,18 @@ def spin_node(
         factory: Builds the node.
         args: Command-line arguments (ROS arguments after ``--ros-args``).
         run: Spins the node and returns the exit status (default: spin until shutdown, 0).
+        usage: The node's parameter table: with ``-h``/``--help`` on the command line the node
+            prints its usage (the docstring of the factory's module) and parameters and exits 0
+            without starting.
 
     Returns:
         The process exit status.
     """
+    argv = list(args) if args is not None else sys.argv
+    if usage is not None and wants_help(argv):
+        doc = getattr(sys.modules.get(factory.__module__), "__doc__", None) or ""
+        print(node_help(Path(argv[0]).name if argv else "node", doc, usage), end="")
+        return 0
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None
     try:

@@ -1,6 +1,6 @@
 """``trajectory_tracker``: odometry in, ``cmd_vel`` out; a thin adapter over :mod:`.tracker`.
 
-Also publishes ``trajectory/reference`` (desired pose and body twist, stamped like its command),
+Also publishes ``trajectory/reference`` (desired pose and twist, stamped like the pose it judges),
 ``trajectory/path`` (transient local) and ``trajectory/status`` (JSON; on change and at 2 Hz).
 """
 
@@ -109,9 +109,10 @@ class TrajectoryTrackerNode(Node):
         if step.twist is not None:
             stamped = self.params.use_stamped_cmd_vel
             self._cmd_pub.publish(rc.twist_message(step.twist, stamp=stamp, stamped=stamped))
-        if step.reference is not None:
+        if step.reference is not None and step.reference_stamp_s is not None:
             self._ref_pub.publish(rc.fill_odometry(
-                Odometry(), stamp=stamp, frame_id=self.params.frame,
+                Odometry(), stamp=rc.seconds_to_stamp(step.reference_stamp_s),
+                frame_id=self.params.frame,
                 child_frame_id=self.params.reference_child_frame,
                 pose_xyyaw=step.reference.pose, twist_body=step.reference.body_twist,
             ))  # fmt: skip
@@ -141,7 +142,7 @@ def _run_until_done(node: TrajectoryTrackerNode) -> int:
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
     return spin_node(
-        TrajectoryTrackerNode, args if args is not None else sys.argv, run=_run_until_done
+        TrajectoryTrackerNode, args or sys.argv, run=_run_until_done, usage=TrackerParams.specs()
     )
 
 
