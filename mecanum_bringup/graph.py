@@ -35,6 +35,7 @@ from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.recorder import DEFAULT_TOPICS
 from mecanum_bringup.recorder_node import BagRecorder
+from mecanum_description.dds import use_profile
 from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.params import ParamValue
@@ -147,6 +148,7 @@ def run_graph(
     Raises:
         RunError: The run did not finish within ``spec.wall_timeout_s``.
     """
+    use_profile()  # the suite's Fast DDS profile, unless the user chose one (before rclpy.init)
     context = Context()
     rclpy.init(
         args=["--ros-args", "--log-level", log_level],

@@ -47,7 +47,14 @@ class QosSpec:
 
 
 STATE = QosSpec(depth=10)
-"""Sensor and state streams (joint states, odometry, IMU, clock): every sample, in order."""
+"""Low-rate state and recorded streams (battery, diagnostics, reference): every sample,
+in order. Fast DDS repairs a loss within a NACK round with the shipped profile
+(:mod:`mecanum_description.dds`)."""
+SENSOR = QosSpec(depth=10, reliability=Reliability.BEST_EFFORT)
+"""High-rate state (joint states, odometry, IMU, clock): best effort, keep-last. Over a lossy link a
+newer sample replaces a lost one; reliable delivery would hold every later sample back until the
+lost one is resent (``docs/reliability.md``). A reliable subscriber gets nothing from these
+publishers: subscribe with this QoS (``qos_profile(ODOM.qos)``)."""
 COMMANDS = QosSpec(depth=100)
 """Commands: 0.1 s at 1 kHz, so a stalled process delays commands instead of dropping them
 (``test/integration/test_rel_load.py``)."""
@@ -117,7 +124,7 @@ WHEEL_COMMANDS = Topic(
 JOINT_STATES = Topic(
     "joint_states",
     "sensor_msgs/msg/JointState",
-    STATE,
+    SENSOR,
     ("mecanum_sim", "mecanum_hw"),
     ("mecanum_drive",),
     "wheel positions (rad, not wrapped) and speeds (rad/s)",
@@ -125,7 +132,7 @@ JOINT_STATES = Topic(
 ODOM = Topic(
     "odom",
     "nav_msgs/msg/Odometry",
-    STATE,
+    SENSOR,
     ("mecanum_drive",),
     ("trajectory_tracker",),
     "wheel (+ IMU) odometry with covariance, odom -> base_link",
@@ -133,7 +140,7 @@ ODOM = Topic(
 GROUND_TRUTH_ODOM = Topic(
     "ground_truth/odom",
     "nav_msgs/msg/Odometry",
-    STATE,
+    SENSOR,
     ("mecanum_sim",),
     ("trajectory_tracker",),
     "true pose and body twist of the simulated robot",
@@ -141,7 +148,7 @@ GROUND_TRUTH_ODOM = Topic(
 IMU = Topic(
     "imu",
     "sensor_msgs/msg/Imu",
-    STATE,
+    SENSOR,
     ("mecanum_sim", "mecanum_hw"),
     ("mecanum_drive",),
     "orientation, angular velocity (rad/s), linear acceleration (m/s^2)",
@@ -149,7 +156,7 @@ IMU = Topic(
 CLOCK = Topic(
     "/clock",
     "rosgraph_msgs/msg/Clock",
-    STATE,
+    SENSOR,
     ("mecanum_sim",),
     ("every node with use_sim_time",),
     "simulated time (absolute, as ROS's time source is; a second simulated robot remaps it)",

@@ -12,6 +12,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
+from mecanum_description.dds import use_profile
 from mecanum_description.errors import MecanumError
 
 N = TypeVar("N", bound=Node)
@@ -28,7 +29,7 @@ def spin_node(
     *,
     run: Callable[[N], int] = _spin_forever,
 ) -> int:
-    """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
+    """Use the suite's Fast DDS profile, init rclpy, build the node, run it until done, clean up.
 
     A configuration error while building the node (a bad parameter, a model that fails to
     load) is printed as one line on stderr and gives exit status 1, not a traceback.
@@ -41,6 +42,7 @@ def spin_node(
     Returns:
         The process exit status.
     """
+    use_profile()  # the suite's Fast DDS profile, unless the user chose one (before rclpy.init)
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None
     try:

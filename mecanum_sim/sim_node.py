@@ -3,7 +3,10 @@
 A thin adapter over :class:`mecanum_sim.stepper.SimStepper`. Every state message for time t_k is
 stamped t_k (sim time); the node owns /clock and runs on sim time itself. Paced mode steps in a
 wall-clock timer; lockstep mode steps as soon as the command stamped t_k arrives (from the
-subscription callback itself, so nothing waits on wall time) or after ``lockstep_timeout``.
+subscription callback itself, so nothing waits on wall time). Without that command within
+``lockstep_timeout`` it publishes the same state once more (the state topics are best effort: it
+or the odometry made from it may have been lost), and after a second ``lockstep_timeout`` steps
+on with the last command.
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ class MecanumSimNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
         self._timed_out = False
+        self._republished = False  # the current state was published a second time (lockstep)
         self._created_wall = time.monotonic()
         if c.lockstep:
             self.create_timer(
@@ -124,16 +128,27 @@ class MecanumSimNode(Node):
             ready = ready and self.count_publishers(WHEEL_COMMANDS.name) > 0
             if ready or now - self._created_wall > timeout:
                 self._publish()
-        elif now - self._published_wall > timeout:
+        elif now - self._published_wall > timeout and not self._republished:
+            # The state topics are best effort: the state (or the odometry made from it) may
+            # have been lost on the way. Publish it once more before giving up on an answer.
+            self._republished = True
             self.get_logger().warning(
                 f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
-                f"within {timeout:g} s; stepping on with the last command",
+                f"within {timeout:g} s; publishing that state again",
+                throttle_duration_sec=5.0,
+            )
+            self._publish()
+        elif now - self._published_wall > timeout:
+            self.get_logger().warning(
+                f"lockstep: still no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s; "
+                "stepping on with the last command",
                 throttle_duration_sec=5.0,
             )
             self._step_and_publish()
 
     def _step_and_publish(self) -> None:
         self._stepper.advance()
+        self._republished = False
         self._publish()
         timed_out = self._stepper.command_timed_out
         if timed_out != self._timed_out:

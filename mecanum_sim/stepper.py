@@ -31,7 +31,7 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "lockstep_timeout",
         1.0,
-        "lockstep: wall seconds to wait for the command stamped like the last state",
+        "lockstep: wall s to wait for the command answering the last state (then resend it once)",
         1e-3,
         3600.0,
     ),

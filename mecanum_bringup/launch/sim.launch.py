@@ -19,12 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions, plan_sim_run
 from mecanum_description import DEFAULT_ROBOT_CONFIG
+from mecanum_description.dds import profile_environment
 from mecanum_sim.stepper import SIM_PARAMS
 
 # Launch arguments: name, default, description.
@@ -102,8 +103,10 @@ def _nodes(context: Any) -> list[Any]:
 
 def generate_launch_description() -> LaunchDescription:
     """The launch description ``ros2 launch`` asks for."""
+    # The suite's Fast DDS profile (short heartbeats), unless the user set a profile file.
     return LaunchDescription(
         [
+            *(SetEnvironmentVariable(k, v) for k, v in profile_environment().items()),
             *(DeclareLaunchArgument(n, default_value=d, description=t) for n, d, t in ARGUMENTS),
             OpaqueFunction(function=_nodes),
         ]

@@ -18,8 +18,10 @@ from ros_helpers import ros_harness
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
 
+from mecanum_description.interfaces import IMU, JOINT_STATES
 from mecanum_hw.hw_node import MecanumHwNode
 from mecanum_kinematics import ParameterError
+from mecanum_kinematics.ros_convert import qos_profile
 
 NAMES = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
 
@@ -35,8 +37,10 @@ class Probe:
         self.imu: list[Imu] = []
         self.battery: list[BatteryState] = []
         self.diagnostics: list[DiagnosticArray] = []
-        self.node.create_subscription(JointState, "/joint_states", self.joints.append, 100)
-        self.node.create_subscription(Imu, "/imu", self.imu.append, 100)
+        self.node.create_subscription(
+            JointState, "/joint_states", self.joints.append, qos_profile(JOINT_STATES.qos)
+        )
+        self.node.create_subscription(Imu, "/imu", self.imu.append, qos_profile(IMU.qos))
         self.node.create_subscription(BatteryState, "/battery_state", self.battery.append, 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
         self.cmd = self.node.create_publisher(JointState, "/wheel_commands", 10)

@@ -323,11 +323,14 @@ def wait_for_wheel_odometry(timeout_s: float) -> bool:
     from nav_msgs.msg import Odometry  # noqa: PLC0415
     from rclpy.utilities import try_shutdown  # noqa: PLC0415
 
+    from mecanum_description.interfaces import ODOM  # noqa: PLC0415
+    from mecanum_kinematics.ros_convert import qos_profile  # noqa: PLC0415
+
     rclpy.init()
     try:
         node = rclpy.create_node("readiness_probe")
         got: list[Odometry] = []
-        node.create_subscription(Odometry, "/odom", got.append, 10)
+        node.create_subscription(Odometry, "/odom", got.append, qos_profile(ODOM.qos))
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)

@@ -23,8 +23,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_helpers import ros_harness
 from std_msgs.msg import String
 
+from mecanum_description.interfaces import ODOM
 from mecanum_hw.hw_node import MecanumHwNode
 from mecanum_kinematics.drive_node import MecanumDriveNode
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_trajectory.tracker_node import TrajectoryTrackerNode
 
 RADIUS_M = 0.2
@@ -57,7 +59,7 @@ def test_wheel_odometry_follows_a_circle_run_by_the_tracker() -> None:
             probe = h.node("probe")
             odom: list[Odometry] = []
             statuses: list[dict[str, Any]] = []
-            probe.create_subscription(Odometry, "/odom", odom.append, 100)
+            probe.create_subscription(Odometry, "/odom", odom.append, qos_profile(ODOM.qos))
             latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             probe.create_subscription(
                 String, "/trajectory/status", lambda m: statuses.append(json.loads(m.data)), latched

@@ -18,9 +18,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.interfaces import ODOM
 from mecanum_kinematics import MecanumGeometry, ParameterError
 from mecanum_kinematics.drive_node import MecanumDriveNode
-from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_convert import qos_profile, seconds_to_stamp, stamp_to_seconds
 
 G = MecanumGeometry(0.04, 0.10, 0.12)
 NAMES = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
@@ -44,7 +45,7 @@ class Probe:
         self.wheels: list[JointState] = []
         self.odom: list[Odometry] = []
         self.node.create_subscription(JointState, "/wheel_commands", self.wheels.append, 50)
-        self.node.create_subscription(Odometry, "/odom", self.odom.append, 50)
+        self.node.create_subscription(Odometry, "/odom", self.odom.append, qos_profile(ODOM.qos))
         self.cmd = self.node.create_publisher(cmd_type, "/cmd_vel", 10)
         self.joints = self.node.create_publisher(JointState, "/joint_states", 10)
 

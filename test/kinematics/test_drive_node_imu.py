@@ -15,9 +15,10 @@ from rclpy.parameter import Parameter
 from ros_helpers import ros_harness
 from sensor_msgs.msg import Imu, JointState
 
+from mecanum_description.interfaces import ODOM
 from mecanum_kinematics import MecanumGeometry
 from mecanum_kinematics.drive_node import MecanumDriveNode
-from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_convert import qos_profile, seconds_to_stamp, stamp_to_seconds
 
 G = MecanumGeometry(0.04, 0.10, 0.12)
 NAMES = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
@@ -33,7 +34,7 @@ class Probe:
     def __init__(self, h: Any, imu_topic: str = "/imu") -> None:
         self.node = h.node("probe")
         self.odom: list[Odometry] = []
-        self.node.create_subscription(Odometry, "/odom", self.odom.append, 100)
+        self.node.create_subscription(Odometry, "/odom", self.odom.append, qos_profile(ODOM.qos))
         self.joints = self.node.create_publisher(JointState, "/joint_states", 100)
         self.imu = self.node.create_publisher(Imu, imu_topic, 100)
         assert h.spin_until(

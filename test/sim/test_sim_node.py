@@ -11,7 +11,8 @@ import pytest
 from ros_helpers import ros_harness
 
 from mecanum_description.errors import MecanumError
-from mecanum_kinematics.ros_convert import seconds_to_stamp, stamp_to_seconds
+from mecanum_description.interfaces import CLOCK, GROUND_TRUTH_ODOM, IMU, JOINT_STATES
+from mecanum_kinematics.ros_convert import qos_profile, seconds_to_stamp, stamp_to_seconds
 
 pytestmark = pytest.mark.ros
 
@@ -37,7 +38,9 @@ class Responder:
         self.speeds = speeds
         self.pub = node.create_publisher(JointState, "/wheel_commands", 10)
         self.states: list[JointState] = []
-        node.create_subscription(JointState, "/joint_states", self._on_state, 10)
+        node.create_subscription(
+            JointState, "/joint_states", self._on_state, qos_profile(JOINT_STATES.qos)
+        )
 
     def _on_state(self, msg: JointState) -> None:
         self.states.append(msg)
@@ -58,7 +61,9 @@ def _run_lockstep(steps: int, speeds: list[float]) -> tuple[list[JointState], li
         helper = h.node("responder")
         responder = Responder(helper, speeds)
         odoms: list[Odometry] = []
-        helper.create_subscription(Odometry, "/ground_truth/odom", odoms.append, 10)
+        helper.create_subscription(
+            Odometry, "/ground_truth/odom", odoms.append, qos_profile(GROUND_TRUTH_ODOM.qos)
+        )
         assert h.spin_until(lambda: len(responder.states) > steps, timeout_s=30.0)
         h.spin_for(0.1)
         return responder.states[: steps + 1], odoms
@@ -93,7 +98,9 @@ def test_lockstep_ignores_stale_commands_and_times_out_with_a_warning() -> None:
         helper = h.node("stale")
         pub = helper.create_publisher(JointState, "/wheel_commands", 10)
         states: list[JointState] = []
-        helper.create_subscription(JointState, "/joint_states", states.append, 10)
+        helper.create_subscription(
+            JointState, "/joint_states", states.append, qos_profile(JOINT_STATES.qos)
+        )
         assert h.spin_until(lambda: len(states) >= 1, timeout_s=10.0)
         t0 = time.monotonic()
         # A command stamped in the future (not the current state) must not release a step.
@@ -103,9 +110,38 @@ def test_lockstep_ignores_stale_commands_and_times_out_with_a_warning() -> None:
             pub.publish(stale)
             h.spin_for(0.03)
         assert len(states) == 1
+        # After one time-out the same state again (it may have been lost: best effort), after a
+        # second one the next step, released by the time-outs, not by the stale commands.
         assert h.spin_until(lambda: len(states) >= 2, timeout_s=5.0)
-        assert time.monotonic() - t0 >= 0.25  # released by the time-out, not by the stale ones
-        assert stamp_to_seconds(states[1].header.stamp) == pytest.approx(0.01)
+        assert time.monotonic() - t0 >= 0.25
+        assert stamp_to_seconds(states[1].header.stamp) == 0.0
+        assert h.spin_until(lambda: len(states) >= 3, timeout_s=5.0)
+        assert time.monotonic() - t0 >= 0.55
+        assert stamp_to_seconds(states[2].header.stamp) == pytest.approx(0.01)
+
+
+def test_lockstep_answers_a_state_published_again() -> None:
+    # A state answered only on its second publication (the first was "lost") releases the step.
+    with ros_harness() as h:
+        h.add(
+            MecanumSimNode(
+                context=h.context,
+                parameter_overrides=_params(lockstep=True, lockstep_timeout=1.0),
+            )
+        )
+        helper = h.node("late")
+        pub = helper.create_publisher(JointState, "/wheel_commands", 10)
+        states: list[JointState] = []
+        helper.create_subscription(
+            JointState, "/joint_states", states.append, qos_profile(JOINT_STATES.qos)
+        )
+        assert h.spin_until(lambda: len(states) >= 2, timeout_s=10.0)
+        assert states[0].header.stamp == states[1].header.stamp
+        answer = JointState(name=NAMES, velocity=[0.0] * 4)
+        answer.header.stamp = states[1].header.stamp
+        pub.publish(answer)
+        assert h.spin_until(lambda: len(states) >= 3, timeout_s=0.8)  # before the 2nd time-out
+        assert stamp_to_seconds(states[2].header.stamp) == pytest.approx(0.01)
 
 
 def test_paced_mode_publishes_every_topic_stamped_alike_and_zeroes_after_cmd_timeout() -> None:
@@ -118,10 +154,14 @@ def test_paced_mode_publishes_every_topic_stamped_alike_and_zeroes_after_cmd_tim
         )
         helper = h.node("listener")
         got: dict[str, list] = {"joint": [], "odom": [], "imu": [], "clock": []}
-        helper.create_subscription(JointState, "/joint_states", got["joint"].append, 10)
-        helper.create_subscription(Odometry, "/ground_truth/odom", got["odom"].append, 10)
-        helper.create_subscription(Imu, "/imu", got["imu"].append, 10)
-        helper.create_subscription(Clock, "/clock", got["clock"].append, 10)
+        helper.create_subscription(
+            JointState, "/joint_states", got["joint"].append, qos_profile(JOINT_STATES.qos)
+        )
+        helper.create_subscription(
+            Odometry, "/ground_truth/odom", got["odom"].append, qos_profile(GROUND_TRUTH_ODOM.qos)
+        )
+        helper.create_subscription(Imu, "/imu", got["imu"].append, qos_profile(IMU.qos))
+        helper.create_subscription(Clock, "/clock", got["clock"].append, qos_profile(CLOCK.qos))
         pub = helper.create_publisher(JointState, "/wheel_commands", 10)
         assert h.spin_until(lambda: all(len(v) >= 3 for v in got.values()), timeout_s=10.0)
         cmd = JointState(name=NAMES, velocity=[3.0] * 4)
@@ -157,7 +197,9 @@ def test_reset_service_puts_the_robot_back_at_the_initial_pose() -> None:
         )
         helper = h.node("client")
         odoms: list[Odometry] = []
-        helper.create_subscription(Odometry, "/ground_truth/odom", odoms.append, 10)
+        helper.create_subscription(
+            Odometry, "/ground_truth/odom", odoms.append, qos_profile(GROUND_TRUTH_ODOM.qos)
+        )
         pub = helper.create_publisher(JointState, "/wheel_commands", 10)
         assert h.spin_until(lambda: len(odoms) >= 2, timeout_s=10.0)
         assert odoms[-1].pose.pose.position.x == pytest.approx(1.0, abs=1e-3)

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mecanum_description.interfaces import JOINT_STATES
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_sim import MecanumSim
 from mecanum_sim.render import record_run
 
@@ -92,7 +94,9 @@ def test_the_node_writes_a_video_of_its_run_on_shutdown(tmp_path: Path) -> None:
             cmd.header.stamp = msg.header.stamp
             pub.publish(cmd)
 
-        helper.create_subscription(JointState, "/joint_states", answer, 10)
+        helper.create_subscription(
+            JointState, "/joint_states", answer, qos_profile(JOINT_STATES.qos)
+        )
         assert h.spin_until(lambda: len(states) > 50, timeout_s=20.0)
     # Leaving the harness destroyed the node, which wrote the video: 0.5 s at 20 frames/s.
     frames = imageio.mimread(target)
