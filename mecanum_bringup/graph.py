@@ -88,6 +88,8 @@ class GraphOutcome:
         sim_duration_s: Trajectory time reached, s.
         recorded: Messages recorded per topic.
         bag: The bag directory.
+        stalls: Odometry stalls of the tracker (robot stopped, reference held).
+        stalled_s: Their total time, s.
     """
 
     state: str
@@ -96,6 +98,8 @@ class GraphOutcome:
     sim_duration_s: float
     recorded: dict[str, int]
     bag: Path
+    stalls: int = 0
+    stalled_s: float = 0.0
 
 
 def _overrides(values: dict[str, ParamValue], *, sim_time: bool) -> list[Parameter]:
@@ -217,6 +221,8 @@ def run_graph(
             sim_duration_s=outcome[2],
             recorded=recorded,
             bag=spec.bag,
+            stalls=tracker.core.stalls,
+            stalled_s=tracker.core.stalled_s,
         )
     finally:
         executor.shutdown()

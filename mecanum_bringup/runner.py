@@ -115,6 +115,8 @@ def _run_and_analyse(
                 if outcome.wall_duration_s > 0
                 else None,
                 "tracker_state": outcome.state,
+                "tracker_stalls": outcome.stalls,
+                "tracker_stalled_s": outcome.stalled_s,
                 "interrupted": outcome.interrupted,
                 "recorded_messages": outcome.recorded,
                 "bag": str(spec.bag),

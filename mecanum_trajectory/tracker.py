@@ -35,6 +35,12 @@ from mecanum_trajectory.trajectories import (
 
 FloatArray = NDArray[np.float64]
 
+RESUME_SEARCH_AHEAD_S = 1.0
+"""How far past the hold a resumed run looks for the robot, s: beyond the 0.5 s the drive
+keeps its last command plus the stop."""
+RESUME_SEARCH_STEP_S = 0.002
+"""Time step of that search, s (0.4 mm at 0.2 m/s)."""
+
 TRACKER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "trajectory",
@@ -101,7 +107,7 @@ TRACKER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "on_odometry_resume",
         "continue",
-        "after an odometry stall: continue (from where it stopped) or abort",
+        "after an odometry stall: continue (from where the robot is) or abort",
         choices=("continue", "abort"),
     ),
     ParamSpec("exit_when_done", False, "exit the process when done or aborted"),
@@ -279,6 +285,8 @@ class TrackerCore:
         self._pose_stamp_s = 0.0
         self._pose_received_s = 0.0
         self._stalled_since_s: float | None = None
+        self._stalls = 0
+        self._stalled_total_s = 0.0
         self._last_counted_stamp: float | None = None
         self._t_s = 0.0
         self._errors_sum = 0.0
@@ -326,6 +334,8 @@ class TrackerCore:
             "heading": self.settings.heading,
             "mean_error_m": self.mean_error_m,
             "max_error_m": self._errors_max,
+            "stalls": self._stalls,
+            "stalled_s": round(self._stalled_total_s, 6),
         }
 
     def status_json(self) -> str:
@@ -352,15 +362,51 @@ class TrackerCore:
                 warnings = (f"odometry resumed after a {gap:.2f} s stall: aborting as configured",)
             else:
                 assert self._start_s is not None
-                self._start_s += gap  # the reference resumes where the robot was stopped
+                # The reference held while the robot stood; it resumes from where the robot
+                # is, so the stall costs time, not path.
+                self._t_s = self._resume_time(pose)
+                self._start_s = now_s - self._t_s
                 if self._controller is not None:
                     self._controller.reset()  # the robot is at rest; old commands are stale
-                warnings = (f"odometry resumed after a {gap:.2f} s stall: continuing",)
+                warnings = (
+                    f"odometry resumed after a {gap:.2f} s stall: continuing from "
+                    f"t = {self._t_s:.2f} s",
+                )
+            self._stalls += 1
+            self._stalled_total_s += max(0.0, gap)
             self._stalled_since_s = None
         self._pose = pose
         self._pose_stamp_s = stamp_s
         self._pose_received_s = now_s
         return warnings
+
+    def _resume_time(self, pose: Pose2D) -> float:
+        """The trajectory time nearest the robot's pose, around where the reference held, s.
+
+        Searched from ``odom_timeout`` (plus the pose's latency) before the hold, when the last
+        odometry came, to :data:`RESUME_SEARCH_AHEAD_S` after it (the robot may have coasted
+        on its last command until the drive's time-out); the earliest time wins a tie, so a
+        trajectory that passes a point twice resumes on the pass it was on.
+        """
+        hold = self._t_s
+        lo = max(0.0, hold - self.settings.odom_timeout_s - RESUME_SEARCH_AHEAD_S)
+        hi = min(self.trajectory.duration_s, hold + RESUME_SEARCH_AHEAD_S)
+        if hi <= lo:
+            return hold
+        times = np.linspace(lo, hi, max(2, int((hi - lo) / RESUME_SEARCH_STEP_S) + 1))
+        xy = self.trajectory.sample(times).pose[:, :2]
+        distance = np.hypot(xy[:, 0] - pose.x, xy[:, 1] - pose.y)
+        return float(times[int(np.argmin(distance))])
+
+    @property
+    def stalls(self) -> int:
+        """Odometry stalls the run resumed from (or aborted at) so far."""
+        return self._stalls
+
+    @property
+    def stalled_s(self) -> float:
+        """Total time of those stalls, from each stop to the resumed odometry, s."""
+        return self._stalled_total_s
 
     @property
     def has_odometry(self) -> bool:
@@ -453,7 +499,8 @@ class TrackerCore:
             line = (
                 f"done '{self.trajectory.name}' after {self._t_s:.2f} s: position error mean "
                 f"{1e3 * self.mean_error_m:.3f} mm, max {1e3 * self._errors_max:.3f} mm "
-                f"over {self._errors_n} odometry samples"
+                f"over {self._errors_n} odometry samples, {self._stalls} stall(s) "
+                f"{self._stalled_total_s:.2f} s"
             )
             return TrackerStep(np.zeros(3), now_s, None, messages=(line,), status_changed=True)
         line = f"aborted '{self.trajectory.name}' at t = {self._t_s:.2f} s: robot stopped"

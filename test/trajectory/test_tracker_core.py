@@ -83,9 +83,54 @@ def test_stall_stops_robot_and_resume_follows_policy(policy):
         assert step.status_changed
     else:
         assert core.state is TrackerState.RUNNING
-        assert core.status()["t_s"] == pytest.approx(
-            t_stopped, abs=1e-9
-        )  # resumed where it stopped
+        # The robot never moved: it is nearest the reference where the search begins.
+        assert core.status()["t_s"] <= t_stopped
+    assert core.status()["stalls"] == 1
+    assert core.status()["stalled_s"] == pytest.approx(3.0 - 1.48)
+
+
+def _follow(
+    core: TrackerCore, t0: float, t1: float, *, offset_s: float = 0.0
+) -> tuple[float, list[str]]:
+    """Feed odometry on the reference (trajectory time + offset_s) from t0 to t1.
+
+    Returns the time reached and the info lines logged.
+    """
+    t, messages = t0, []
+    while t < t1 - 1e-9 and not core.finished:
+        x, y, yaw = core.trajectory.sample(max(0.0, t + offset_s)).pose
+        core.on_odometry(Pose2D(x, y, yaw), stamp_s=t, now_s=t)
+        messages += core.step(t).messages
+        t = round(t + 0.02, 9)
+    return t, messages
+
+
+def test_continue_holds_the_reference_and_resumes_from_where_the_robot_is():
+    core = TrackerCore(settings(start_delay=0.0, circle_radius=0.2), now_s=0.0)
+    _follow(core, 0.0, 2.0)
+    # Odometry stops after t = 1.98 s: stall dated 2.48 s (odom_timeout 0.5 s).
+    assert np.all(core.step(2.6).twist == 0.0)
+    held = core.status()["t_s"]
+    assert held == pytest.approx(2.48)
+    for t in (3.0, 4.0, 5.0):  # a long stall: the reference does not run on
+        core.step(t)
+        assert core.status()["t_s"] == pytest.approx(held)
+    # The robot coasted on its last command and stopped on the path 0.2 s of reference
+    # further on; the run resumes there, not 3.5 s later, nor at the held time.
+    x, y, yaw = core.trajectory.sample(held + 0.2).pose
+    warnings = core.on_odometry(Pose2D(x, y, yaw), stamp_s=6.0, now_s=6.0)
+    assert "continuing from t = 2.68 s" in warnings[0]
+    step = core.step(6.0)
+    assert core.state is TrackerState.RUNNING
+    assert step.reference is not None
+    assert np.hypot(*(step.reference.pose[:2] - (x, y))) < 1e-3
+    assert core.stalls == 1 and core.stalled_s == pytest.approx(6.0 - 2.48)
+    t, messages = _follow(core, 6.02, 30.0, offset_s=-(6.0 - 2.68))
+    assert core.state is TrackerState.DONE
+    # The stall cost time (3.32 s later than without it), not path.
+    assert t == pytest.approx(core.trajectory.duration_s + 6.0 - 2.68, abs=0.05)
+    assert core.mean_error_m < 1e-3
+    assert "1 stall(s) 3.52 s" in messages[-1]
 
 
 def test_relative_to_start_pose_moves_the_trajectory():
