@@ -245,25 +245,54 @@ class TwoHosts:
 
 
 @contextmanager
-def two_hosts(tag: int) -> Iterator[TwoHosts]:
-    """The robot and pc namespaces (names, subnet from ``tag``, 0..250), deleted after use."""
-    robot = Host(f"mecanum_robot{tag}", f"vrob{tag}", f"10.231.{tag}.1")
-    pc = Host(f"mecanum_pc{tag}", f"vpc{tag}", f"10.231.{tag}.2")
+def two_hosts(tag: int, *, delay_ms: float | None = None) -> Iterator[TwoHosts]:
+    """The robot and pc namespaces (names, subnet from ``tag``, 0..250), deleted after use.
+
+    Joined by a veth pair; with ``delay_ms``, by two TUN interfaces and the user-space relay
+    of ``delay_relay.py``, which delays every packet by ``delay_ms`` each way.
+    """
+    prefix = "d" if delay_ms is not None else ""
+    subnet = 232 if delay_ms is not None else 231
+    robot = Host(f"mecanum_{prefix}robot{tag}", f"{prefix}vrob{tag}", f"10.{subnet}.{tag}.1")
+    pc = Host(f"mecanum_{prefix}pc{tag}", f"{prefix}vpc{tag}", f"10.{subnet}.{tag}.2")
     for host in (robot, pc):
         _run("ip", "netns", "del", host.netns, check=False)  # left over by a killed run
+    relay: subprocess.Popen[str] | None = None
     try:
         for host in (robot, pc):
             _run("ip", "netns", "add", host.netns)
-        _run("ip", "link", "add", robot.interface, "type", "veth", "peer", "name", pc.interface)
+        if delay_ms is None:
+            _run("ip", "link", "add", robot.interface, "type", "veth", "peer", "name", pc.interface)
         for host in (robot, pc):
             ns = host.netns
-            _run("ip", "link", "set", host.interface, "netns", ns)
+            if delay_ms is None:
+                _run("ip", "link", "set", host.interface, "netns", ns)
+            else:
+                _run("ip", "-n", ns, "tuntap", "add", "dev", host.interface, "mode", "tun")
             _run("ip", "-n", ns, "addr", "add", f"{host.address}/24", "dev", host.interface)
             _run("ip", "-n", ns, "link", "set", "lo", "up")
             _run("ip", "-n", ns, "link", "set", host.interface, "up", "multicast", "on")
             _run("ip", "-n", ns, "route", "add", "224.0.0.0/4", "dev", host.interface)
+        if delay_ms is not None:
+            relay = subprocess.Popen(
+                [sys.executable, str(HELPER.parent / "delay_relay.py"), robot.netns,
+                 robot.interface, pc.netns, pc.interface, f"{delay_ms:g}"],
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            )  # fmt: skip
+            assert relay.stdout is not None
+            line = relay.stdout.readline()  # bounded: the relay attaches or exits at once
+            if "relay up" not in line:
+                msg = f"the delaying relay did not start: {line}{relay.stdout.read()}"
+                raise RuntimeError(msg)
         yield TwoHosts(robot, pc)
     finally:
+        if relay is not None:
+            relay.send_signal(signal.SIGINT)
+            try:
+                relay.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                relay.kill()
+                relay.wait(timeout=10)
         for host in (robot, pc):
             _run("ip", "netns", "del", host.netns, check=False)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip instal
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from netns_helpers import (
+    HELPER,
     Graph,
     Host,
     NodeProcess,
@@ -36,15 +38,10 @@ from netns_helpers import (
 )
 
 from mecanum_bringup.analyze import BagAnalysis, analyze_bag
+from mecanum_description import DEFAULT_ROBOT
 
 _WHY_NOT = netns_available()
-pytestmark = [
-    pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or ""),
-    # Several processes on real time over real DDS on a shared 2-core machine: one scheduling
-    # stall (or, across the lossy link, a sample repaired only at the writer's next heartbeat)
-    # can spoil one run. One rerun, reported by pytest as such; a second failure fails the test.
-    pytest.mark.flaky(reruns=1, reruns_delay=2),
-]
+pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or "")
 
 HERE = Path(__file__).resolve().parent
 CMD_TIMEOUT_S = 0.5  # mecanum_drive's and the sim's default
@@ -59,12 +56,20 @@ CIRCLE = {
 }
 RUN_TIMEOUT_S = 60.0
 LOSS = 0.05
+HARD_LOSS = 0.20
+BURST_LOSS, BURST_S, BURST_EVERY_S = 0.5, 1.0, 5.0
+DELAY_MS = 50.0
 OUTAGE_S = 2.0
 STOPPED_M_S = 0.01
-TOLERANCE_M = 0.2 * 0.02  # peak speed x control period
-BASELINE_SANE_M = 0.01  # a clean circle tracks to about 1 mm; 10 mm means a stalled run
+# The issue's targets: mean error on two hosts against one host.
+CLEAN_RATIO, LOSS_RATIO, HARD_LOSS_RATIO = 1.5, 2.0, 3.0
 HICCUP_M = 0.2 * 0.075  # peak speed x a scheduling hiccup
-LOSS_MAX_EXTRA_M = 5 * TOLERANCE_M
+LOSS_MAX_EXTRA_M = 0.02
+MAX_WHEEL_RAD_S = DEFAULT_ROBOT.servo.velocity_limit_rad_s
+MAX_LINEAR_M_S = DEFAULT_ROBOT.limits.max_linear_speed_m_s
+#: Topics whose longest gap is logged, at the end that receives them.
+PC_TOPICS = ("/ground_truth/odom", "/odom", "/joint_states", "/clock")
+ROBOT_TOPICS = ("/cmd_vel",)
 
 
 def _domain(offset: int) -> int:
@@ -82,6 +87,13 @@ def hosts() -> Iterator[TwoHosts]:
         yield h
 
 
+@pytest.fixture(scope="module")
+def delayed_hosts() -> Iterator[TwoHosts]:
+    """Robot and PC joined by the user-space relay that delays every packet DELAY_MS each way."""
+    with two_hosts(_tag(), delay_ms=DELAY_MS) as h:
+        yield h
+
+
 @pytest.fixture
 def link(hosts: TwoHosts) -> Iterator[TwoHosts]:
     """The two hosts with a healthy link before and after the test."""
@@ -94,12 +106,13 @@ def link(hosts: TwoHosts) -> Iterator[TwoHosts]:
 
 @dataclass
 class CircleRun:
-    """What one circle run left: the tracker's exit status and log, and both bags."""
+    """What one circle run left: the tracker's exit status and log, both bags, DDS counts."""
 
     tracker_status: int | None
     tracker_log: str
     pc_bag: Path
     robot_bag: Path | None
+    dds: dict[str, dict[str, int]]
 
 
 def circle_run(
@@ -112,15 +125,24 @@ def circle_run(
 ) -> CircleRun:
     """The robot's nodes, then the PC's, one circle; ``fault`` runs once the tracker started.
 
-    ``hosts``: two hosts, or one host that runs every node.
+    ``hosts``: two hosts, or one host that runs every node. On two hosts the RTPS traffic on the
+    robot's end of the link is counted (``rtps_capture.py``).
     """
     robot, pc = (hosts.robot, hosts.pc) if isinstance(hosts, TwoHosts) else (hosts, hosts)
     robot_bag = out / "robot_bag"
     pc_bag = out / "pc_bag"
+    capture = None
+    if isinstance(hosts, TwoHosts):
+        capture = graph.start_command(
+            "rtps_capture",
+            [sys.executable, str(HERE / "rtps_capture.py"), robot.interface],
+            host=robot,
+        )
+        assert capture.wait_for_log("capture up", 10.0), capture.log()
     # Started in order, each once the one before is up: see Graph.wait_robot_ready.
     robot_record = graph.start(
-        "robot_record", "mecanum_record", "/ground_truth/odom", "/wheel_commands", "-o",
-        str(robot_bag), "--poll-period", "0.1", host=robot,
+        "robot_record", "mecanum_record", "/ground_truth/odom", "/wheel_commands", "/cmd_vel",
+        "-o", str(robot_bag), "--poll-period", "0.1", host=robot,
     )  # fmt: skip
     sim = graph.start(
         "sim", "mecanum_sim", host=robot, real_time_factor=1.0, cmd_timeout=CMD_TIMEOUT_S
@@ -142,7 +164,68 @@ def circle_run(
         fault(graph, tracker_process)
     status = tracker_process.wait(RUN_TIMEOUT_S)
     graph.close()
-    return CircleRun(status, tracker_process.log(), pc_bag, robot_bag)
+    dds: dict[str, dict[str, int]] = {}
+    if capture is not None:
+        lines = capture.log().strip().splitlines()
+        dds = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {}
+    return CircleRun(status, tracker_process.log(), pc_bag, robot_bag, dds)
+
+
+def _longest_gap_ms(bag: Path, topic: str, window: tuple[float, float]) -> float:
+    t, _ = bag_series(bag, topic)
+    inside = t[(t >= window[0]) & (t <= window[1])]
+    return float(np.diff(inside).max() * 1e3) if inside.size > 1 else float("nan")
+
+
+def link_figures(run: CircleRun, label: str, *, dropped: int = 0) -> dict[str, object]:
+    """Log what a run's link did (why a run went wrong, if one does): every run prints it.
+
+    The longest gap of each state topic as the PC received it and of /cmd_vel as the robot did,
+    over the span of the reference; the tracker's stalls (from its last status); the DDS data
+    submessages and retransmissions each way (robot's end of the link); packets dropped.
+    """
+    t_ref, _ = bag_series(run.pc_bag, "/trajectory/reference")
+    window = (float(t_ref[0]), float(t_ref[-1])) if t_ref.size else (0.0, 0.0)
+    gaps = {f"pc {t}": _longest_gap_ms(run.pc_bag, t, window) for t in PC_TOPICS}
+    if run.robot_bag is not None:
+        gaps |= {f"robot {t}": _longest_gap_ms(run.robot_bag, t, window) for t in ROBOT_TOPICS}
+    _, statuses = bag_series(run.pc_bag, "/trajectory/status")
+    last = json.loads(statuses[-1].data) if statuses else {}
+    figures: dict[str, object] = {
+        "gaps_ms": gaps,
+        "stalls": last.get("stalls"),
+        "stalled_s": last.get("stalled_s"),
+        "dds": run.dds,
+        "dropped": dropped,
+    }
+    gap_text = ", ".join(f"{k} {v:.0f}" for k, v in gaps.items())
+    dds_text = "; ".join(
+        f"{way} {c.get('data', 0)} data {c.get('retransmissions', 0)} resent"
+        for way, c in run.dds.items()
+    )
+    report(
+        f"{label}, link",
+        f"longest gaps (ms) {gap_text}; stalls {last.get('stalls')} ({last.get('stalled_s')} s); "
+        f"DDS {dds_text or 'not captured'}; {dropped} packets dropped",
+    )
+    return figures
+
+
+def _check_limits(run: CircleRun, label: str) -> None:
+    """The robot never exceeded its speed limits (its own bag: commands and true motion)."""
+    assert run.robot_bag is not None
+    _, cmds = bag_series(run.robot_bag, "/wheel_commands")
+    _, odoms = bag_series(run.robot_bag, "/ground_truth/odom")
+    wheel = max(max(abs(v) for v in m.velocity) for m in cmds)
+    speed = max(np.hypot(m.twist.twist.linear.x, m.twist.twist.linear.y) for m in odoms)
+    report(
+        f"{label}, top speeds",
+        f"wheel command {wheel:.2f} rad/s (limit {MAX_WHEEL_RAD_S:.2f}), robot {speed:.3f} m/s "
+        f"(limit {MAX_LINEAR_M_S:g})",
+    )
+    assert wheel <= MAX_WHEEL_RAD_S + 1e-6, f"{label}: wheel command {wheel} rad/s"
+    # The true speed may overshoot the command by the rollers' slip: 5 %.
+    assert speed <= 1.05 * MAX_LINEAR_M_S, f"{label}: robot speed {speed} m/s"
 
 
 @dataclass(frozen=True)
@@ -159,16 +242,11 @@ class CleanRuns:
 def clean(hosts: TwoHosts, tmp_path_factory: pytest.TempPathFactory) -> CleanRuns:
     tmp_path = tmp_path_factory.mktemp("clean")
     hosts.heal()
-    # The one-host circle is the baseline every comparison uses, and the fixture is computed
-    # once per module (a test rerun does not redo it): a baseline spoilt by a scheduling stall
-    # at its start (tens of mm instead of about 1 mm) is measured once more, and said so.
-    for attempt in (1, 2):
-        run_dir = _mkdir(tmp_path / f"one{attempt}")
-        with lone_host(_tag()) as alone:
-            one = circle_run(Graph(_domain(0), run_dir), run_dir, alone)
-        if one.tracker_status != 0 or analyze_bag(one.pc_bag).errors.mean_m < BASELINE_SANE_M:
-            break
-        print(f"one-host baseline spoilt (attempt {attempt}): measuring it again")
+    one_dir = _mkdir(tmp_path / "one")
+    with lone_host(_tag()) as alone:
+        one = circle_run(Graph(_domain(0), one_dir), one_dir, alone)
+    assert one.tracker_status == 0, one.tracker_log
+    link_figures(one, "one-host circle")
     graph = Graph(_domain(1), _mkdir(tmp_path / "two"))
     seen: dict[str, list[str]] = {}
 
@@ -178,40 +256,33 @@ def clean(hosts: TwoHosts, tmp_path_factory: pytest.TempPathFactory) -> CleanRun
         for label, domain in (("other", _domain(2)), ("same", g.domain_id)):
             probe = Graph(domain, g.log_dir)
             p = probe.start_command(
-                f"probe_{label}", [sys.executable, str(HERE / "netns_helpers.py"), "probe", "3"],
-                host=hosts.pc,
-            )  # fmt: skip
+                f"probe_{label}", [sys.executable, str(HELPER), "probe", "3"], host=hosts.pc
+            )
             p.wait(30.0)
             seen[label] = json.loads(p.log().strip().splitlines()[-1])
 
     two = circle_run(graph, tmp_path / "two", hosts, fault=probe_other_domains)
-    assert one.tracker_status == 0, one.tracker_log
     assert two.tracker_status == 0, two.tracker_log
+    link_figures(two, "two-host circle")
     return CleanRuns(analyze_bag(one.pc_bag), analyze_bag(two.pc_bag), seen, _domain(2))
+
+
+def _mean_text(run: BagAnalysis, base: BagAnalysis) -> str:
+    return (
+        f"{run.errors.mean_m * 1e3:.2f} mm, max {run.errors.max_m * 1e3:.2f} mm "
+        f"(one host {base.errors.mean_m * 1e3:.2f} mm, max {base.errors.max_m * 1e3:.2f} mm; "
+        f"ratio {run.errors.mean_m / base.errors.mean_m:.2f})"
+    )
 
 
 def test_a_circle_over_two_hosts_tracks_as_on_one_host(clean: CleanRuns) -> None:
     a, b, seen = clean.one_host, clean.two_hosts, clean.seen
-    report(
-        "two-host circle mean error",
-        f"{b.errors.mean_m * 1e3:.2f} mm (one host {a.errors.mean_m * 1e3:.2f} mm)",
-    )
-    report(
-        "two-host circle max error",
-        f"{b.errors.max_m * 1e3:.2f} mm (one host {a.errors.max_m * 1e3:.2f} mm)",
-    )
-    # Paced runs are not bit-identical: each command meets the physics at a slightly different
-    # instant. The mean may differ by what the robot travels in one 20 ms control period at the
-    # circle's 0.2 m/s (4 mm) or 30 % of the one-host figure, whichever is larger. The max is one
-    # sample, set by the worst scheduling hiccup of the run: on a loaded 2-core machine a process
-    # now and then loses ~75 ms, which is 15 mm at 0.2 m/s.
-    for name, x, y, tolerance in (
-        ("mean", a.errors.mean_m, b.errors.mean_m, TOLERANCE_M),
-        ("max", a.errors.max_m, b.errors.max_m, HICCUP_M),
-    ):
-        assert abs(y - x) <= max(tolerance, 0.3 * x), (
-            f"{name} error {y:.4f} m vs one host {x:.4f} m"
-        )
+    report("two-host circle mean error", _mean_text(b, a))
+    # The issue's bar: within 1.5x of the one-host mean. The max is one sample, set by the
+    # worst scheduling hiccup of the run: on a loaded 2-core machine a process now and then
+    # loses ~75 ms, which is 15 mm at 0.2 m/s.
+    assert b.errors.mean_m <= CLEAN_RATIO * a.errors.mean_m
+    assert b.errors.max_m <= max(a.errors.max_m + HICCUP_M, 1.3 * a.errors.max_m)
     ours = {"/cmd_vel", "/wheel_commands", "/joint_states", "/odom", "/ground_truth/odom", "/clock"}
     assert "/ground_truth/odom" in seen["same"], seen  # the probe works
     leaked = ours & set(seen["other"])
@@ -224,49 +295,90 @@ def _mkdir(path: Path) -> Path:
     return path
 
 
+def _lossy_run(
+    link: TwoHosts,
+    tmp_path: Path,
+    domain: int,
+    label: str,
+    fault: Callable[[], None],
+    dropped_before: Callable[[], int] = lambda: 0,
+) -> tuple[CircleRun, BagAnalysis]:
+    run = circle_run(Graph(domain, tmp_path), tmp_path, link, fault=lambda _g, _t: fault())
+    dropped = link.dropped_packets() + dropped_before()
+    assert run.tracker_status == 0, run.tracker_log
+    link_figures(run, label, dropped=dropped)
+    assert dropped > 0, "the loss rules dropped nothing"
+    _check_limits(run, label)
+    return run, analyze_bag(run.pc_bag)
+
+
 def test_five_percent_loss_each_way_still_tracks(
     clean: CleanRuns, link: TwoHosts, tmp_path: Path
 ) -> None:
-    def lossy(_graph: Graph, _tracker: NodeProcess) -> None:
-        link.drop_incoming(probability=LOSS)
-
-    run = circle_run(Graph(_domain(3), tmp_path), tmp_path, link, fault=lossy)
-    dropped = link.dropped_packets()
-    assert run.tracker_status == 0, run.tracker_log
-    lossy_run, base = analyze_bag(run.pc_bag), clean.two_hosts
-    t_ref, _ = bag_series(run.pc_bag, "/trajectory/reference")
-    t_odom, _ = bag_series(run.pc_bag, "/ground_truth/odom")
-    during = t_odom[(t_odom >= t_ref[0]) & (t_odom <= t_ref[-1])]
-    report(
-        "two-host circle, 5 % loss each way, mean error",
-        f"{lossy_run.errors.mean_m * 1e3:.2f} mm (no loss {base.errors.mean_m * 1e3:.2f} mm, "
-        f"{dropped} packets dropped, longest odometry gap at the PC "
-        f"{np.diff(during).max() * 1e3:.0f} ms)",
+    label = "two-host circle, 5 % loss each way"
+    _, lossy = _lossy_run(
+        link, tmp_path, _domain(3), label, lambda: link.drop_incoming(probability=LOSS)
     )
-    assert dropped > 0, "the loss rule dropped nothing"
-    # Reliable QoS repairs each loss with a resend one NACK round later; the mean may move by
-    # what it moves between clean runs, a repaired burst may cost a few control periods at most.
-    assert abs(lossy_run.errors.mean_m - base.errors.mean_m) <= max(
-        TOLERANCE_M, 0.3 * base.errors.mean_m
+    base = clean.one_host
+    report(f"{label}, mean error", _mean_text(lossy, base))
+    assert lossy.errors.mean_m <= LOSS_RATIO * base.errors.mean_m
+    assert lossy.errors.max_m <= clean.two_hosts.errors.max_m + LOSS_MAX_EXTRA_M
+
+
+def test_twenty_percent_loss_each_way_completes_within_the_limits(
+    clean: CleanRuns, link: TwoHosts, tmp_path: Path
+) -> None:
+    label = "two-host circle, 20 % loss each way"
+    _, lossy = _lossy_run(
+        link, tmp_path, _domain(7), label, lambda: link.drop_incoming(probability=HARD_LOSS)
     )
-    assert lossy_run.errors.max_m <= base.errors.max_m + LOSS_MAX_EXTRA_M
+    report(f"{label}, mean error", _mean_text(lossy, clean.one_host))
+    assert lossy.errors.mean_m <= HARD_LOSS_RATIO * clean.one_host.errors.mean_m
 
 
-def test_a_50_ms_delay_needs_netem(link: TwoHosts, tmp_path: Path) -> None:
-    refusal = link.try_netem_delay(50.0)
-    if refusal is not None:
-        # Only the kernel's "no such qdisc" may excuse it; any other failure is a test bug.
-        assert "unknown" in refusal.lower() or "not supported" in refusal.lower(), refusal
-        report("two-host circle, 50 ms delay", f"not emulated: tc netem refused ({refusal})")
-        pytest.skip(f"50 ms delay not emulated: this kernel has no sch_netem ({refusal})")
+def test_loss_bursts_complete_within_the_limits(
+    clean: CleanRuns, link: TwoHosts, tmp_path: Path
+) -> None:
+    label = f"two-host circle, {BURST_S:g} s of {BURST_LOSS:.0%} loss every {BURST_EVERY_S:g} s"
+    done = threading.Event()
+    bursts_done: list[int] = []  # packets dropped by each burst
+
+    def bursts() -> None:
+        # The first burst 1 s after the tracker started (on the ramp), then every 5 s.
+        while not done.wait(BURST_EVERY_S - BURST_S if bursts_done else 1.0):
+            link.drop_incoming(probability=BURST_LOSS)
+            done.wait(BURST_S)
+            bursts_done.append(link.dropped_packets())
+            link.heal()
+
+    worker = threading.Thread(target=bursts, daemon=True)
     try:
-        run = circle_run(Graph(_domain(4), tmp_path), tmp_path, link)
+        _, lossy = _lossy_run(
+            link, tmp_path, _domain(8), label, worker.start, lambda: sum(bursts_done)
+        )
     finally:
-        for host in link.hosts:
-            host.tc_clear()
+        done.set()
+        worker.join(10.0)
+    report(
+        f"{label}, mean error", f"{_mean_text(lossy, clean.one_host)}, {len(bursts_done)} bursts"
+    )
+    assert bursts_done, "no burst happened during the run"
+
+
+def test_a_50_ms_delay_each_way_tracks(
+    clean: CleanRuns, delayed_hosts: TwoHosts, tmp_path: Path
+) -> None:
+    # The relay of delay_relay.py: every packet 50 ms late each way, 100 ms round trip. The
+    # tracker is told the loop's latency (pose to effect: 50 + 50 ms + one 20 ms period).
+    label = f"two-host circle, {DELAY_MS:g} ms delay each way"
+    run = circle_run(
+        Graph(_domain(9), tmp_path), tmp_path, delayed_hosts, latency=2 * DELAY_MS * 1e-3 + 0.02
+    )
     assert run.tracker_status == 0, run.tracker_log
+    link_figures(run, label)
+    _check_limits(run, label)
     delayed = analyze_bag(run.pc_bag)
-    report("two-host circle, 50 ms delay, mean error", f"{delayed.errors.mean_m * 1e3:.2f} mm")
+    report(f"{label}, mean error", _mean_text(delayed, clean.one_host))
     assert delayed.errors.max_m < 0.05
 
 
@@ -332,13 +444,20 @@ def test_a_2_s_outage_stops_the_robot_and_the_run_continues(link: TwoHosts, tmp_
     run, outage = _outage_run(link, tmp_path, _domain(5), "continue")
     _check_robot_stopped(run, outage, "continue")
     assert run.tracker_status == 0, run.tracker_log
-    assert "stall: continuing" in run.tracker_log, run.tracker_log
+    assert "stall: continuing from t = " in run.tracker_log, run.tracker_log
     assert "done 'circle'" in run.tracker_log, run.tracker_log
+    figures = link_figures(run, "link outage 2 s (continue)")
+    assert figures["stalls"] == 1
+    # The reference held while the robot stood: the stall cost the outage's time.
+    assert OUTAGE_S - 0.5 <= figures["stalled_s"] <= OUTAGE_S + 1.0  # type: ignore[operator]
     result = analyze_bag(run.pc_bag)
     report(
         "link outage 2 s (continue), run finished, mean error",
-        f"{result.errors.mean_m * 1e3:.2f} mm",
+        f"{result.errors.mean_m * 1e3:.2f} mm, max {result.errors.max_m * 1e3:.2f} mm",
     )
+    # The robot coasts on its last command for the drive's cmd_timeout (0.1 m at 0.2 m/s, off
+    # a 0.2 m circle by ~24 mm) and resumes from where it stopped: no error beyond that.
+    assert result.errors.max_m < 0.035
 
 
 def test_a_2_s_outage_stops_the_robot_and_the_run_aborts(link: TwoHosts, tmp_path: Path) -> None:

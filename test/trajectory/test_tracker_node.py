@@ -17,8 +17,14 @@ from ros_helpers import ros_harness
 from std_msgs.msg import String
 
 from mecanum_description.errors import MecanumError
+from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics import MecanumGeometry
-from mecanum_kinematics.ros_convert import fill_odometry, seconds_to_stamp, stamp_to_seconds
+from mecanum_kinematics.ros_convert import (
+    fill_odometry,
+    qos_profile,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
 from mecanum_trajectory.closed_loop import KinematicPlant
 from mecanum_trajectory.tracker_node import TrajectoryTrackerNode
 
@@ -102,7 +108,9 @@ def test_lockstep_one_stamped_command_per_odometry_message():
         helper = ros.node("helper")
         odom_pub = helper.create_publisher(Odometry, "/ground_truth/odom", 10)
         commands = []
-        helper.create_subscription(TwistStamped, "/cmd_vel", commands.append, 10)
+        helper.create_subscription(
+            TwistStamped, "/cmd_vel", commands.append, qos_profile(CMD_VEL.qos)
+        )
         ros.spin_for(0.3)
         assert commands == []  # nothing is commanded before the first odometry
         stamps = [5.0 + 0.01 * k for k in range(20)]
@@ -137,7 +145,7 @@ def test_stops_the_robot_when_odometry_stops():
         helper = ros.node("helper")
         odom_pub = helper.create_publisher(Odometry, "/odom", 10)
         commands = []
-        helper.create_subscription(Twist, "/cmd_vel", commands.append, 10)
+        helper.create_subscription(Twist, "/cmd_vel", commands.append, qos_profile(CMD_VEL.qos))
         for _ in range(15):
             odom_pub.publish(
                 fill_odometry(
