@@ -57,16 +57,9 @@ newer sample replaces a lost one; reliable delivery would hold every later sampl
 lost one is resent (``docs/reliability.md``). A reliable subscriber gets nothing from these
 publishers: subscribe with this QoS (``qos_profile(ODOM.qos)``)."""
 COMMANDS = QosSpec(depth=100)
-"""Commands inside the robot (wheel commands): reliable, every one (in lockstep each releases a
-step); 0.1 s at 1 kHz, so a stalled process delays commands instead of dropping them
-(``test/integration/test_rel_load.py``)."""
-SETPOINTS = QosSpec(depth=1000, reliability=Reliability.BEST_EFFORT)
-"""A stream of setpoints that may cross the robot-PC link (``cmd_vel``): best effort, so a lost
-command is replaced by the next one (20 ms later at 50 Hz) instead of holding every later one
-back until it is resent (measured: commands up to 0.33 s late, in bursts, at 20 % loss with
-reliable QoS); the drive's ``cmd_timeout`` stops the robot when none come. Depth 1 s at 1 kHz:
-best effort has no writer-side buffer to fall back on, so the reader's queue absorbs a stalled
-drive. A reliable publisher (a teleop tool) still reaches the drive."""
+"""Commands: reliable, every one (in lockstep each releases a step; the tracker knows the drive
+hears it once its first command is acknowledged); 0.1 s at 1 kHz, so a stalled process delays
+commands instead of dropping them (``test/integration/test_rel_load.py``)."""
 LATCHED = QosSpec(depth=1, durability=Durability.TRANSIENT_LOCAL)
 """Published once or rarely, kept for late subscribers (the path, the run status)."""
 
@@ -117,7 +110,7 @@ class Service:
 CMD_VEL = Topic(
     "cmd_vel",
     "geometry_msgs/msg/Twist",
-    SETPOINTS,
+    COMMANDS,
     ("trajectory_tracker", "mecanum_teleop"),
     ("mecanum_drive",),
     "body twist command, m/s and rad/s (TwistStamped with use_stamped_cmd_vel)",

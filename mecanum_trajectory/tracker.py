@@ -355,6 +355,13 @@ class TrackerCore:
             if self.settings.relative_to_start:
                 self.trajectory = Transformed.starting_at(self.settings.trajectory, pose)
             self._controller = TrackingController(self.trajectory, self.settings.controller)
+        timeout = self.settings.odom_timeout_s
+        late = now_s - self._pose_received_s > timeout and self._pose is not None
+        if self._stalled_since_s is None and self.state is TrackerState.RUNNING and late:
+            # A stall no watchdog call saw: on sim time across a dead link the clock stops
+            # with the odometry and jumps ahead when both come back, and the odometry may
+            # come first. Dated and held as the watchdog would have.
+            self._hold(self._pose_received_s + timeout)
         if self._stalled_since_s is not None and self.state is TrackerState.RUNNING:
             gap = now_s - self._stalled_since_s
             if self.settings.on_resume is ResumePolicy.ABORT:
@@ -379,6 +386,12 @@ class TrackerCore:
         self._pose_stamp_s = stamp_s
         self._pose_received_s = now_s
         return warnings
+
+    def _hold(self, since_s: float) -> None:
+        """Stall from clock time ``since_s``: the reference holds there."""
+        self._stalled_since_s = since_s
+        if self._start_s is not None:
+            self._t_s = min(max(0.0, since_s - self._start_s), self.trajectory.duration_s)
 
     def _resume_time(self, pose: Pose2D) -> float:
         """The trajectory time nearest the robot's pose, around where the reference held, s.
@@ -440,10 +453,7 @@ class TrackerCore:
             # The stall began when the odometry had been missing for odom_timeout, not when
             # this watchdog noticed: on sim time across a dead link the clock stops with the
             # odometry and jumps ahead when both come back.
-            self._stalled_since_s = self._pose_received_s + self.settings.odom_timeout_s
-            if self._start_s is not None:  # the reference will resume from here
-                since = self._stalled_since_s - self._start_s
-                self._t_s = min(max(0.0, since), self.trajectory.duration_s)
+            self._hold(self._pose_received_s + self.settings.odom_timeout_s)
             warnings = (
                 f"no odometry on {self.settings.odom_topic} for {age:.2f} s "
                 f"(> {self.settings.odom_timeout_s:g} s): robot stopped",

@@ -18,6 +18,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import String
@@ -86,6 +87,7 @@ class TrajectoryTrackerNode(Node):
         self._odom_wall_s = time.monotonic()
         self._last_stamp_s = -math.inf
         self._silent = False
+        self._heard = False  # a subscriber acknowledged a command (see _drive_hears_us)
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -130,11 +132,11 @@ class TrajectoryTrackerNode(Node):
         self._last_stamp_s = stamp
         self._odom_wall_s = time.monotonic()
         first = not self._core.has_odometry
-        if first and self._cmd_pub.get_subscription_count() == 0:
+        if first and not self._drive_hears_us():
             # On two hosts the odometry may be discovered before /cmd_vel is: starting now
             # would run the reference ahead of a robot that gets no command.
             self.get_logger().info(
-                "odometry arrives but nothing subscribes to /cmd_vel yet: waiting",
+                "odometry arrives but no /cmd_vel subscriber acknowledges commands yet: waiting",
                 throttle_duration_sec=2.0,
             )
             return
@@ -146,6 +148,25 @@ class TrajectoryTrackerNode(Node):
                 self._publish_path()
         if self._on_odometry_mode:
             self._handle(self._core.step(stamp, fresh_odometry=True))
+
+    def _drive_hears_us(self) -> bool:
+        """True once a subscriber has acknowledged a (zero) command (timer mode).
+
+        Seeing a subscriber means this end matched it; over a lossy link the subscriber may
+        not have matched this publisher yet (its discovery data lost, resent a second later)
+        and drops every command meanwhile. A reliable subscriber acknowledges only what it
+        takes, so an acknowledged zero command proves that commands get through. In lockstep
+        each command answers one state, so no probe is sent there.
+        """
+        if self._cmd_pub.get_subscription_count() == 0:
+            return False
+        if self._on_odometry_mode or self._heard:
+            return True
+        self._heard = self._cmd_pub.wait_for_all_acked(Duration(seconds=0))
+        if not self._heard:
+            zero = Twist()
+            self._cmd_pub.publish(TwistStamped(twist=zero) if self._stamped else zero)
+        return self._heard
 
     def _report_silence(self) -> None:
         age = time.monotonic() - self._odom_wall_s

@@ -401,8 +401,8 @@ def _outage_run(
         window.append(time.time())
         link.drop_incoming()
         time.sleep(OUTAGE_S)
+        window.append(time.time())  # what comes once the link is back is after the outage
         link.heal()
-        window.append(time.time())
 
     run = circle_run(
         Graph(domain, tmp_path), tmp_path, link, fault=outage, on_odometry_resume=policy

@@ -153,3 +153,14 @@ def test_display_path_is_bounded_for_many_laps():
     assert len(path.t_s) <= 20_001
     lap = core.trajectory.duration_s / 500
     assert path.t_s[-1] >= lap  # at least one whole lap is shown
+
+
+def test_a_stall_no_watchdog_saw_is_held_and_resumed_too():
+    # On sim time across a dead link the clock stops with the odometry; when both come back
+    # the odometry may come before any watchdog call: the stall is still dated and held.
+    core = TrackerCore(settings(start_delay=0.0, circle_radius=0.2), now_s=0.0)
+    _follow(core, 0.0, 2.0)
+    x, y, yaw = core.trajectory.sample(2.48).pose
+    warnings = core.on_odometry(Pose2D(x, y, yaw), stamp_s=4.0, now_s=4.0)
+    assert "stall: continuing from t = 2.48 s" in warnings[0]
+    assert core.stalls == 1 and core.stalled_s == pytest.approx(4.0 - 2.48)
