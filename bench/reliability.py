@@ -11,6 +11,13 @@ the test outcomes and every figure. Exit status 1 if a test failed or a message 
 
     .venv/bin/python bench/reliability.py            # full: 60 s load, 10 min (sim) soak: ~11 min
     .venv/bin/python bench/reliability.py --quick    # 10 s load, 1 min soak, 5 s fuzzing
+    .venv/bin/python bench/reliability.py --repeat 10  # the two-host tests 10 times in a row
+
+``--repeat N`` runs the two-host tests of the issue (no loss, 5 % loss each way, 2 s outage; other
+tests with ``-- -k ...``) N times, each in a fresh pytest process with nothing rerun, and prints
+each run's outcome and figures (mean errors and their ratio to the one-host run, the link's
+longest gaps, stalls and DDS retransmissions), then one row per run. Exit status 1 if any run
+failed.
 """
 
 from __future__ import annotations
@@ -172,6 +179,68 @@ def format_table(figures: list[tuple[str, str]], outcomes: list[Outcome]) -> str
     return "\n".join(lines)
 
 
+REPEAT_SELECTION = "tracks_as_on_one_host or five_percent or outage"
+RATIO = re.compile(r"ratio ([0-9.]+)")
+
+
+def repeat_two_hosts(runs: int, pytest_args: list[str], timeout_s: float) -> int:
+    """Run the two-host tests ``runs`` times; print every run's figures; 1 if one failed."""
+    test = str(INTEGRATION.relative_to(REPO) / "test_two_hosts.py")
+    select = pytest_args or ["-k", REPEAT_SELECTION]
+    rows: list[str] = []
+    failures = 0
+    for run in range(1, runs + 1):
+        with tempfile.TemporaryDirectory(prefix="mecanum_two_hosts_") as tmp:
+            log, junit = Path(tmp) / "figures.log", Path(tmp) / "junit.xml"
+            env = {**os.environ, "MECANUM_RELIABILITY_LOG": str(log)}
+            command = [
+                sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+                "-p", "no:randomly", f"--junitxml={junit}", f"--basetemp={tmp}/t", test, *select,
+            ]  # fmt: skip
+            started = time.monotonic()
+            try:
+                done = subprocess.run(
+                    command, cwd=REPO, env=env, capture_output=True, text=True,
+                    timeout=timeout_s, check=False,
+                )  # fmt: skip
+                returncode, output = done.returncode, done.stdout + done.stderr
+            except subprocess.TimeoutExpired as err:
+                returncode, output = -1, str(err.stdout or "") + str(err.stderr or "")
+            wall_s = time.monotonic() - started
+            figures = read_figures(log)
+            outcomes = read_outcomes(junit)
+        failed = [o.name for o in outcomes if o.status == "failed"]
+        ok = returncode == 0 and not failed and outcomes
+        failures += not ok
+        print(
+            f"run {run}/{runs}: {'passed' if ok else 'FAILED'} "
+            f"({sum(o.status == 'passed' for o in outcomes)} passed, {len(failed)} failed, "
+            f"{wall_s:.0f} s)",
+            flush=True,
+        )
+        for name in failed:
+            print(f"  FAILED {name}")
+        if not ok and not failed:
+            print(output[-3000:])
+        for name, figure in figures:
+            print(f"  {name}: {figure}")
+        ratios = {
+            name.replace(", mean error", "").replace(" mean error", ""): m.group(1)
+            for name, figure in figures
+            if "mean error" in name and (m := RATIO.search(figure))
+        }
+        rows.append(
+            f"| {run} | {'passed' if ok else 'FAILED'} | "
+            + "; ".join(f"{k} {v}" for k, v in ratios.items())
+            + f" | {wall_s:.0f} |"
+        )
+        sys.stdout.flush()
+    print("\n| run | outcome | mean error / one-host mean | s |\n|---|---|---|---|")
+    print("\n".join(rows))
+    print(f"{runs - failures}/{runs} runs passed")
+    return 1 if failures else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0] if __doc__ else None,
@@ -183,8 +252,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timeout", type=float, default=3600.0, help="bound on the whole pytest run, s (3600)"
     )
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        metavar="N",
+        help="run the two-host tests N times in a row instead, printing each run's figures",
+    )
     parser.add_argument("pytest_args", nargs="*", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.repeat is not None:
+        if args.repeat < 1:
+            parser.error(f"--repeat must be at least 1, not {args.repeat}")
+        return repeat_two_hosts(args.repeat, args.pytest_args, args.timeout)
     paths = reliability_paths()
     with tempfile.TemporaryDirectory(prefix="mecanum_reliability_") as tmp:
         log, junit = Path(tmp) / "figures.log", Path(tmp) / "junit.xml"

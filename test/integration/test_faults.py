@@ -30,13 +30,7 @@ from netns_helpers import HELPER, Graph, Host, bag_series, lone_host, netns_avai
 from rosbags.highlevel import AnyReader
 
 _WHY_NOT = netns_available()
-pytestmark = [
-    pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or ""),
-    # Several processes on real time over real DDS on a shared 2-core machine: one scheduling
-    # stall (or, across the lossy link, a sample repaired only at the writer's next heartbeat)
-    # can spoil one run. One rerun, reported by pytest as such; a second failure fails the test.
-    pytest.mark.flaky(reruns=1, reruns_delay=2),
-]
+pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or "")
 
 CMD_TIMEOUT_S = 0.5  # mecanum_drive's and the sim's default
 STOPPED_M_S = 0.01
