@@ -35,7 +35,7 @@ from mecanum_kinematics.drive import DriveConfig
 from mecanum_kinematics.odometry import arc_displacement
 from mecanum_sim import MecanumSim
 from mecanum_trajectory.closed_loop import Feedback, run_closed_loop
-from mecanum_trajectory.controller import TrackerConfig
+from mecanum_trajectory.controller import ControllerConfig
 from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import make_trajectory
 
@@ -116,7 +116,8 @@ def graph_targets() -> int:
     from pathlib import Path  # noqa: PLC0415
 
     from mecanum_bringup.run_plan import THESIS_TRAJECTORIES, OdomSource, SimRunOptions  # noqa: PLC0415
-    from mecanum_bringup.runner import comparison_table, run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner import run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner_cli import comparison_table  # noqa: PLC0415
 
     rows = []
     verdicts = []
@@ -182,16 +183,16 @@ def pure_main(argv: list[str] | None = None) -> int:
 
     sim = MecanumSim.from_config()
     geometry = sim.geometry
-    defaults = TrackerConfig(geometry=geometry)
+    defaults = ControllerConfig(geometry=geometry)
     kp = defaults.kp_1_s if args.kp is None else args.kp
-    config = TrackerConfig(
+    config = ControllerConfig(
         geometry=geometry,
         kp_1_s=kp,
         k_yaw_1_s=kp,
         control_rate_hz=args.rate,
         latency_s=args.latency_steps / args.rate,
     )
-    drive = DriveConfig(geometry=geometry)
+    drive = DriveConfig.for_geometry(geometry)
     limits = reference_limits(config)
     drift = odometry_scale_errors(sim)
     scale = tuple(1.0 / (1.0 + value / 100.0) for _, value in drift)

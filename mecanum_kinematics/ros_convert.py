@@ -1,17 +1,38 @@
-"""Conversions between this suite's core types and ROS messages (used by the node adapters)."""
+"""Conversions between this suite's core types and ROS messages: the one place messages are built.
+
+Stamps, quaternions, planar covariances, ``nav_msgs/Odometry``, ``sensor_msgs/Imu``, the TF of an
+odometry, and QoS profiles from the contract (:mod:`mecanum_description.interfaces`).
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from nav_msgs.msg import Odometry
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (
+    Pose,
+    PoseStamped,
+    Quaternion,
+    TransformStamped,
+    Twist,
+    TwistStamped,
+    Vector3,
+)
+from nav_msgs.msg import Odometry, Path
 from numpy.typing import NDArray
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from sensor_msgs.msg import BatteryState, Imu, JointState
 
-from mecanum_description.interfaces import Durability, QosSpec, Reliability
+from mecanum_description.interfaces import Durability, QosSpec, Reliability, Topic
+from mecanum_kinematics.estimator import ImuSample, OdometrySample
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -28,6 +49,12 @@ def seconds_to_stamp(seconds: float) -> Time:
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Heading (rotation about z) of a quaternion, rad."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def planar_pose(pose: Pose) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a ``geometry_msgs/Pose`` (m, m, rad)."""
+    q = pose.orientation
+    return pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 def planar_covariance_6x6(cov3: NDArray[np.float64], *, fixed_var: float = 1e-9) -> list[float]:
@@ -62,10 +89,7 @@ def fill_odometry(
     msg.pose.pose.position.x = x
     msg.pose.pose.position.y = y
     msg.pose.pose.position.z = 0.0
-    msg.pose.pose.orientation.x = 0.0
-    msg.pose.pose.orientation.y = 0.0
-    msg.pose.pose.orientation.z = math.sin(yaw / 2.0)
-    msg.pose.pose.orientation.w = math.cos(yaw / 2.0)
+    msg.pose.pose.orientation = quaternion_from_yaw(yaw)
     vx, vy, wz = (float(v) for v in twist_body)
     msg.twist.twist.linear.x = vx
     msg.twist.twist.linear.y = vy
@@ -75,6 +99,20 @@ def fill_odometry(
     if twist_covariance is not None:
         msg.twist.covariance = planar_covariance_6x6(twist_covariance)
     return msg
+
+
+def odometry_from_sample(sample: OdometrySample, *, frame_id: str, child_frame_id: str) -> Odometry:
+    """A ``nav_msgs/Odometry`` of one odometry sample, with its pose and twist covariance."""
+    return fill_odometry(
+        Odometry(),
+        stamp=seconds_to_stamp(sample.stamp_s),
+        frame_id=frame_id,
+        child_frame_id=child_frame_id,
+        pose_xyyaw=sample.pose.as_array(),
+        twist_body=sample.twist,
+        pose_covariance=sample.pose_covariance,
+        twist_covariance=sample.twist_covariance,
+    )
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -89,3 +127,222 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
         if spec.durability is Durability.TRANSIENT_LOCAL
         else DurabilityPolicy.VOLATILE,
     )
+
+
+def twist_message(
+    twist_body: Sequence[float] | NDArray[np.float64],
+    *,
+    stamp: Time,
+    frame_id: str = "base_link",
+    stamped: bool = False,
+) -> Twist | TwistStamped:
+    """A planar body twist ``(vx, vy, wz)`` as ``Twist``, or ``TwistStamped`` when ``stamped``."""
+    twist = Twist()
+    twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in twist_body)
+    if not stamped:
+        return twist
+    out = TwistStamped(twist=twist)
+    out.header.stamp, out.header.frame_id = stamp, frame_id
+    return out
+
+
+def path_message(poses_xyyaw: NDArray[np.float64], *, stamp: Time, frame_id: str) -> Path:
+    """A ``nav_msgs/Path`` through planar poses ``(x, y, yaw)``, shape (N, 3)."""
+    path = Path()
+    path.header.frame_id, path.header.stamp = frame_id, stamp
+    for x, y, yaw in poses_xyyaw:
+        pose = PoseStamped(header=path.header)
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        pose.pose.orientation.z = math.sin(float(yaw) / 2.0)
+        pose.pose.orientation.w = math.cos(float(yaw) / 2.0)
+        path.poses.append(pose)
+    return path
+
+
+def quaternion_from_yaw(yaw_rad: float) -> Quaternion:
+    """The rotation about z by ``yaw_rad`` as a quaternion."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw_rad / 2.0), w=math.cos(yaw_rad / 2.0))
+
+
+def transform_from_odometry(odom: Odometry) -> TransformStamped:
+    """The ``frame_id -> child_frame_id`` transform of an odometry message (for TF)."""
+    t = TransformStamped()
+    t.header = odom.header
+    t.child_frame_id = odom.child_frame_id
+    t.transform.translation.x = odom.pose.pose.position.x
+    t.transform.translation.y = odom.pose.pose.position.y
+    t.transform.translation.z = odom.pose.pose.position.z
+    t.transform.rotation = odom.pose.pose.orientation
+    return t
+
+
+def _diagonal_3x3(variance: float | None) -> list[float] | None:
+    return None if variance is None else [float(v) for v in np.diag([variance] * 3).reshape(9)]
+
+
+def fill_imu(
+    msg: Imu,
+    *,
+    stamp: Time,
+    orientation_xyzw: Sequence[float] | NDArray[np.float64] | None,
+    gyro_rad_s: Sequence[float] | NDArray[np.float64],
+    accel_m_s2: Sequence[float] | NDArray[np.float64],
+    orientation_var: float | None = None,
+    gyro_var: float | None = None,
+    accel_var: float | None = None,
+) -> Imu:
+    """Fill a ``sensor_msgs/Imu`` (frame id left as it is).
+
+    Args:
+        msg: The message to fill (reused by publishers that send at a high rate).
+        stamp: Time of the measurement.
+        orientation_xyzw: The IMU's orientation estimate, or None when it has none (then
+            ``orientation_covariance[0] = -1``, as the message definition asks).
+        gyro_rad_s: Angular velocity, rad/s, shape (3,).
+        accel_m_s2: Specific force, m/s^2, shape (3,).
+        orientation_var: Variance of each orientation angle, rad^2 (None: leave as it is).
+        gyro_var: Variance of each gyro axis, (rad/s)^2 (None: leave as it is).
+        accel_var: Variance of each accelerometer axis, (m/s^2)^2 (None: leave as it is).
+    """
+    msg.header.stamp = stamp
+    if orientation_xyzw is None:
+        msg.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+        msg.orientation_covariance = [-1.0] + [0.0] * 8
+    else:
+        qx, qy, qz, qw = (float(v) for v in orientation_xyzw)
+        msg.orientation = Quaternion(x=qx, y=qy, z=qz, w=qw)
+        if msg.orientation_covariance[0] == -1.0:  # a reused message that had none
+            msg.orientation_covariance = [0.0] * 9
+    gx, gy, gz = (float(v) for v in gyro_rad_s)
+    msg.angular_velocity = Vector3(x=gx, y=gy, z=gz)
+    ax, ay, az = (float(v) for v in accel_m_s2)
+    msg.linear_acceleration = Vector3(x=ax, y=ay, z=az)
+    for name, variance in (
+        ("orientation_covariance", orientation_var if orientation_xyzw is not None else None),
+        ("angular_velocity_covariance", gyro_var),
+        ("linear_acceleration_covariance", accel_var),
+    ):
+        values = _diagonal_3x3(variance)
+        if values is not None:
+            setattr(msg, name, values)
+    return msg
+
+
+def imu_sample_from_msg(msg: Imu, *, fallback_stamp_s: float) -> ImuSample:
+    """The odometry's view of an IMU message: stamp, z rate and (if it has one) the yaw.
+
+    A zero stamp (an unstamped message) takes ``fallback_stamp_s``.
+    """
+    stamp = stamp_to_seconds(msg.header.stamp) or fallback_stamp_s
+    q = msg.orientation
+    has_orientation = msg.orientation_covariance[0] != -1.0
+    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w) if has_orientation else None
+    return ImuSample(stamp, float(msg.angular_velocity.z), yaw)
+
+
+class DiagnosticLike(Protocol):
+    """What :func:`diagnostic_array` needs of one item (``mecanum_hw.diagnostics`` has them)."""
+
+    @property
+    def level(self) -> int:
+        """0 OK, 1 WARN, 2 ERROR, 3 STALE."""
+
+    @property
+    def name(self) -> str:
+        """The item's name."""
+
+    @property
+    def message(self) -> str:
+        """One line for a person."""
+
+    @property
+    def values(self) -> Sequence[tuple[str, str]]:
+        """Key-value pairs."""
+
+
+def diagnostic_array(
+    items: Sequence[DiagnosticLike], *, stamp: Time, hardware_id: str
+) -> DiagnosticArray:
+    """A ``diagnostic_msgs/DiagnosticArray`` of items of one piece of hardware."""
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    for item in items:
+        status = DiagnosticStatus(
+            level=bytes([int(item.level)]),
+            name=item.name,
+            message=item.message,
+            hardware_id=hardware_id,
+        )
+        status.values = [KeyValue(key=k, value=v) for k, v in item.values]
+        array.status.append(status)
+    return array
+
+
+def battery_message(
+    *, stamp: Time, voltage_v: float, fraction: float, low: bool, design_capacity_ah: float
+) -> BatteryState:
+    """A ``sensor_msgs/BatteryState`` of a LiPo pack of which only the voltage is measured."""
+    battery = BatteryState(
+        voltage=float(voltage_v),
+        current=math.nan,
+        charge=math.nan,
+        capacity=math.nan,
+        design_capacity=design_capacity_ah,
+        percentage=float(fraction),
+        power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+        power_supply_health=BatteryState.POWER_SUPPLY_HEALTH_DEAD
+        if low
+        else BatteryState.POWER_SUPPLY_HEALTH_GOOD,
+        power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO,
+        present=True,
+    )
+    battery.header.stamp = stamp
+    return battery
+
+
+def joint_state_message(
+    *,
+    stamp: Time,
+    names: Sequence[str],
+    position_rad: Sequence[float] | NDArray[np.float64],
+    velocity_rad_s: Sequence[float] | NDArray[np.float64],
+    effort_nm: Sequence[float] | NDArray[np.float64] = (),
+) -> JointState:
+    """A ``sensor_msgs/JointState`` of the wheels (positions not wrapped)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(v) for v in position_rad]
+    msg.velocity = [float(v) for v in velocity_rad_s]
+    msg.effort = [float(v) for v in effort_nm]
+    return msg
+
+
+def contract_publisher(node: Node, msg_type: Any, topic: Topic, **kwargs: Any) -> Publisher:
+    """A publisher on a contract topic, with its name and its QoS (the contract's)."""
+    return node.create_publisher(msg_type, topic.name, qos_profile(topic.qos), **kwargs)
+
+
+def contract_subscription(
+    node: Node, msg_type: Any, topic: Topic, callback: Callable[[Any], None], **kwargs: Any
+) -> Subscription:
+    """A subscription to a contract topic: its name and its QoS."""
+    return node.create_subscription(
+        msg_type, topic.name, callback, qos_profile(topic.qos), **kwargs
+    )
+
+
+def commands_heard(publisher: Publisher, probe: Any) -> bool:
+    """True once a subscriber acknowledged a command of ``publisher``; else publish ``probe``.
+
+    Seeing a subscriber means this end matched it; over a lossy link the subscriber may not
+    have matched this publisher yet (its discovery data lost, resent about a second later) and
+    drops every command meanwhile. A reliable subscriber acknowledges only a publisher it has
+    matched, so an acknowledged ``probe`` (a zero command) proves commands get through.
+    """
+    if publisher.get_subscription_count() == 0:
+        return False
+    if publisher.wait_for_all_acked(Duration(seconds=0)):
+        return True
+    publisher.publish(probe)
+    return False

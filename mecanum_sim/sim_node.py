@@ -33,6 +33,7 @@ from mecanum_description.interfaces import (
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
+    fill_imu,
     fill_odometry,
     qos_profile,
     seconds_to_stamp,
@@ -84,7 +85,7 @@ class MecanumSimNode(Node):
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = c.imu_frame_id
+        self._imu_msg.header.frame_id = c.frame(c.imu_frame_id)
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
@@ -128,23 +129,17 @@ class MecanumSimNode(Node):
             ready = ready and self.count_publishers(WHEEL_COMMANDS.name) > 0
             if ready or now - self._created_wall > timeout:
                 self._publish()
-        elif now - self._published_wall > timeout and not self._republished:
-            # The state topics are best effort: the state (or the odometry made from it) may
-            # have been lost on the way. Publish it once more before giving up on an answer.
-            self._republished = True
+        elif now - self._published_wall > timeout:
+            # Once more first: the state topics are best effort, the state may have been lost.
+            again = not self._republished
+            then = "publishing that state again" if again else "stepping on with the last command"
             self.get_logger().warning(
                 f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
-                f"within {timeout:g} s; publishing that state again",
+                f"within {timeout:g} s; {then}",
                 throttle_duration_sec=5.0,
             )
-            self._publish()
-        elif now - self._published_wall > timeout:
-            self.get_logger().warning(
-                f"lockstep: still no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s; "
-                "stepping on with the last command",
-                throttle_duration_sec=5.0,
-            )
-            self._step_and_publish()
+            self._republished = again
+            self._publish() if again else self._step_and_publish()
 
     def _step_and_publish(self) -> None:
         self._stepper.advance()
@@ -175,18 +170,19 @@ class MecanumSimNode(Node):
         odom = fill_odometry(
             self._odom_msg,
             stamp=stamp,
-            frame_id=self._config.odom_frame_id,
-            child_frame_id=self._config.base_frame_id,
+            frame_id=self._config.frame(self._config.odom_frame_id),
+            child_frame_id=self._config.frame(self._config.base_frame_id),
             pose_xyyaw=s.pose,
             twist_body=s.body_twist,
         )
         self._odom_pub.publish(odom)
-        imu = self._imu_msg
-        imu.header.stamp = stamp
-        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        imu = fill_imu(
+            self._imu_msg,
+            stamp=stamp,
+            orientation_xyzw=s.imu.orientation,
+            gyro_rad_s=s.imu.gyro,
+            accel_m_s2=s.imu.accel,
+        )
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
         if self._recorder is not None:
