@@ -13,6 +13,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
+from mecanum_description.dds import use_profile
 from mecanum_description.errors import MecanumError
 from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
@@ -31,7 +32,7 @@ def spin_node(
     run: Callable[[N], int] = _spin_forever,
     usage: Sequence[ParamSpec] | None = None,
 ) -> int:
-    """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
+    """Use the suite's Fast DDS profile, init rclpy, build the node, run it until done, clean up.
 
     A configuration error while building the node (a bad parameter, a model that fails to
     load) is printed as one line on stderr and gives exit status 1, not a traceback.
@@ -52,6 +53,7 @@ def spin_node(
         doc = getattr(sys.modules.get(factory.__module__), "__doc__", None) or ""
         print(node_help(Path(argv[0]).name if argv else "node", doc, usage), end="")
         return 0
+    use_profile()  # the suite's Fast DDS profile, unless the user chose one (before rclpy.init)
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None
     try:

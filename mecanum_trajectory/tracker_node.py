@@ -48,6 +48,7 @@ class TrajectoryTrackerNode(Node):
         # In lockstep mode the timer only watches for an odometry stall.
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)
         self.create_timer(0.5, self._publish_status)
+        self._heard = p.command_on_odometry  # lockstep: each command answers a state, no probe
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -78,10 +79,10 @@ class TrajectoryTrackerNode(Node):
         stamp = rc.stamp_to_seconds(msg.header.stamp)
         self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
-        if first and self._cmd_pub.get_subscription_count() == 0:
-            # On two hosts the odometry may be discovered before /cmd_vel is: starting now
-            # would run the reference ahead of a robot that gets no command.
-            waiting = "odometry arrives but nothing subscribes to /cmd_vel yet: waiting"
+        probe = self._cmd_pub.msg_type()  # a zero command, until one is acknowledged
+        self._heard = self._heard or not first or rc.commands_heard(self._cmd_pub, probe)
+        if first and not self._heard:  # starting now would leave the robot behind
+            waiting = "odometry arrives but no /cmd_vel subscriber acknowledged a command: waiting"
             self.get_logger().info(waiting, throttle_duration_sec=2.0)
             return
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())
