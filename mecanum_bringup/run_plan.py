@@ -31,6 +31,10 @@ THESIS_TRAJECTORIES: tuple[str, ...] = ("lemniscate", "square", "circle")
 """The thesis's benchmark set, in the order of its Tables II-IV."""
 
 
+SIM_NODES: tuple[str, ...] = ("mecanum_sim", "mecanum_drive", "trajectory_tracker")
+"""The nodes of a simulated run whose parameters a run may override (the recorder has none)."""
+
+
 class OdomSource(enum.Enum):
     """Which odometry the tracker follows."""
 
@@ -62,6 +66,8 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        node_overrides: Node name (``mecanum_sim``, ``mecanum_drive``, ``trajectory_tracker``)
+            -> parameters set last, over what the run derives (``mecanum-bringup sim --set``).
     """
 
     trajectory: str = "lemniscate"
@@ -75,8 +81,13 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    node_overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        unknown = sorted(set(self.node_overrides) - set(SIM_NODES))
+        if unknown:
+            msg = f"no node {', '.join(unknown)} in a simulated run: one of {', '.join(SIM_NODES)}"
+            raise ValueError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise ValueError(msg)
@@ -197,6 +208,7 @@ def sim_node_parameters(
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),
+        **dict(options.node_overrides.get("trajectory_tracker", {})),
     }
     # The robot starts where the reference starts, facing its way (as a robot put down at the
     # start of a course would): a tangent-heading lemniscate starts 45 degrees off the x axis.
@@ -204,6 +216,9 @@ def sim_node_parameters(
     start = _start_pose(tracker)
     sim.update(start)
     drive.update(start)
+    # Explicit overrides win over everything derived (a start pose set by hand included).
+    sim.update(options.node_overrides.get("mecanum_sim", {}))
+    drive.update(options.node_overrides.get("mecanum_drive", {}))
     return {
         "mecanum_sim": _check(sim_specs, sim),
         "mecanum_drive": _check(DRIVE_PARAMS, drive),

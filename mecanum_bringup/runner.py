@@ -26,6 +26,7 @@ from mecanum_bringup.analyze import (
     write_outputs,
 )
 from mecanum_bringup.errors import RunError
+from mecanum_bringup.overrides import apply_overrides
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.run_plan import (
     THESIS_TRAJECTORIES,
@@ -39,6 +40,9 @@ from mecanum_bringup.run_plan import (
 )
 from mecanum_description.errors import MecanumError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM, TRAJECTORY_REFERENCE
+from mecanum_kinematics.drive import DRIVE_PARAMS
+from mecanum_kinematics.params import ParamSpec
+from mecanum_trajectory.tracker import TRACKER_PARAMS
 
 if TYPE_CHECKING:
     from mecanum_bringup.graph import GraphSpec
@@ -310,6 +314,14 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
     parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
     parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a robot YAML field (servo.velocity_gain_per_rad_s=0.5) or a node "
+        "parameter (trajectory_tracker.kp=10); repeatable",
+    )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -347,6 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
         "feedback (lockstep) and print the thesis's errors beside ours.",
     )
     _add_sim_options(bench, benchmark=True)
+    from mecanum_bringup.sweep.cli import add_sweep_parser  # noqa: PLC0415 (keeps the hook small)
+
+    add_sweep_parser(sub, sim)
     hw = sub.add_parser(
         "hw",
         help="the real robot (mecanum_hw on the OpenCR's serial port) on a trajectory",
@@ -399,6 +414,29 @@ def _options_from_args(
     )
 
 
+def sim_node_tables() -> dict[str, tuple[ParamSpec, ...]]:
+    """The parameter tables of the simulated run's nodes (imports MuJoCo)."""
+    from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415 (loads MuJoCo)
+
+    return {
+        "mecanum_sim": SIM_PARAMS,
+        "mecanum_drive": DRIVE_PARAMS,
+        "trajectory_tracker": TRACKER_PARAMS,
+    }
+
+
+def sim_options_from_args(args: argparse.Namespace, out_dir: Path) -> SimRunOptions:
+    """The run ``mecanum-bringup sim`` makes of its parsed command line (each sweep run too).
+
+    ``--set`` robot fields are written to ``out_dir/robot.yaml``, which the run then uses.
+
+    Raises:
+        MecanumError: A bad ``--set`` key or value.
+    """
+    options = _options_from_args(args, args.trajectory, OdomSource(args.odom))
+    return apply_overrides(options, args.set, out_dir, tables=sim_node_tables())
+
+
 def _hw(args: argparse.Namespace, out: TextIO) -> int:
     options = HwRunOptions(
         trajectory=args.trajectory,
@@ -429,8 +467,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = sys.stdout
     try:
         if args.command == "sim":
-            options = _options_from_args(args, args.trajectory, OdomSource(args.odom))
-            out_dir = args.out or default_out_dir(options.label)
+            label = _options_from_args(args, args.trajectory, OdomSource(args.odom)).label
+            out_dir = args.out or default_out_dir(label)
+            options = sim_options_from_args(args, out_dir)
             mode = "lockstep" if options.lockstep else f"paced x{options.real_time_factor:g}"
             print(
                 f"mecanum-bringup: {options.trajectory}, heading {options.heading}, "
@@ -448,6 +487,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0 if result.interrupted is None and result.state == "done" else 1
         if args.command == "hw":
             return _hw(args, out)
+        if args.command == "sweep":
+            from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
+
+            return sweep_command(args, out)
         if args.command == "calibrate":
             from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
 
