@@ -19,7 +19,7 @@ setup: $(VENV)/.installed
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(if $(ROS_DISTRO),--system-site-packages,) $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[$(ROS_EXTRA)test,bench,render]'
+	$(PY) -m pip install -q -e '.[$(ROS_EXTRA)test,bench,render,sweep]'
 	touch $@
 
 lint: setup

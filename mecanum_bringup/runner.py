@@ -5,14 +5,14 @@
 :mod:`mecanum_bringup.graph`), shows progress, stops when the trajectory is done, closes the bag,
 analyses it and prints the error table and the paths of the bag, figures and summary.
 ``mecanum-bringup benchmark`` does that for the thesis's three trajectories with both odometry
-sources and prints the thesis's numbers beside ours.
+sources (a predefined sweep on Ray, :mod:`mecanum_bringup.sweep`) and prints the thesis's
+numbers beside ours; ``mecanum-bringup sweep`` runs any grid of ``sim`` options.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,7 +29,6 @@ from mecanum_bringup.errors import RunError
 from mecanum_bringup.overrides import apply_overrides
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.run_plan import (
-    THESIS_TRAJECTORIES,
     HwRunOptions,
     OdomSource,
     SimRunOptions,
@@ -359,8 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
         "feedback (lockstep) and print the thesis's errors beside ours.",
     )
     _add_sim_options(bench, benchmark=True)
-    from mecanum_bringup.sweep.cli import add_sweep_parser  # noqa: PLC0415 (keeps the hook small)
+    from mecanum_bringup.sweep.cli import add_engine_options, add_sweep_parser  # noqa: PLC0415
 
+    add_engine_options(bench)
     add_sweep_parser(sub, sim)
     hw = sub.add_parser(
         "hw",
@@ -511,35 +511,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
-    root = args.out or default_out_dir("benchmark")
-    headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
-    rows: list[tuple[SimRunOptions, BagAnalysis]] = []
-    start = time.monotonic()
-    failed = 0
-    for odom in OdomSource:
-        for trajectory in THESIS_TRAJECTORIES:
-            for heading in headings:
-                options = _options_from_args(args, trajectory, odom, heading)
-                print(f"== {options.label}", file=sys.stderr)
-                result = run_sim(
-                    options,
-                    root / options.label,
-                    figures=not args.no_figures,
-                    log_level="info" if args.verbose else "warn",
-                )
-                if result.interrupted is not None:
-                    print(f"stopped by {result.interrupted}", file=sys.stderr)
-                    return 1
-                if result.analysis is None or result.state != "done":
-                    failed += 1
-                    continue
-                rows.append((options, result.analysis))
-    print(comparison_table(rows), file=out)
-    print(
-        f"{len(rows)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
-        file=out,
-    )
-    return 0 if failed == 0 else 1
+    from mecanum_bringup.sweep.benchmark import benchmark_command  # noqa: PLC0415
+
+    return benchmark_command(args, out)
 
 
 def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
@@ -548,16 +522,23 @@ def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
     The error is always that of the simulator's true pose (the thesis's definition), whichever
     odometry the tracker followed.
     """
+    return thesis_table(
+        [(o.trajectory, o.heading, o.odom.value, a.errors.mean_m, a.errors.max_m) for o, a in rows]
+    )
+
+
+def thesis_table(entries: Sequence[tuple[str, str, str, float, float]]) -> str:
+    """:func:`comparison_table` of (trajectory, heading, odometry, mean error m, max error m)."""
     head = (
         f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ours mean':>10}{'ours max':>10}"
         f"{'thesis mean':>13}{'thesis max':>12}{'mean ratio':>12}"
     )
     lines = [head + "   [mm]", "-" * len(head)]
-    for options, analysis in rows:
-        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
-        mean_mm, max_mm = analysis.errors.mean_m * 1e3, analysis.errors.max_m * 1e3
+    for trajectory, heading, odom, mean_m, max_m in entries:
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[trajectory]
+        mean_mm, max_mm = mean_m * 1e3, max_m * 1e3
         lines.append(
-            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
+            f"{trajectory:<11}{heading:<9}{odom:<14}"
             f"{mean_mm:>10.3f}{max_mm:>10.3f}"
             f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
             f"{thesis_mean_cm * 10 / mean_mm:>11.0f}x"

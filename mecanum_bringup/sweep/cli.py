@@ -385,10 +385,11 @@ def _setting(cli: Any, data: Mapping[str, Any], key: str, default: Any) -> Any:
     return data.get(key, default)
 
 
-def print_outcome(outcome: SweepOutcome, out: TextIO) -> None:
-    """The summary table and where the files are."""
+def print_outcome(outcome: SweepOutcome, out: TextIO, *, summary: bool = True) -> None:
+    """The summary table (unless ``summary`` is False), the counts and where the files are."""
     report = outcome.report
-    print(format_summary(outcome.groups), file=out)
+    if summary:
+        print(format_summary(outcome.groups), file=out)
     print(
         f"{len(outcome.rows)} of {outcome.total} runs "
         f"recorded ({outcome.failed} failed, {report.ran} run now, {report.skipped} done "
@@ -398,6 +399,7 @@ def print_outcome(outcome: SweepOutcome, out: TextIO) -> None:
     )
     for name, path in outcome.files.items():
         print(f"{name + ':':<18}{path}", file=out)
+    print(f"{'runs:':<18}{outcome.out_dir / 'runs'}", file=out)
     if report.interrupted:
         print(
             f"interrupted: start the same command with --out {outcome.out_dir} to finish",

@@ -20,6 +20,7 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
+from pathlib import Path
 from typing import Any
 
 from mecanum_bringup.sweep.progress import SweepProgress
@@ -174,7 +175,8 @@ class _Driver:
         self.failed += 0 if ok else 1
         if self.on_row is not None:
             self.on_row(row)
-        self.progress.run_finished(ok=ok, label=entry.run.run_id, running=len(self.in_flight))
+        label = Path(self.requests[entry.run.run_id].out_dir).name
+        self.progress.run_finished(ok=ok, label=label, running=len(self.in_flight))
 
     def collect(self, ready: Sequence[Any]) -> None:
         """Settle the attempts whose tasks returned (or whose workers died)."""
