@@ -18,7 +18,7 @@ import os
 import random
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from mecanum_bringup.errors import RunError
@@ -33,7 +33,9 @@ def lock_dir() -> Path:
 
 
 @contextlib.contextmanager
-def leased_domain(*, wait_s: float = 60.0, directory: Path | None = None) -> Iterator[int]:
+def leased_domain(
+    *, wait_s: float = 60.0, directory: Path | None = None, ids: Sequence[int] = DOMAIN_IDS
+) -> Iterator[int]:
     """Hold a ROS domain ID no other run on this host holds; set it in the environment.
 
     ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` are set for the block (rclpy reads
@@ -42,6 +44,7 @@ def leased_domain(*, wait_s: float = 60.0, directory: Path | None = None) -> Ite
     Args:
         wait_s: How long to wait when every ID is taken, s.
         directory: Lock directory (default :func:`lock_dir`).
+        ids: The IDs to lease from.
 
     Raises:
         RunError: No ID became free within ``wait_s``.
@@ -50,11 +53,11 @@ def leased_domain(*, wait_s: float = 60.0, directory: Path | None = None) -> Ite
     folder.mkdir(parents=True, exist_ok=True)
     with contextlib.suppress(OSError):
         folder.chmod(0o1777)  # every user of the host leases from the same set
-    ids = list(DOMAIN_IDS)
-    random.SystemRandom().shuffle(ids)  # leases of parallel starters rarely race for one file
+    order = list(ids)
+    random.SystemRandom().shuffle(order)  # leases of parallel starters rarely race for one file
     deadline = time.monotonic() + wait_s
     while True:
-        for domain_id in ids:
+        for domain_id in order:
             fd = os.open(folder / f"{domain_id}.lock", os.O_RDWR | os.O_CREAT, 0o666)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -77,6 +80,6 @@ def leased_domain(*, wait_s: float = 60.0, directory: Path | None = None) -> Ite
                 os.close(fd)  # releases the lock
             return
         if time.monotonic() > deadline:
-            msg = f"no free ROS domain ID on this host within {wait_s:g} s ({len(ids)} in use)"
+            msg = f"no free ROS domain ID on this host within {wait_s:g} s ({len(order)} in use)"
             raise RunError(msg)
         time.sleep(0.2)
