@@ -17,8 +17,10 @@ import pytest
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 ray = pytest.importorskip("ray", reason="needs Ray: pip install -e '.[sweep]'")
 
-from mecanum_bringup.runner import run_sim  # noqa: E402
+from ray.cluster_utils import Cluster  # noqa: E402
+
 from mecanum_bringup.run_plan import OdomSource, SimRunOptions  # noqa: E402
+from mecanum_bringup.runner import run_sim  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -47,8 +49,8 @@ def rows_of(out: Path) -> list[dict[str, str]]:
 
 def test_small_sweep_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "sw"
-    done = sweep("--trajectory", "circle", "--heading", "fixed", "tangent",
-                 "--odom", "ground-truth", "wheel", *SMALL, "--workers", "2", "--out", str(out))  # fmt: skip
+    done = sweep("--trajectory", "circle", "--heading", "fixed", "tangent", "--odom",
+                 "ground-truth", "wheel", *SMALL, "--workers", "2", "--out", str(out))  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]
     rows = rows_of(out)
     assert len(rows) == 4
@@ -82,11 +84,13 @@ def test_small_sweep_end_to_end(tmp_path: Path) -> None:
     assert (out / "figures" / "error_vs_odom.png").stat().st_size > 1000
     # A sweep run is exactly a `mecanum-bringup sim` run: lockstep gives the same errors.
     wheel_fixed = next(r for r in rows if (r["heading"], r["odom"]) == ("fixed", "wheel"))
+    small = {"trajectory_tracker": {"circle_radius": 0.15, "ramp_time": 0.5}}
     direct = run_sim(
-        SimRunOptions(trajectory="circle", odom=OdomSource.WHEEL,
-                      node_overrides={"trajectory_tracker": {"circle_radius": 0.15, "ramp_time": 0.5}}),
-        tmp_path / "direct", show_progress=False, figures=False,
-    )  # fmt: skip
+        SimRunOptions(trajectory="circle", odom=OdomSource.WHEEL, node_overrides=small),
+        tmp_path / "direct",
+        show_progress=False,
+        figures=False,
+    )
     assert direct.analysis is not None
     assert direct.analysis.errors.mean_m == float(wheel_fixed["mean_error_m"])
 
@@ -164,8 +168,6 @@ def test_interrupted_sweep_resumes_where_it_stopped(tmp_path: Path) -> None:
 
 
 def test_two_node_cluster_spreads_the_runs(tmp_path: Path) -> None:
-    from ray.cluster_utils import Cluster
-
     store = 100 * 1024 * 1024
     cluster = Cluster(
         initialize_head=True, head_node_args={"num_cpus": 1, "object_store_memory": store}

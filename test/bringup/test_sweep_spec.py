@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -21,8 +23,8 @@ from mecanum_bringup.overrides import (
     write_robot_config,
 )
 from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
-from mecanum_bringup.runner import build_parser, sim_node_tables
-from mecanum_bringup.sweep.cli import split_values
+from mecanum_bringup.runner import build_parser, main, sim_node_tables
+from mecanum_bringup.sweep.cli import runs_from_args, split_values
 from mecanum_bringup.sweep.domain import leased_domain
 from mecanum_bringup.sweep.progress import SweepProgress
 from mecanum_bringup.sweep.results import Journal, format_summary, summarize
@@ -126,11 +128,11 @@ def test_robot_overrides_write_a_checked_copy_of_the_robot_yaml(tmp_path: Path) 
     assert robot.wheel.radius_m == 0.04  # the rest is the default robot's
     with pytest.raises(RunError, match="exists already"):
         write_robot_config({"rollers.count": 8}, None, tmp_path)
-    with pytest.raises(RunError, match="no field 'servo.velocity_gain'"):
+    with pytest.raises(RunError, match=r"no field 'servo\.velocity_gain'"):
         robot_yaml_with({"servo.velocity_gain": 1.0})
     with pytest.raises(RunError, match="no section 'servoo'"):
         robot_yaml_with({"servoo.velocity_gain_per_rad_s": 1.0})
-    with pytest.raises(RobotConfigError, match="rollers.count"):
+    with pytest.raises(RobotConfigError, match=r"rollers\.count"):
         write_robot_config({"rollers.count": 2}, None, tmp_path / "bad")
 
 
@@ -166,8 +168,6 @@ def test_overrides_reach_the_nodes_of_the_run(tmp_path: Path) -> None:
 def test_sim_set_refuses_a_bad_key_before_starting(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from mecanum_bringup.runner import main
-
     code = main(["sim", "--set", "servo.gain=1", "--out", str(tmp_path / "x")])
     assert code == 1
     assert "no field 'servo.gain'" in capsys.readouterr().err
@@ -210,7 +210,7 @@ def test_summary_groups_over_seeds_and_names_the_worst_seed() -> None:
 
 def test_progress_eta_from_the_runs_finished_now() -> None:
     now = [0.0]
-    bar = SweepProgress(open("/dev/null", "w"), 10, already_done=2, clock=lambda: now[0])  # noqa: SIM115
+    bar = SweepProgress(io.StringIO(), 10, already_done=2, clock=lambda: now[0])
     assert bar.eta_s() is None
     now[0] = 30.0
     bar.run_finished(ok=True, label="a", running=1)
@@ -236,8 +236,6 @@ def test_domain_leases_are_exclusive_per_host_and_freed_by_a_dead_holder(tmp_pat
         assert holder.stdout is not None
         assert holder.stdout.readline().strip() == "5"
         with leased_domain(directory=tmp_path, ids=[5, 6]) as mine:
-            import os
-
             assert mine == 6
             assert os.environ["ROS_DOMAIN_ID"] == "6"
             assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
@@ -260,8 +258,6 @@ def test_domain_leases_are_exclusive_per_host_and_freed_by_a_dead_holder(tmp_pat
 def test_sweep_file_settings_and_axes(tmp_path: Path) -> None:
     spec = tmp_path / "s.yaml"
     spec.write_text("grid:\n  trajectory: [circle, square]\nworkers: 3\ntimeout_s: 9\n")
-    from mecanum_bringup.sweep.cli import runs_from_args
-
     args = build_parser().parse_args(["sweep", str(spec), "--heading", "fixed", "tangent"])
     runs, data = runs_from_args(args)
     assert len(runs) == 4  # the command line's axis joins the file's grid
