@@ -27,7 +27,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from mecanum_bringup.runner import build_parser
+from mecanum_bringup.runner_cli import build_parser, sim_run_options
 from mecanum_bringup.sweep.cli import SweepOutcome, SweepSettings, run_sweep_runs
 from mecanum_bringup.sweep.engine import EngineOptions
 from mecanum_bringup.sweep.spec import Grid, SweepRun, expand, sim_options, subcommand_parser
@@ -50,7 +50,7 @@ def one_sweep(
     name: str, runs: list[SweepRun], sim: object, root: Path, engine: EngineOptions
 ) -> SweepOutcome:
     settings = SweepSettings(out_dir=root / name, engine=engine, figures=False)
-    outcome = run_sweep_runs(runs, sim, settings, stream=sys.stderr)  # type: ignore[arg-type]
+    outcome = run_sweep_runs(runs, sim, settings, options_of=sim_run_options, stream=sys.stderr)  # type: ignore[arg-type]
     if outcome.failed or len(outcome.rows) != len(runs):
         reasons = {r["failure_reason"] for r in outcome.rows if r["status"] != "ok"}
         sys.exit(f"{name}: {outcome.failed} of {len(runs)} runs failed: {reasons}")

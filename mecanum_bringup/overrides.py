@@ -199,6 +199,19 @@ def write_robot_config(overrides: Mapping[str, object], base: Path | None, out_d
     return path
 
 
+def sim_node_tables() -> dict[str, tuple[ParamSpec, ...]]:
+    """The parameter tables of a simulated run's nodes (imports MuJoCo)."""
+    from mecanum_kinematics.drive import DRIVE_PARAMS  # noqa: PLC0415
+    from mecanum_sim.stepper import SIM_PARAMS  # noqa: PLC0415 (loads MuJoCo)
+    from mecanum_trajectory.tracker import TRACKER_PARAMS  # noqa: PLC0415
+
+    return {
+        "mecanum_sim": SIM_PARAMS,
+        "mecanum_drive": DRIVE_PARAMS,
+        "trajectory_tracker": TRACKER_PARAMS,
+    }
+
+
 def apply_overrides(
     options: SimRunOptions,
     assignments: Iterable[str],

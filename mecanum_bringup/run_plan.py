@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mecanum_bringup.errors import RunOptionsError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
@@ -22,7 +24,7 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TRACKER_PARAMS, TrackerParams
 from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
@@ -49,6 +51,23 @@ class OdomSource(enum.Enum):
         return GROUND_TRUTH_ODOM.name if self is OdomSource.GROUND_TRUTH else ODOM.name
 
 
+_NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> None:
+    """Refuse a namespace ROS would refuse (``/r1`` and ``/lab/r1`` are fine, empty is none).
+
+    Raises:
+        RunOptionsError: Not of the form ``/name[/name...]``.
+    """
+    if namespace and not _NAMESPACE.fullmatch(namespace):
+        msg = (
+            f"namespace {namespace!r} is not a ROS namespace: /name[/name...], names of letters, "
+            "digits and _ not starting with a digit"
+        )
+        raise RunOptionsError(msg)
+
+
 @dataclass(frozen=True)
 class SimRunOptions:
     """One simulated run.
@@ -66,6 +85,8 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
+            robots share one ROS domain; their topics and bags stay apart.
         node_overrides: Node name (``mecanum_sim``, ``mecanum_drive``, ``trajectory_tracker``)
             -> parameters set last, over what the run derives (``mecanum-bringup sim --set``).
     """
@@ -81,22 +102,24 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    namespace: str = ""
     node_overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        check_namespace(self.namespace)
         unknown = sorted(set(self.node_overrides) - set(SIM_NODES))
         if unknown:
             msg = f"no node {', '.join(unknown)} in a simulated run: one of {', '.join(SIM_NODES)}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.laps < 1:
             msg = f"laps must be >= 1, got {self.laps!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.storage not in ("mcap", "sqlite3"):
             msg = f"storage must be mcap or sqlite3, got {self.storage!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
 
     @property
     def label(self) -> str:
@@ -117,7 +140,7 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
 
 def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
     """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
-    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+    return TrackerParams.from_values(tracker).reference()
 
 
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:

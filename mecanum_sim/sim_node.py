@@ -30,16 +30,17 @@ from mecanum_description.interfaces import (
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
+    fill_imu,
     fill_odometry,
     qos_profile,
     seconds_to_stamp,
     stamp_to_seconds,
 )
 from mecanum_kinematics.ros_main import spin_node
-from mecanum_kinematics.ros_params import declare_parameters
+from mecanum_kinematics.ros_params import declare_node_params
 from mecanum_sim.errors import SimError
 from mecanum_sim.render import FrameRecorder
-from mecanum_sim.stepper import SIM_PARAMS, build_stepper, sim_node_config_from_params
+from mecanum_sim.stepper import SimNodeConfig, build_stepper
 
 
 class MecanumSimNode(Node):
@@ -50,7 +51,7 @@ class MecanumSimNode(Node):
         # The simulator is the clock: it stamps everything with its own step time and paces
         # itself on the wall clock, so it does not listen to its own /clock (which would cost a
         # message and a callback per step).
-        c = sim_node_config_from_params(declare_parameters(self, SIM_PARAMS))
+        c = declare_node_params(self, SimNodeConfig)
         self._config = c
         self._stepper = build_stepper(c)
         sim = self._stepper.sim
@@ -166,12 +167,13 @@ class MecanumSimNode(Node):
             twist_body=s.body_twist,
         )
         self._odom_pub.publish(odom)
-        imu = self._imu_msg
-        imu.header.stamp = stamp
-        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        imu = fill_imu(
+            self._imu_msg,
+            stamp=stamp,
+            orientation_xyzw=s.imu.orientation,
+            gyro_rad_s=s.imu.gyro,
+            accel_m_s2=s.imu.accel,
+        )
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
         if self._recorder is not None:

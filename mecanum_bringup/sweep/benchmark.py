@@ -2,31 +2,22 @@
 
 Both odometry sources x the thesis's three trajectories x the heading modes, with the
 benchmark's other options the same for every run, run on Ray like any sweep; then the table of
-ours beside the thesis's Tables II-IV.
+ours beside the thesis's Tables II-IV (printed by ``mecanum_bringup.runner_cli``).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-from typing import TextIO
 
 from mecanum_bringup.run_plan import THESIS_TRAJECTORIES, OdomSource, default_out_dir
-from mecanum_bringup.sweep.cli import (
-    DEFAULT_TIMEOUT_S,
-    SweepSettings,
-    exit_code,
-    print_outcome,
-    run_sweep_runs,
-)
+from mecanum_bringup.sweep.cli import DEFAULT_TIMEOUT_S, SweepSettings
 from mecanum_bringup.sweep.engine import EngineOptions
 from mecanum_bringup.sweep.spec import (
     Grid,
     SweepRun,
     expand,
     sim_options,
-    subcommand_parser,
     token,
 )
 
@@ -53,16 +44,10 @@ def benchmark_runs(args: argparse.Namespace, sim: argparse.ArgumentParser) -> li
     return expand([Grid(tuple(columns), tuple(sets))], sim_options(sim))
 
 
-def benchmark_command(args: argparse.Namespace, out: TextIO) -> int:
-    """Run the benchmark sweep and print the comparison with the thesis."""
-    from mecanum_bringup.runner import build_parser, thesis_table  # noqa: PLC0415
-
-    sim = subcommand_parser(build_parser(), "sim")
-    runs = benchmark_runs(args, sim)
-    root = Path(args.out or default_out_dir("benchmark"))
-    print(f"mecanum-bringup benchmark: {len(runs)} runs -> {root}", file=sys.stderr)
-    settings = SweepSettings(
-        out_dir=root,
+def benchmark_settings(args: argparse.Namespace) -> SweepSettings:
+    """Where and how the benchmark runs (``runs/<time>-benchmark`` by default)."""
+    return SweepSettings(
+        out_dir=Path(args.out or default_out_dir("benchmark")),
         engine=EngineOptions(
             workers=args.workers,
             address=args.address,
@@ -71,18 +56,3 @@ def benchmark_command(args: argparse.Namespace, out: TextIO) -> int:
         figures=not args.no_figures,
         log_level="info" if args.verbose else "warn",
     )
-    outcome = run_sweep_runs(runs, sim, settings)
-    entries = [
-        (
-            str(row["trajectory"]),
-            str(row["heading"]),
-            str(row["odom"]),
-            float(row["mean_error_m"]),
-            float(row["max_error_m"]),
-        )
-        for row in outcome.rows
-        if row["status"] == "ok"
-    ]
-    print(thesis_table(entries), file=out)
-    print_outcome(outcome, out, summary=False)
-    return exit_code(outcome)

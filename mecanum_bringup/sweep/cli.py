@@ -13,14 +13,15 @@ import argparse
 import signal
 import sys
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
-from mecanum_bringup.run_plan import default_out_dir
+from mecanum_bringup.overrides import apply_overrides, sim_node_tables
+from mecanum_bringup.run_plan import SimRunOptions, default_out_dir
 from mecanum_bringup.sweep.engine import (
     EngineOptions,
     EngineReport,
@@ -129,26 +130,39 @@ def split_values(text: str) -> list[str]:
     return [v.strip() for v in out]
 
 
-def check_runs(runs: Sequence[SweepRun], sim_parser: argparse.ArgumentParser) -> None:
-    """Refuse a bad run before anything starts: ``sim``'s own checks of every command line.
+OptionsOf = Callable[[argparse.Namespace], SimRunOptions]
+"""``sim``'s function from its parsed command line to the run (before ``--set``)."""
+
+
+def check_runs(
+    runs: Sequence[SweepRun], sim_parser: argparse.ArgumentParser, options_of: OptionsOf
+) -> dict[str, tuple[SimRunOptions, tuple[str, ...]]]:
+    """Each run's options, as ``sim`` makes them; a bad run is refused before anything starts.
 
     Each distinct set of ``--set`` items is applied once into a scratch folder, so a key that
     names no field or parameter, or a value out of range, fails here with its message.
 
+    Returns:
+        run_id -> (the run's options before ``--set``, its ``--set`` items).
+
     Raises:
         SweepError, MecanumError: The first bad run's problem.
     """
-    from mecanum_bringup.runner import sim_options_from_args  # noqa: PLC0415 (loads MuJoCo)
-
+    out: dict[str, tuple[SimRunOptions, tuple[str, ...]]] = {}
     seen: set[tuple[str, ...]] = set()
     with tempfile.TemporaryDirectory(prefix="mecanum-sweep-check-") as scratch:
         for i, run in enumerate(runs):
             args = check_argv(sim_parser, run.argv)
-            key = (str(args.config), *args.set)
-            if key in seen:
-                continue
-            seen.add(key)
-            sim_options_from_args(args, Path(scratch) / str(i))
+            options = options_of(args)
+            assignments = tuple(args.set)
+            out[run.run_id] = (options, assignments)
+            key = (str(options.config_path), *assignments)
+            if key not in seen:
+                seen.add(key)
+                apply_overrides(
+                    options, assignments, Path(scratch) / str(i), tables=sim_node_tables()
+                )
+    return out
 
 
 def _row_of(requests: Mapping[str, RunRequest]) -> Any:
@@ -189,14 +203,22 @@ def run_sweep_runs(
     sim_parser: argparse.ArgumentParser,
     settings: SweepSettings,
     *,
+    options_of: OptionsOf,
     stream: TextIO = sys.stderr,
 ) -> SweepOutcome:
     """Check, run (skipping what ``settings.out_dir`` holds done) and tabulate a sweep.
 
+    Args:
+        runs: The sweep's runs.
+        sim_parser: ``mecanum-bringup sim``'s parser (each run's command line goes through it).
+        settings: Where and how.
+        options_of: ``sim``'s function from parsed command line to run options.
+        stream: Where the progress goes.
+
     Raises:
         SweepError, MecanumError: A bad run (nothing started), or Ray cannot start.
     """
-    check_runs(runs, sim_parser)
+    planned = check_runs(runs, sim_parser, options_of)
     out_dir = settings.out_dir.resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     journal = Journal(out_dir / JOURNAL_NAME)
@@ -213,6 +235,8 @@ def run_sweep_runs(
         r.run_id: RunRequest(
             run_id=r.run_id,
             argv=r.argv,
+            options=planned[r.run_id][0],
+            assignments=planned[r.run_id][1],
             out_dir=str(out_dir / "runs" / r.folder_name(swept)),
             bags=settings.bags,
             figures=settings.figures,
@@ -414,8 +438,8 @@ def exit_code(outcome: SweepOutcome) -> int:
     return 1 if outcome.failed else 0
 
 
-def sweep_command(args: argparse.Namespace, out: TextIO) -> int:
-    """``mecanum-bringup sweep``."""
+def sweep_command(args: argparse.Namespace, out: TextIO, *, options_of: OptionsOf) -> int:
+    """``mecanum-bringup sweep`` (``options_of``: as for :func:`run_sweep_runs`)."""
     runs, data = runs_from_args(args)
     out_dir = Path(_setting(args.out, data, "out", None) or default_out_dir("sweep"))
     engine = EngineOptions(
@@ -436,6 +460,6 @@ def sweep_command(args: argparse.Namespace, out: TextIO) -> int:
         f"{', '.join(swept_columns(runs)) or 'nothing'} -> {out_dir}",
         file=sys.stderr,
     )
-    outcome = run_sweep_runs(runs, args.sim_parser, settings)
+    outcome = run_sweep_runs(runs, args.sim_parser, settings, options_of=options_of)
     print_outcome(outcome, out)
     return exit_code(outcome)

@@ -1,9 +1,10 @@
 """One run of a sweep, as a worker executes it: ``mecanum-bringup sim`` in this process.
 
-The run's command line goes through the ``sim`` parser and
-:func:`mecanum_bringup.runner.sim_options_from_args` into
-:func:`mecanum_bringup.runner.run_sim`: the code path of ``mecanum-bringup sim``, with the same
-bag, ``summary.json`` and figures in the run's folder. The run holds a ROS domain of its own on
+The driver has turned the run's command line into :class:`SimRunOptions` with ``sim``'s own
+parser and option function; here its ``--set`` items are applied
+(:func:`mecanum_bringup.overrides.apply_overrides`) and :func:`mecanum_bringup.runner.run_sim`
+runs it: the code path of ``mecanum-bringup sim``, with the same bag, ``summary.json`` and
+figures in the run's folder. The run holds a ROS domain of its own on
 this host (:mod:`mecanum_bringup.sweep.domain`), and everything the nodes print goes to
 ``run.log`` in its folder.
 
@@ -12,7 +13,6 @@ No Ray here: :mod:`mecanum_bringup.sweep.engine` wraps :func:`execute` in a Ray 
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import shutil
@@ -22,11 +22,11 @@ import time
 import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
+from mecanum_bringup.overrides import apply_overrides, sim_node_tables
+from mecanum_bringup.run_plan import SimRunOptions
 from mecanum_bringup.sweep.domain import leased_domain
-from mecanum_bringup.sweep.spec import subcommand_parser
 from mecanum_description.errors import MecanumError
 
 METRICS: tuple[str, ...] = (
@@ -47,7 +47,9 @@ class RunRequest:
 
     Attributes:
         run_id: The run's id (see :class:`mecanum_bringup.sweep.spec.SweepRun`).
-        argv: The ``mecanum-bringup sim`` options of the run.
+        argv: The ``mecanum-bringup sim`` options of the run (for the record).
+        options: The run as ``sim`` makes it of ``argv``, before ``--set``.
+        assignments: Its ``--set KEY=VALUE`` items.
         out_dir: The run's folder (absolute); emptied first: it holds at most what an attempt
             that did not finish left.
         bags: Keep the bag (False: delete it once analysed).
@@ -57,6 +59,8 @@ class RunRequest:
 
     run_id: str
     argv: tuple[str, ...]
+    options: SimRunOptions
+    assignments: tuple[str, ...]
     out_dir: str
     bags: bool = True
     figures: bool = True
@@ -88,13 +92,6 @@ class RunOutcome:
     node_id: str = ""
 
 
-@lru_cache(maxsize=1)
-def _sim_parser() -> argparse.ArgumentParser:
-    from mecanum_bringup.runner import build_parser  # noqa: PLC0415 (the runner loads a lot)
-
-    return subcommand_parser(build_parser(), "sim")
-
-
 @contextlib.contextmanager
 def _output_to(path: Path) -> Iterator[None]:
     """Send this process's stdout and stderr (the nodes' C-level logs too) to ``path``."""
@@ -116,10 +113,11 @@ def _output_to(path: Path) -> Iterator[None]:
 
 
 def _run(request: RunRequest, out_dir: Path) -> tuple[str, str, dict[str, float | None]]:
-    from mecanum_bringup.runner import run_sim, sim_options_from_args  # noqa: PLC0415
+    from mecanum_bringup.runner import run_sim  # noqa: PLC0415 (loads rclpy)
 
-    args = _sim_parser().parse_args(list(request.argv))
-    options = sim_options_from_args(args, out_dir)
+    options = apply_overrides(
+        request.options, request.assignments, out_dir, tables=sim_node_tables()
+    )
     result = run_sim(
         options,
         out_dir,
@@ -171,8 +169,6 @@ def execute(request: RunRequest) -> RunOutcome:
         except (MecanumError, ValueError, OSError) as err:
             reason = str(err) or type(err).__name__
             traceback.print_exc()
-        except SystemExit as err:  # argparse (the driver checks every command line first)
-            reason = f"mecanum-bringup sim refused {' '.join(request.argv)!r} (exit {err.code})"
         except Exception as err:
             reason = f"{type(err).__name__}: {err}"
             traceback.print_exc()

@@ -13,17 +13,18 @@ from pathlib import Path
 
 import pytest
 
-from mecanum_bringup.errors import RunError
+from mecanum_bringup.errors import RunError, RunOptionsError
 from mecanum_bringup.overrides import (
     apply_overrides,
     node_parameters,
     parse_assignment,
     robot_yaml_with,
+    sim_node_tables,
     split_overrides,
     write_robot_config,
 )
 from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
-from mecanum_bringup.runner import build_parser, main, sim_node_tables
+from mecanum_bringup.runner_cli import build_parser, main
 from mecanum_bringup.sweep.cli import runs_from_args, split_values
 from mecanum_bringup.sweep.domain import leased_domain
 from mecanum_bringup.sweep.progress import SweepProgress
@@ -161,7 +162,7 @@ def test_overrides_reach_the_nodes_of_the_run(tmp_path: Path) -> None:
     )
     assert params["mecanum_sim"]["initial_x"] == 0.7
     assert again.config_path is None  # no robot field changed: the default robot
-    with pytest.raises(ValueError, match="no node recorder"):
+    with pytest.raises(RunOptionsError, match="no node recorder"):
         SimRunOptions(node_overrides={"recorder": {}})
 
 
