@@ -25,6 +25,7 @@ from mecanum_bringup.overrides import (
 )
 from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
 from mecanum_bringup.runner_cli import build_parser, main
+from mecanum_bringup.sweep.benchmark import benchmark_runs
 from mecanum_bringup.sweep.cli import runs_from_args, split_values
 from mecanum_bringup.sweep.domain import leased_domain
 from mecanum_bringup.sweep.progress import SweepProgress
@@ -264,3 +265,24 @@ def test_sweep_file_settings_and_axes(tmp_path: Path) -> None:
     assert len(runs) == 4  # the command line's axis joins the file's grid
     assert data["workers"] == 3
     assert json.dumps(data)  # plain YAML data
+
+
+def test_benchmark_is_the_thesis_sweep_in_table_order() -> None:
+    args = build_parser().parse_args(
+        ["benchmark", "--laps", "2", "--set", "trajectory_tracker.kp=10"]
+    )
+    runs = benchmark_runs(args, SIM)
+    assert [(r.param("odom"), r.param("trajectory"), r.param("heading")) for r in runs[:3]] == [
+        ("ground-truth", "lemniscate", "fixed"),
+        ("ground-truth", "lemniscate", "tangent"),
+        ("ground-truth", "square", "fixed"),
+    ]
+    assert len(runs) == 2 * 3 * 2
+    assert {r.param("laps") for r in runs} == {"2"}
+    assert swept_columns(runs) == ["odom", "trajectory", "heading"]
+    for run in runs:
+        args_ = check_argv(SIM, run.argv)
+        assert args_.laps == 2
+        assert args_.set == ["trajectory_tracker.kp=10"]
+    one = benchmark_runs(build_parser().parse_args(["benchmark", "--heading", "tangent"]), SIM)
+    assert len(one) == 6
