@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -23,13 +24,17 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TRACKER_PARAMS, TrackerParams
 from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
 
 THESIS_TRAJECTORIES: tuple[str, ...] = ("lemniscate", "square", "circle")
 """The thesis's benchmark set, in the order of its Tables II-IV."""
+
+
+SIM_NODES: tuple[str, ...] = ("mecanum_sim", "mecanum_drive", "trajectory_tracker")
+"""The nodes of a simulated run whose parameters a run may override (the recorder has none)."""
 
 
 class OdomSource(enum.Enum):
@@ -44,6 +49,23 @@ class OdomSource(enum.Enum):
     def topic(self) -> str:
         """The odometry topic the tracker subscribes to."""
         return GROUND_TRUTH_ODOM.name if self is OdomSource.GROUND_TRUTH else ODOM.name
+
+
+_NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> None:
+    """Refuse a namespace ROS would refuse (``/r1`` and ``/lab/r1`` are fine, empty is none).
+
+    Raises:
+        RunOptionsError: Not of the form ``/name[/name...]``.
+    """
+    if namespace and not _NAMESPACE.fullmatch(namespace):
+        msg = (
+            f"namespace {namespace!r} is not a ROS namespace: /name[/name...], names of letters, "
+            "digits and _ not starting with a digit"
+        )
+        raise RunOptionsError(msg)
 
 
 @dataclass(frozen=True)
@@ -63,6 +85,10 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
+            robots share one ROS domain; their topics and bags stay apart.
+        node_overrides: Node name (``mecanum_sim``, ``mecanum_drive``, ``trajectory_tracker``)
+            -> parameters set last, over what the run derives (``mecanum-bringup sim --set``).
     """
 
     trajectory: str = "lemniscate"
@@ -76,8 +102,15 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    namespace: str = ""
+    node_overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        check_namespace(self.namespace)
+        unknown = sorted(set(self.node_overrides) - set(SIM_NODES))
+        if unknown:
+            msg = f"no node {', '.join(unknown)} in a simulated run: one of {', '.join(SIM_NODES)}"
+            raise RunOptionsError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise RunOptionsError(msg)
@@ -107,7 +140,7 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
 
 def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
     """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
-    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+    return TrackerParams.from_values(tracker).reference()
 
 
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:
@@ -198,6 +231,7 @@ def sim_node_parameters(
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),
+        **dict(options.node_overrides.get("trajectory_tracker", {})),
     }
     # The robot starts where the reference starts, facing its way (as a robot put down at the
     # start of a course would): a tangent-heading lemniscate starts 45 degrees off the x axis.
@@ -205,6 +239,9 @@ def sim_node_parameters(
     start = _start_pose(tracker)
     sim.update(start)
     drive.update(start)
+    # Explicit overrides win over everything derived (a start pose set by hand included).
+    sim.update(options.node_overrides.get("mecanum_sim", {}))
+    drive.update(options.node_overrides.get("mecanum_drive", {}))
     return {
         "mecanum_sim": _check(sim_specs, sim),
         "mecanum_drive": _check(DRIVE_PARAMS, drive),
@@ -339,13 +376,18 @@ def plan_sim_run(options: SimRunOptions, *, sim_specs: tuple[ParamSpec, ...]) ->
     Used by the runner and by ``launch/sim.launch.py``, so both start the same graph.
     """
     robot, geometry = robot_description(options.config_path)
-    return sim_node_parameters(
+    params = sim_node_parameters(
         options,
         geometry,
         max_wheel_speed_rad_s=usable_wheel_speed_rad_s(robot),
         sim_specs=sim_specs,
         odometry_calibration=odometry_calibration_of(robot),
     )
+    if options.namespace:  # frames of a second robot: r1/odom, r1/base_link, ...
+        prefix = options.namespace.strip("/") + "/"
+        for values in params.values():
+            values["frame_prefix"] = prefix
+    return params
 
 
 def plan_hw_run(options: HwRunOptions, *, hw_specs: tuple[ParamSpec, ...]) -> NodeParameters:

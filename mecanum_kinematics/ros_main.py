@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 import rclpy
@@ -12,7 +13,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
+from mecanum_description.dds import use_profile
 from mecanum_description.errors import MecanumError
+from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
@@ -27,8 +30,9 @@ def spin_node(
     args: Sequence[str] | None = None,
     *,
     run: Callable[[N], int] = _spin_forever,
+    usage: Sequence[ParamSpec] | None = None,
 ) -> int:
-    """Initialise rclpy, build the node, run it until done, Ctrl-C or shutdown, clean up.
+    """Use the suite's Fast DDS profile, init rclpy, build the node, run it until done, clean up.
 
     A configuration error while building the node (a bad parameter, a model that fails to
     load) is printed as one line on stderr and gives exit status 1, not a traceback.
@@ -37,10 +41,19 @@ def spin_node(
         factory: Builds the node.
         args: Command-line arguments (ROS arguments after ``--ros-args``).
         run: Spins the node and returns the exit status (default: spin until shutdown, 0).
+        usage: The node's parameter table: with ``-h``/``--help`` on the command line the node
+            prints its usage (the docstring of the factory's module) and parameters and exits 0
+            without starting.
 
     Returns:
         The process exit status.
     """
+    argv = list(args) if args is not None else sys.argv
+    if usage is not None and wants_help(argv):
+        doc = getattr(sys.modules.get(factory.__module__), "__doc__", None) or ""
+        print(node_help(Path(argv[0]).name if argv else "node", doc, usage), end="")
+        return 0
+    use_profile()  # the suite's Fast DDS profile, unless the user chose one (before rclpy.init)
     rclpy.init(args=list(args) if args is not None else None)
     node: N | None = None
     try:
@@ -61,3 +74,17 @@ def spin_node(
             node.destroy_node()
         try_shutdown()
     return 0
+
+
+def log_at_level(node: Node, level: int, message: str) -> None:
+    """Log a line at a diagnostic level: 0 OK as info, 1 WARN as warning, else error.
+
+    One call site per severity, as rclpy's logger insists.
+    """
+    log = node.get_logger()
+    if level == 0:
+        log.info(message)
+    elif level == 1:
+        log.warning(message)
+    else:
+        log.error(message)

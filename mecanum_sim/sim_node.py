@@ -3,7 +3,10 @@
 A thin adapter over :class:`mecanum_sim.stepper.SimStepper`. Every state message for time t_k is
 stamped t_k (sim time); the node owns /clock and runs on sim time itself. Paced mode steps in a
 wall-clock timer; lockstep mode steps as soon as the command stamped t_k arrives (from the
-subscription callback itself, so nothing waits on wall time) or after ``lockstep_timeout``.
+subscription callback itself, so nothing waits on wall time). Without that command within
+``lockstep_timeout`` it publishes the same state once more (the state topics are best effort: it
+or the odometry made from it may have been lost), and after a second ``lockstep_timeout`` steps
+on with the last command.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from mecanum_description.interfaces import (
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
+    fill_imu,
     fill_odometry,
     qos_profile,
     seconds_to_stamp,
@@ -81,7 +85,7 @@ class MecanumSimNode(Node):
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = c.imu_frame_id
+        self._imu_msg.header.frame_id = c.frame(c.imu_frame_id)
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
@@ -94,6 +98,7 @@ class MecanumSimNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
         self._timed_out = False
+        self._republished = False  # the current state was published a second time (lockstep)
         self._created_wall = time.monotonic()
         if c.lockstep:
             self.create_timer(
@@ -125,15 +130,20 @@ class MecanumSimNode(Node):
             if ready or now - self._created_wall > timeout:
                 self._publish()
         elif now - self._published_wall > timeout:
+            # Once more first: the state topics are best effort, the state may have been lost.
+            again = not self._republished
+            then = "publishing that state again" if again else "stepping on with the last command"
             self.get_logger().warning(
                 f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
-                f"within {timeout:g} s; stepping on with the last command",
+                f"within {timeout:g} s; {then}",
                 throttle_duration_sec=5.0,
             )
-            self._step_and_publish()
+            self._republished = again
+            self._publish() if again else self._step_and_publish()
 
     def _step_and_publish(self) -> None:
         self._stepper.advance()
+        self._republished = False
         self._publish()
         timed_out = self._stepper.command_timed_out
         if timed_out != self._timed_out:
@@ -160,18 +170,19 @@ class MecanumSimNode(Node):
         odom = fill_odometry(
             self._odom_msg,
             stamp=stamp,
-            frame_id=self._config.odom_frame_id,
-            child_frame_id=self._config.base_frame_id,
+            frame_id=self._config.frame(self._config.odom_frame_id),
+            child_frame_id=self._config.frame(self._config.base_frame_id),
             pose_xyyaw=s.pose,
             twist_body=s.body_twist,
         )
         self._odom_pub.publish(odom)
-        imu = self._imu_msg
-        imu.header.stamp = stamp
-        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        imu = fill_imu(
+            self._imu_msg,
+            stamp=stamp,
+            orientation_xyzw=s.imu.orientation,
+            gyro_rad_s=s.imu.gyro,
+            accel_m_s2=s.imu.accel,
+        )
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
         if self._recorder is not None:
@@ -198,7 +209,7 @@ class MecanumSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_sim``."""
-    return spin_node(MecanumSimNode, args if args is not None else sys.argv)
+    return spin_node(MecanumSimNode, args or sys.argv, usage=SimNodeConfig.specs())
 
 
 if __name__ == "__main__":

@@ -8,8 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mecanum_description.interfaces import JOINT_STATES
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_sim import MecanumSim
-from mecanum_sim.render import record_run
+from mecanum_sim.render import record_run, render_frame
 
 
 def _osmesa_available() -> bool:
@@ -33,7 +35,7 @@ def sim() -> MecanumSim:
 
 def test_a_frame_shows_the_robot_against_the_floor(sim: MecanumSim) -> None:
     sim.reset()
-    frame = sim.render(width=160, height=120)
+    frame = render_frame(sim, width=160, height=120)
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     # The orange rollers are in the picture (the floor is grey-blue).
     orange = (frame[..., 0] > 180) & (frame[..., 1] > 80) & (frame[..., 2] < 80)
@@ -92,7 +94,9 @@ def test_the_node_writes_a_video_of_its_run_on_shutdown(tmp_path: Path) -> None:
             cmd.header.stamp = msg.header.stamp
             pub.publish(cmd)
 
-        helper.create_subscription(JointState, "/joint_states", answer, 10)
+        helper.create_subscription(
+            JointState, "/joint_states", answer, qos_profile(JOINT_STATES.qos)
+        )
         assert h.spin_until(lambda: len(states) > 50, timeout_s=20.0)
     # Leaving the harness destroyed the node, which wrote the video: 0.5 s at 20 frames/s.
     frames = imageio.mimread(target)
