@@ -42,11 +42,13 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- yourdfpy has no rosdep key: pip install yourdfpy (see docs/ros.md). -->
 
   <!-- `colcon test`: pytest with its plugins (timeouts, reruns of the network tests), property
        tests, the render check, DynamixelSDK as an independent Protocol 2.0 peer. evo (the
-       cross-check of the TUM files) has no key: its one check is skipped without it. -->
+       cross-check of the TUM files) has no key: its one check is skipped without it. mcap and
+       mcap-ros2-support (the independent MCAP reader of the bag tests) have none: pip install. -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-pytest-rerunfailures</test_depend>

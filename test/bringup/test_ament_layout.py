@@ -183,7 +183,8 @@ ROSDEP_KEYS = {
     "ament_index_python": "ament_index_python", "launch": "launch", "launch_ros": "launch_ros",
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
-    "PIL": "python3-pil", "lz4": None, "zstandard": None,
+    "PIL": "python3-pil", "lz4": None, "zstandard": None, "scipy": "python3-scipy",
+    "mcap": None, "mcap_ros2": None,
 }  # fmt: skip
 OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
        "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip

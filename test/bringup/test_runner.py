@@ -151,14 +151,15 @@ def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsy
     command = [sys.executable, "-m", "mecanum_bringup.runner_cli", "sim", "--trajectory"]
     command += ["lemniscate", "--laps", "5", "--out", str(out), "--no-figures"]
     command += ["--storage", storage]
-    seen: list[tuple[float, int]] = []  # (wall time, header stamp ns) of each /ground_truth/odom
+    # A reliable topic (the contract's STATE QoS): what the observer got, the recorder got too.
+    seen: list[tuple[float, int]] = []  # (wall time, header stamp ns) of /trajectory/reference
 
     def observe(msg: Odometry) -> None:
         seen.append((time.monotonic(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec))
 
     with ros_helpers.ros_harness() as h:
         h.node("observer").create_subscription(
-            Odometry, "/ground_truth/odom", observe, QoSProfile(depth=1000)
+            Odometry, "/trajectory/reference", observe, QoSProfile(depth=1000)
         )
         proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         try:
@@ -176,7 +177,7 @@ def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsy
     from bringup_bags import STORE  # noqa: PLC0415
 
     stamps = set()
-    for _, data in independent_messages(bag)["/ground_truth/odom"]:
+    for _, data in independent_messages(bag)["/trajectory/reference"]:
         stamp = STORE.deserialize_cdr(data, "nav_msgs/msg/Odometry").header.stamp
         stamps.add(stamp.sec * 10**9 + stamp.nanosec)
     must_have = {s for t, s in seen if t <= killed_at - 1.0}
