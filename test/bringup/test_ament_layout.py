@@ -184,7 +184,7 @@ ROSDEP_KEYS = {
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
     "PIL": "python3-pil", "lz4": None, "zstandard": None, "scipy": "python3-scipy",
-    "mcap": None, "mcap_ros2": None,
+    "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None,  # pip: the test and sweep extras
 }  # fmt: skip
 OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
        "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip

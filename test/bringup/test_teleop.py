@@ -161,6 +161,9 @@ def test_a_person_strafes_the_robot_left_then_stops_it(robot_in_sim, tmp_path):
     from geometry_msgs.msg import Twist  # noqa: PLC0415
     from nav_msgs.msg import Odometry  # noqa: PLC0415
 
+    from mecanum_description.interfaces import GROUND_TRUTH_ODOM  # noqa: PLC0415
+    from mecanum_kinematics.ros_convert import qos_profile  # noqa: PLC0415
+
     socket = f"mecanum-teleop-{os.getpid()}"
     command = f"{BIN / 'mecanum_teleop'} --ros-args -p key_timeout:=5.0; sleep 30"
     _tmux(socket, "new-session", "-d", "-s", "teleop", "-x", "110", "-y", "30", command)
@@ -175,7 +178,7 @@ def test_a_person_strafes_the_robot_left_then_stops_it(robot_in_sim, tmp_path):
                 lambda m: poses.append(
                     (m.pose.pose.position.x, m.pose.pose.position.y, m.twist.twist.linear.y)
                 ),
-                10,
+                qos_profile(GROUND_TRUTH_ODOM.qos),  # best effort: a reliable one gets nothing
             )
             node.create_subscription(
                 Twist, "/cmd_vel", lambda m: commands.append((time.monotonic(), m.linear.y)), 10
