@@ -187,7 +187,8 @@ ROSDEP_KEYS = {
     "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None,  # pip: the test and sweep extras
 }  # fmt: skip
 OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
-       "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip
+       "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest", "test_hil_faults",
+       "delay_relay", "rtps_capture"}  # fmt: skip
 
 
 def _third_party_imports(paths: list[Path]) -> set[str]:
