@@ -20,6 +20,7 @@ Usage: python bench/sweep_speed.py [--runs N] [--keep DIR]
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import random
 import shutil
@@ -100,6 +101,10 @@ def main() -> int:
     speedup = per_hour(two) / per_hour(one)
 
     print()
+    print(
+        f"load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs "
+        "(a loaded machine distorts the scaling figures)"
+    )
     print(f"{'sweep':<14}{'workers':>8}{'runs/hour':>11}{'wall [s]':>10}{'Ray start [s]':>15}")
     for name, o in (("local", one), ("local", two), ("2-node cluster", nodes)):
         print(
@@ -125,6 +130,19 @@ def main() -> int:
         f"2-node cluster: runs per node {per_node} "
         f"({'spread over both nodes' if len(per_node) == 2 else 'NOT spread'})"
     )
+    figures = {
+        "runs": len(runs),
+        "runs_per_hour_1_worker": round(per_hour(one)),
+        "runs_per_hour_2_workers": round(per_hour(two)),
+        "runs_per_hour_2_node_cluster": round(per_hour(nodes)),
+        "speedup_2_over_1": round(speedup, 3),
+        "ray_overhead_per_run_s": round(overhead_s, 3),
+        "ray_overhead_fraction": round(overhead_s / mean_run_s, 4),
+        "circle_run_s": round(mean_run_s, 3),
+        "cluster_runs_per_node": list(per_node.values()),
+        "load_average_1min": round(os.getloadavg()[0], 1),
+    }
+    print(json.dumps(figures))
     if args.keep is None:
         shutil.rmtree(root, ignore_errors=True)
     return 0

@@ -97,8 +97,9 @@ def _start_ray(options: EngineOptions) -> int:
 
     if options.address:
         ray.init(address=options.address, log_to_driver=False)
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        return options.workers or max(cpus, 1)
+        cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        # More in flight than CPUs would only queue in Ray, and a queued run's time-out runs.
+        return min(options.workers or cpus, cpus)
     workers = options.workers or os.cpu_count() or 1
     ray.init(
         address="local",
