@@ -35,6 +35,7 @@ from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.recorder import DEFAULT_TOPICS
 from mecanum_bringup.recorder_graph import BagRecorder
+from mecanum_description.dds import use_profile
 from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.params import ParamValue
@@ -87,6 +88,8 @@ class GraphOutcome:
         sim_duration_s: Trajectory time reached, s.
         recorded: Messages recorded per topic.
         bag: The bag directory.
+        stalls: Odometry stalls of the tracker (robot stopped, reference held).
+        stalled_s: Their total time, s.
     """
 
     state: str
@@ -95,6 +98,8 @@ class GraphOutcome:
     sim_duration_s: float
     recorded: dict[str, int]
     bag: Path
+    stalls: int = 0
+    stalled_s: float = 0.0
 
 
 def _overrides(values: dict[str, ParamValue], *, sim_time: bool) -> list[Parameter]:
@@ -150,6 +155,7 @@ def run_graph(
     Raises:
         RunError: The run did not finish within ``spec.wall_timeout_s``.
     """
+    use_profile()  # the suite's Fast DDS profile, unless the user chose one (before rclpy.init)
     context = Context()
     remaps = ["-r", f"__ns:={spec.namespace}", "-r", f"/clock:={spec.namespace}/clock"]
     rclpy.init(
@@ -219,6 +225,8 @@ def run_graph(
             sim_duration_s=outcome[2],
             recorded=recorded,
             bag=spec.bag,
+            stalls=tracker.core.stalls,
+            stalled_s=tracker.core.stalled_s,
         )
     finally:
         executor.shutdown()

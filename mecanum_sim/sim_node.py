@@ -3,7 +3,10 @@
 A thin adapter over :class:`mecanum_sim.stepper.SimStepper`. Every state message for time t_k is
 stamped t_k (sim time); the node owns /clock and runs on sim time itself. Paced mode steps in a
 wall-clock timer; lockstep mode steps as soon as the command stamped t_k arrives (from the
-subscription callback itself, so nothing waits on wall time) or after ``lockstep_timeout``.
+subscription callback itself, so nothing waits on wall time). Without that command within
+``lockstep_timeout`` it publishes the same state once more (the state topics are best effort: it
+or the odometry made from it may have been lost), and after a second ``lockstep_timeout`` steps
+on with the last command.
 """
 
 from __future__ import annotations
@@ -95,6 +98,7 @@ class MecanumSimNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._published_wall: float | None = None
         self._timed_out = False
+        self._republished = False  # the current state was published a second time (lockstep)
         self._created_wall = time.monotonic()
         if c.lockstep:
             self.create_timer(
@@ -126,15 +130,20 @@ class MecanumSimNode(Node):
             if ready or now - self._created_wall > timeout:
                 self._publish()
         elif now - self._published_wall > timeout:
+            # Once more first: the state topics are best effort, the state may have been lost.
+            again = not self._republished
+            then = "publishing that state again" if again else "stepping on with the last command"
             self.get_logger().warning(
                 f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
-                f"within {timeout:g} s; stepping on with the last command",
+                f"within {timeout:g} s; {then}",
                 throttle_duration_sec=5.0,
             )
-            self._step_and_publish()
+            self._republished = again
+            self._publish() if again else self._step_and_publish()
 
     def _step_and_publish(self) -> None:
         self._stepper.advance()
+        self._republished = False
         self._publish()
         timed_out = self._stepper.command_timed_out
         if timed_out != self._timed_out:
@@ -200,7 +209,7 @@ class MecanumSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``mecanum_sim``."""
-    return spin_node(MecanumSimNode, args if args is not None else sys.argv)
+    return spin_node(MecanumSimNode, args or sys.argv, usage=SimNodeConfig.specs())
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ class SimNodeConfig(NodeParams):
     lockstep: bool = param(False, "step only when the command for the last state arrived")
     lockstep_timeout_s: float = param(
         1.0,
-        "lockstep: wall seconds to wait for the command stamped like the last state",
+        "lockstep: wall s to wait for the command answering the last state (then resend it once)",
         1e-3,
         3600.0,
         name="lockstep_timeout",

@@ -1,6 +1,6 @@
 """``trajectory_tracker``: odometry in, ``cmd_vel`` out; a thin adapter over :mod:`.tracker`.
 
-Also publishes ``trajectory/reference`` (desired pose and body twist, stamped like its command),
+Also publishes ``trajectory/reference`` (desired pose and twist, stamped like the pose it judges),
 ``trajectory/path`` (transient local) and ``trajectory/status`` (JSON; on change and at 2 Hz).
 """
 
@@ -48,6 +48,7 @@ class TrajectoryTrackerNode(Node):
         # In lockstep mode the timer only watches for an odometry stall.
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)
         self.create_timer(0.5, self._publish_status)
+        self._heard = p.command_on_odometry  # lockstep: each command answers a state, no probe
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -78,10 +79,10 @@ class TrajectoryTrackerNode(Node):
         stamp = rc.stamp_to_seconds(msg.header.stamp)
         self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
-        if first and self._cmd_pub.get_subscription_count() == 0:
-            # On two hosts the odometry may be discovered before /cmd_vel is: starting now
-            # would run the reference ahead of a robot that gets no command.
-            waiting = "odometry arrives but nothing subscribes to /cmd_vel yet: waiting"
+        probe = self._cmd_pub.msg_type()  # a zero command, until one is acknowledged
+        self._heard = self._heard or not first or rc.commands_heard(self._cmd_pub, probe)
+        if first and not self._heard:  # starting now would leave the robot behind
+            waiting = "odometry arrives but no /cmd_vel subscriber acknowledged a command: waiting"
             self.get_logger().info(waiting, throttle_duration_sec=2.0)
             return
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())
@@ -109,9 +110,10 @@ class TrajectoryTrackerNode(Node):
         if step.twist is not None:
             stamped = self.params.use_stamped_cmd_vel
             self._cmd_pub.publish(rc.twist_message(step.twist, stamp=stamp, stamped=stamped))
-        if step.reference is not None:
+        if step.reference is not None and step.reference_stamp_s is not None:
             self._ref_pub.publish(rc.fill_odometry(
-                Odometry(), stamp=stamp, frame_id=self.params.frame,
+                Odometry(), stamp=rc.seconds_to_stamp(step.reference_stamp_s),
+                frame_id=self.params.frame,
                 child_frame_id=self.params.reference_child_frame,
                 pose_xyyaw=step.reference.pose, twist_body=step.reference.body_twist,
             ))  # fmt: skip
@@ -141,7 +143,7 @@ def _run_until_done(node: TrajectoryTrackerNode) -> int:
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_tracker``: exit 0 done or stopped, 1 bad config, 2 aborted."""
     return spin_node(
-        TrajectoryTrackerNode, args if args is not None else sys.argv, run=_run_until_done
+        TrajectoryTrackerNode, args or sys.argv, run=_run_until_done, usage=TrackerParams.specs()
     )
 
 

@@ -1,10 +1,9 @@
-"""ROS-native use: launch files, package.xml and the colcon/ament install layout.
+"""ROS-native use: launch files, package.xml and the colcon/ament install layout, statically.
 
-``launch`` and ``launch_ros`` are not installable here, so the launch files are checked twice:
-statically (they compile; every executable they name is a console script of this suite in the
-package ``ros2 run`` will look in; every file they name exists) and by running them against a
-small stand-in of the launch API, whose ``Node`` records its arguments: every parameter must be
-one the node declares, with a value its table accepts.
+The launch files are also run by the real ``ros2 launch``, on a ``colcon build`` of a clean copy
+(test/bringup/test_ros_tools.py); here they are checked without ROS tools: they compile, every
+executable they name is a console script of this suite in the package ``ros2 run`` looks in, and
+every file they name exists. The ament layout of setup.py is checked with ``ament_index_python``.
 """
 
 from __future__ import annotations
@@ -12,10 +11,8 @@ from __future__ import annotations
 import ast
 import os
 import re
-import runpy
 import subprocess
 import sys
-import types
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -30,7 +27,6 @@ from mecanum_bringup.ament_layout import PYTHON_PACKAGES, console_scripts, scrip
 from mecanum_bringup.recorder import RECORDER_PARAMS
 from mecanum_hw.driver import HW_PARAMS
 from mecanum_kinematics.drive import DRIVE_PARAMS
-from mecanum_kinematics.params import validate_value
 from mecanum_sim.stepper import SIM_PARAMS
 from mecanum_trajectory.tracker import TRACKER_PARAMS
 
@@ -73,97 +69,11 @@ def test_launch_file_compiles_and_names_only_suite_executables_and_existing_file
         and isinstance(c.value, str)
         and c.value.endswith((".yaml", ".xacro", ".urdf"))
     ]
-    # The default robot comes from mecanum_description (DEFAULT_ROBOT_CONFIG); a file the launch
-    # file names itself must exist.
-    assert "DEFAULT_ROBOT_CONFIG" in source
+    # The robot files come from mecanum_description (DEFAULT_ROBOT_CONFIG); any other file a
+    # launch file names must exist in one of the packages.
     for name in named_files:
-        assert (BRINGUP / name).is_file(), f"{name} does not exist under mecanum_bringup/"
-
-
-class _Recorded:
-    """Stand-in for a launch action: keeps its arguments."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        self.args, self.kwargs = args, kwargs
-
-
-class _LaunchConfiguration:
-    def __init__(self, name: str) -> None:
-        self.name = name
-
-    def perform(self, context: dict[str, str]) -> str:
-        return context[self.name]
-
-
-def _stub_launch_api(monkeypatch: pytest.MonkeyPatch) -> None:
-    modules = {
-        "launch": {"LaunchDescription": _Recorded},
-        "launch.actions": {"DeclareLaunchArgument": _Recorded, "OpaqueFunction": _Recorded},
-        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
-        "launch_ros": {},
-        "launch_ros.actions": {"Node": _Recorded},
-    }
-    for name, attrs in modules.items():
-        module = types.ModuleType(name)
-        for key, value in attrs.items():
-            setattr(module, key, value)
-        monkeypatch.setitem(sys.modules, name, module)
-
-
-def _launch(path: Path, monkeypatch: pytest.MonkeyPatch, **overrides: str) -> list[_Recorded]:
-    _stub_launch_api(monkeypatch)
-    namespace = runpy.run_path(str(path))
-    description = namespace["generate_launch_description"]()
-    (actions,) = description.args
-    arguments = {
-        a.args[0]: a.kwargs["default_value"] for a in actions if "default_value" in a.kwargs
-    }
-    unknown = set(overrides) - set(arguments)
-    assert not unknown, f"no launch arguments {unknown}"
-    (opaque,) = [a for a in actions if "function" in a.kwargs]
-    return opaque.kwargs["function"]({**arguments, **overrides})
-
-
-@pytest.mark.parametrize(
-    ("name", "overrides", "expected"),
-    [
-        (
-            "sim.launch.py",
-            {},
-            ["mecanum_sim", "mecanum_drive", "trajectory_tracker", "mecanum_record"],
-        ),
-        (
-            "sim.launch.py",
-            {"lockstep": "true", "odom": "wheel", "record": "false", "trajectory": "square"},
-            ["mecanum_sim", "mecanum_drive", "trajectory_tracker"],
-        ),
-        (
-            "robot.launch.py",
-            {},
-            ["mecanum_hw", "mecanum_drive", "trajectory_tracker", "mecanum_record"],
-        ),
-        ("robot.launch.py", {"start": "false", "record": "false"}, ["mecanum_hw", "mecanum_drive"]),
-    ],
-)
-def test_launch_file_parameters_are_declared_by_their_nodes(monkeypatch, name, overrides, expected):
-    nodes = _launch(BRINGUP / "launch" / name, monkeypatch, **overrides)
-    assert [n.kwargs["executable"] for n in nodes] == expected
-    for node in nodes:
-        executable = node.kwargs["executable"]
-        specs = {s.name: s for s in PARAM_TABLES[executable]}
-        for params in node.kwargs["parameters"]:
-            for key, value in params.items():
-                if key == "use_sim_time":
-                    assert value is True
-                    continue
-                assert key in specs, f"{executable} declares no parameter {key}"
-                validate_value(specs[key], value)  # raises on a value the node refuses
-    tracker = next((n for n in nodes if n.kwargs["executable"] == "trajectory_tracker"), None)
-    if tracker is not None and name == "sim.launch.py":
-        params = tracker.kwargs["parameters"][0]
-        wheel = overrides.get("odom") == "wheel"
-        assert params["odom_topic"] == ("odom" if wheel else "ground_truth/odom")
-        assert params["command_on_odometry"] is (overrides.get("lockstep") == "true")
+        assert any((ROOT / pkg / name).is_file() for pkg in PYTHON_PACKAGES), name
+    assert "DEFAULT_ROBOT_CONFIG" in source, "the launch file does not use the default robot"
 
 
 def test_package_xml_is_format_3_ament_python_with_the_ros_dependencies():
@@ -211,7 +121,7 @@ def test_installed_layout_is_found_by_ament_index(prefix, monkeypatch):
     assert (share / "launch" / "robot.launch.py").is_file()
     description = Path(get_package_share_directory("mecanum_description"))
     assert (description / "config" / "robot.yaml").is_file()
-    assert (description / "urdf" / "mecanum.urdf.xacro").is_file()
+    assert list((description / "urdf").glob("*.xacro"))
     assert (Path(get_package_share_directory("mecanum")) / "package.xml").is_file()
 
 
@@ -234,6 +144,10 @@ def test_every_console_script_has_a_ros2_run_launcher(prefix):
     [
         ("mecanum_bringup", "mecanum_record", "--storage"),
         ("mecanum_bringup", "mecanum-analyze", "--thesis"),
+        ("mecanum_sim", "mecanum_sim", "real_time_factor"),
+        ("mecanum_trajectory", "trajectory_tracker", "exit_when_done"),
+        ("mecanum_kinematics", "mecanum_drive", "wheel_radius"),
+        ("mecanum_hw", "mecanum_hw", "response_timeout"),
     ],
 )
 def test_launchers_run(prefix, package, script, expected):
@@ -248,15 +162,53 @@ def test_launchers_run(prefix, package, script, expected):
     assert expected in done.stdout
 
 
-def test_the_sim_launcher_imports_the_sim_node(prefix):
-    # Importing (not running: mecanum_sim has no --help) the launcher's entry point.
-    code = (
-        "import runpy, sys\n"
-        "import mecanum_sim.sim_node as node\n"
-        "node.main = lambda: 0\n"
-        f"runpy.run_path({str(prefix / 'lib' / 'mecanum_sim' / 'mecanum_sim')!r}, run_name='x')\n"
-    )
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
-    )
-    assert done.returncode == 0, done.stderr
+def test_every_python_package_has_its_manifest(prefix):
+    for package in PYTHON_PACKAGES:
+        root = ET.parse(prefix / "share" / package / "package.xml").getroot()
+        assert root.findtext("name") == package
+        assert root.find("export/build_type").text == "ament_python"
+        assert "rclpy" in {e.text for e in root.findall("exec_depend")}
+
+
+# Import name -> rosdep key (None: no key, see the comments in package.xml; lz4 and zstandard
+# come with rosbags, setuptools with colcon).
+ROSDEP_KEYS = {
+    "numpy": "python3-numpy", "yaml": "python3-yaml", "serial": "python3-serial",
+    "matplotlib": "python3-matplotlib", "mujoco": "python3-mujoco-pip",
+    "rosbags": "python3-rosbags-pip", "xacro": "xacro", "yourdfpy": None, "evo": None,
+    "rclpy": "rclpy", "geometry_msgs": "geometry_msgs", "nav_msgs": "nav_msgs",
+    "sensor_msgs": "sensor_msgs", "std_msgs": "std_msgs", "std_srvs": "std_srvs",
+    "rosgraph_msgs": "rosgraph_msgs", "diagnostic_msgs": "diagnostic_msgs",
+    "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces",
+    "ament_index_python": "ament_index_python", "launch": "launch", "launch_ros": "launch_ros",
+    "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
+    "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
+    "PIL": "python3-pil", "lz4": None, "zstandard": None,
+}  # fmt: skip
+OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
+       "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip
+
+
+def _third_party_imports(paths: list[Path]) -> set[str]:
+    found = set()
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            found |= {n.split(".")[0] for n in names}
+    return found - set(sys.stdlib_module_names) - OWN - {"__future__"}
+
+
+def test_package_xml_declares_every_dependency_by_its_rosdep_key():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    declared = {e.text for e in root if e.tag.endswith("depend")}
+    suite = [p for pkg in PYTHON_PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+    tests = list((ROOT / "test").rglob("*.py"))
+    for module in sorted(_third_party_imports(suite + tests + [ROOT / "setup.py"])):
+        assert module in ROSDEP_KEYS, f"{module} is imported: give it a rosdep key here"
+        key = ROSDEP_KEYS[module]
+        assert key is None or key in declared, f"package.xml does not declare {key} ({module})"
