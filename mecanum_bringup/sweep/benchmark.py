@@ -21,27 +21,30 @@ from mecanum_bringup.sweep.spec import (
     token,
 )
 
+AXES = ("odom", "trajectory", "heading")
+"""The benchmark's swept options, in the table's order (the last varies fastest)."""
+
 
 def benchmark_runs(args: argparse.Namespace, sim: argparse.ArgumentParser) -> list[SweepRun]:
-    """The benchmark's runs: odometry, then trajectory, then heading (the table's order)."""
+    """The benchmark's runs: odometry, then trajectory, then heading (the table's order).
+
+    Every other ``sim`` option the benchmark's command line has (laps, rate, config, storage,
+    ...) is passed to every run unchanged; ``--set`` items too.
+    """
+    options = sim_options(sim)
     headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
     columns: list[tuple[str, tuple[str, ...]]] = [
         ("odom", tuple(s.value for s in OdomSource)),
         ("trajectory", THESIS_TRAJECTORIES),
         ("heading", headings),
-        ("laps", (token(args.laps),)),
-        ("rate", (token(args.rate),)),
-        ("storage", (args.storage,)),
     ]
-    if args.real_time_factor is not None:
-        columns.append(("real_time_factor", (token(args.real_time_factor),)))
-    if args.config is not None:
-        columns.append(("config", (str(args.config),)))
-    sets: list[tuple[str, tuple[str, ...]]] = []
-    for item in args.set:
-        key, _, value = item.partition("=")
-        sets.append((key.strip(), (value,)))
-    return expand([Grid(tuple(columns), tuple(sets))], sim_options(sim))
+    for dest, info in options.items():
+        value = getattr(args, dest, None)
+        if dest in AXES or not info.takes_value or value is None:
+            continue
+        columns.append((dest, (token(value),)))
+    sets = [(k.strip(), (v,)) for k, _, v in (item.partition("=") for item in args.set)]
+    return expand([Grid(tuple(columns), tuple(sets))], options)
 
 
 def benchmark_settings(args: argparse.Namespace) -> SweepSettings:
