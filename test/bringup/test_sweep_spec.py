@@ -28,6 +28,7 @@ from mecanum_bringup.runner_cli import build_parser, main
 from mecanum_bringup.sweep.benchmark import benchmark_runs
 from mecanum_bringup.sweep.cli import runs_from_args, split_values
 from mecanum_bringup.sweep.domain import leased_domain
+from mecanum_bringup.sweep.figures import write_sweep_figures
 from mecanum_bringup.sweep.progress import SweepProgress
 from mecanum_bringup.sweep.results import Journal, format_summary, summarize
 from mecanum_bringup.sweep.spec import (
@@ -286,3 +287,17 @@ def test_benchmark_is_the_thesis_sweep_in_table_order() -> None:
         assert args_.set == ["trajectory_tracker.kp=10"]
     one = benchmark_runs(build_parser().parse_args(["benchmark", "--heading", "tangent"]), SIM)
     assert len(one) == 6
+
+
+def test_sweep_figures_per_parameter_and_over_seeds(tmp_path: Path) -> None:
+    rows = [
+        {"run_id": f"{g}{s}", "gain": g, "seed": str(s), "status": "ok",
+         "mean_error_m": 0.001 * (1 + s) * float(g), "max_error_m": 0.003 * (1 + s)}
+        for g in ("0.5", "1", "2") for s in range(4)
+    ]  # fmt: skip
+    rows.append({"run_id": "x", "gain": "2", "seed": "4", "status": "failed"})
+    paths = write_sweep_figures(rows, ["gain", "seed"], tmp_path)
+    assert set(paths) == {"error vs gain", "error vs seed", "over seeds"}
+    for path in paths.values():
+        assert path.stat().st_size > 5000  # a real PNG with boxes drawn
+    assert (tmp_path / "seeds_box.png") == paths["over seeds"]
