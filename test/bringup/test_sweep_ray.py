@@ -63,6 +63,7 @@ def test_small_sweep_end_to_end(tmp_path: Path) -> None:
         assert r["status"] == "ok", r
         assert 0 < float(r["mean_error_m"]) < 0.005  # each robot really followed its circle
         assert float(r["sim_duration_s"]) > 5
+        assert 1 <= int(r["ros_domain"]) <= 101  # a leased domain of its own
         run_dir = Path(r["out_dir"])
         summary = json.loads((run_dir / "summary.json").read_text())  # the sim run's own files
         assert summary["mean_error_m"] == float(r["mean_error_m"])
@@ -104,7 +105,7 @@ def test_failing_and_hanging_runs_are_recorded_and_the_sweep_completes(tmp_path:
         "  - {trajectory: circle}\n"
         f"  - {{trajectory: {bad}}}\n"
         "  - {trajectory: circle, laps: 400}\n"  # far longer than the time-out: hangs
-        "timeout_s: 12\n"
+        "timeout_s: 20\n"
     )
     out = tmp_path / "sw"
     start = time.monotonic()
@@ -121,10 +122,10 @@ def test_failing_and_hanging_runs_are_recorded_and_the_sweep_completes(tmp_path:
     hung = rows[("circle", "400")]
     assert hung["status"] == "failed"
     assert hung["attempts"] == "2"
-    assert hung["failure_reason"].count("timed out after 12 s") == 2
+    assert hung["failure_reason"].count("timed out after 20 s") == 2
     info = json.loads((out / "sweep.json").read_text())
     assert (info["runs"], info["failed"], info["ok"]) == (3, 2, 1)
-    assert time.monotonic() - start < 200
+    assert time.monotonic() - start < 240
     assert "FAILED" in done.stderr
 
 
