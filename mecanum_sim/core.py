@@ -20,7 +20,8 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.urdf import geometry_from_urdf, urdf_text
 from mecanum_sim.errors import SimError, SimValueError
-from mecanum_sim.model import ModelIndex, build_spec, compile_model
+from mecanum_sim.model import ModelIndex, apply_plant, build_spec, compile_model
+from mecanum_sim.realism import PlantDraw
 
 FloatArray = NDArray[np.float64]
 
@@ -80,6 +81,7 @@ class MecanumSim:
         *,
         xacro_path: str | Path | None = None,
         timestep_s: float | None = None,
+        plant: PlantDraw | None = None,
     ) -> MecanumSim:
         """Build the robot described by a robot YAML and the xacro.
 
@@ -88,6 +90,7 @@ class MecanumSim:
             xacro_path: Robot description; default
                 ``mecanum_bringup/description/mecanum.urdf.xacro``.
             timestep_s: Physics step override, s (default from the YAML).
+            plant: Build this robot as drawn from the tolerances (default: as described).
 
         Raises:
             RobotConfigError: The YAML has a missing or bad field.
@@ -102,7 +105,7 @@ class MecanumSim:
             msg = f"cannot build the robot from {xacro_file} with {config.path}: {err}"
             raise SimError(msg) from err
         return cls.from_urdf(
-            urdf, config, timestep_s=timestep_s, source=xacro_file, geometry=geometry
+            urdf, config, timestep_s=timestep_s, source=xacro_file, geometry=geometry, plant=plant
         )
 
     @classmethod
@@ -114,12 +117,19 @@ class MecanumSim:
         timestep_s: float | None = None,
         source: str | Path = "URDF",
         geometry: MecanumGeometry | None = None,
+        plant: PlantDraw | None = None,
     ) -> MecanumSim:
-        """Build from URDF text and its robot config (servo and solver settings)."""
+        """Build from URDF text and its robot config (servo and solver settings).
+
+        ``plant`` builds the robot as drawn (see :func:`mecanum_sim.model.apply_plant`);
+        ``geometry`` stays the described (nominal) one.
+        """
         if timestep_s is not None and not (0.0 < timestep_s <= 0.02):
             msg = f"timestep_s must be in (0, 0.02] s, got {timestep_s!r}"
             raise SimValueError(msg)
         spec = build_spec(urdf_xml, config, timestep_s=timestep_s, source=source)
+        if plant is not None and not plant.is_nominal_build:
+            apply_plant(spec, plant, source=source)
         model, index = compile_model(spec, config, source=source)
         return cls(
             model,

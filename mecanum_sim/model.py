@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from mecanum_bringup.robot_config import RobotConfig
 from mecanum_kinematics.urdf import WHEEL_JOINT_NAMES
 from mecanum_sim.errors import SimError
+from mecanum_sim.realism import PlantDraw
 
 FREE_JOINT_NAME = "base_free"
 IMU_SITE_NAME = "imu"
@@ -261,6 +262,53 @@ def _add_scenery(spec: mujoco.MjSpec, friction: float) -> None:
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
+
+
+def apply_plant(spec: mujoco.MjSpec, plant: PlantDraw, *, source: str | Path = "URDF") -> None:
+    """Build this robot as drawn: scale each wheel, move the wheels, change mass and friction.
+
+    Per wheel, the roller bodies' distance from the axle and the roller geoms scale with the
+    wheel's radius factor (a similar, slightly larger or smaller wheel); ``lx``/``ly`` offsets
+    move the wheel joints; the chassis mass scales and its centre of mass moves; roller-floor
+    friction and roller damping scale. Call after :func:`build_spec`, before compiling.
+
+    Raises:
+        SimError: The description lacks a wheel link.
+    """
+    signs = {"fl": (1.0, 1.0), "fr": (1.0, -1.0), "rl": (-1.0, 1.0), "rr": (-1.0, -1.0)}
+    for (wheel, (sx, sy)), scale in zip(signs.items(), plant.wheel_radius_scale, strict=True):
+        body = spec.body(f"wheel_{wheel}_link")
+        if body is None:
+            msg = f"the robot description {source} has no link 'wheel_{wheel}_link'"
+            raise SimError(msg)
+        body.pos = [
+            body.pos[0] + sx * plant.lx_offset_m,
+            body.pos[1] + sy * plant.ly_offset_m,
+            body.pos[2],
+        ]
+        prefix = f"{ROLLER_PREFIX}{wheel}_"
+        for roller in spec.bodies:
+            if roller.name.startswith(prefix):
+                roller.pos = [float(v) * scale for v in roller.pos]
+        for geom in spec.geoms:
+            if geom.name.startswith(prefix) and geom.type == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                geom.size = [float(geom.size[0]) * scale, float(geom.size[1]) * scale, 0.0]
+    base = spec.body("base_link")
+    base.mass = float(base.mass) * plant.mass_scale
+    base.inertia = [float(v) * plant.mass_scale for v in base.inertia]
+    base.ipos = [
+        base.ipos[0] + plant.com_offset_m[0],
+        base.ipos[1] + plant.com_offset_m[1],
+        base.ipos[2],
+    ]
+    for geom in spec.geoms:
+        if geom.name.startswith(ROLLER_PREFIX) or geom.name == "floor":
+            friction = [float(v) for v in geom.friction]
+            # MuJoCo takes the larger of two geoms' friction: scale both.
+            geom.friction = [friction[0] * plant.friction_scale, *friction[1:]]
+    for joint in spec.joints:
+        if joint.name.startswith(ROLLER_PREFIX):
+            joint.damping = [float(joint.damping[0]) * plant.roller_damping_scale, 0.0, 0.0]
 
 
 def compile_model(

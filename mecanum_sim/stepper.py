@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,8 @@ from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
 from mecanum_sim.core import ImuReading, MecanumSim
 from mecanum_sim.errors import SimError
+from mecanum_sim.realism import Realism, draw_plant, load_realism_profile
+from mecanum_sim.realistic import RealisticChain
 
 FloatArray = NDArray[np.float64]
 
@@ -49,6 +52,19 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("base_frame_id", "base_link", "frame of the robot body"),
     ParamSpec("imu_frame_id", "imu_link", "frame of the IMU"),
     ParamSpec("wheel_joint_names", JOINT_NAMES_DEFAULT, "joint names, order FL FR RL RR", length=4),
+    ParamSpec(
+        "realism",
+        "ideal",
+        "ideal: exact sensors, no link; realistic: the robot YAML's realism section",
+        choices=("ideal", "realistic"),
+    ),
+    ParamSpec(
+        "seed",
+        -1,
+        "realistic: robot as built drawn with this seed, and the noise seed (-1: nominal robot)",
+        -1,
+        2**31 - 1,
+    ),
 )
 
 
@@ -72,6 +88,8 @@ class SimNodeConfig:
     base_frame_id: str
     imu_frame_id: str
     joint_names: tuple[str, ...]
+    realism: Realism = Realism.IDEAL
+    seed: int | None = None
 
 
 def sim_node_config_from_params(values: Mapping[str, ParamValue]) -> SimNodeConfig:
@@ -101,6 +119,8 @@ def sim_node_config_from_params(values: Mapping[str, ParamValue]) -> SimNodeConf
         base_frame_id=str(values["base_frame_id"]),
         imu_frame_id=str(values["imu_frame_id"]),
         joint_names=tuple(str(n) for n in names),
+        realism=Realism(str(values["realism"])),
+        seed=None if int(number("seed")) < 0 else int(number("seed")),
     )
 
 
@@ -133,6 +153,7 @@ class SimStepper:
         period_s: Publishing period; one :meth:`advance` simulates this long, s.
         cmd_timeout_s: With no command for this long (sim time) the wheels get zero, s.
         joint_names: Wheel joint names in FL FR RL RR order (commands are matched by name).
+        chain: The realistic link, servo and IMU chain (None: ideal, exact and instant).
     """
 
     def __init__(
@@ -142,8 +163,10 @@ class SimStepper:
         period_s: float,
         cmd_timeout_s: float,
         joint_names: Sequence[str],
+        chain: RealisticChain | None = None,
     ) -> None:
         self.sim = sim
+        self.chain = chain
         self.period_s = period_s
         self.cmd_timeout_s = cmd_timeout_s
         self.joint_names = tuple(joint_names)
@@ -160,6 +183,8 @@ class SimStepper:
     def reset(self, pose: Pose2D) -> None:
         """Robot back to ``pose`` at rest, time 0, no command."""
         self.sim.reset(pose)
+        if self.chain is not None:
+            self.chain.reset()
         self.step_index = 0
         self._command = np.zeros(4)
         self._command_time_s = None
@@ -214,12 +239,25 @@ class SimStepper:
 
     def advance(self) -> None:
         """Simulate one period under the command in force."""
-        self.sim.step(self.command_in_force(), self.period_s)
+        if self.chain is not None:
+            self.chain.advance(self.sim, self.command_in_force(), self.period_s)
+        else:
+            self.sim.step(self.command_in_force(), self.period_s)
         self.step_index += 1
 
     def state(self) -> SimState:
         """The state at the current time."""
         sim = self.sim
+        if self.chain is not None:
+            seen = self.chain.observation(sim)
+            return SimState(
+                time_s=self.time_s,
+                wheel_positions=seen.wheel_positions,
+                wheel_velocities=seen.wheel_velocities,
+                pose=sim.pose,
+                body_twist=sim.body_twist,
+                imu=seen.imu,
+            )
         return SimState(
             time_s=self.time_s,
             wheel_positions=sim.wheel_positions,
@@ -238,10 +276,12 @@ def build_stepper(config: SimNodeConfig) -> SimStepper:
         SimError: The model does not load, or the publishing period is not a whole number of
             physics steps.
     """
-    sim = MecanumSim.from_config(
+    sim, chain = build_sim(
         config.config_file or None,
-        xacro_path=config.xacro_file or None,
+        xacro_file=config.xacro_file or None,
         timestep_s=config.timestep_s,
+        realism=config.realism,
+        seed=config.seed,
     )
     problem = check_period(sim, config.period_s)
     if problem is not None:
@@ -251,9 +291,40 @@ def build_stepper(config: SimNodeConfig) -> SimStepper:
         period_s=config.period_s,
         cmd_timeout_s=config.cmd_timeout_s,
         joint_names=config.joint_names,
+        chain=chain,
     )
     stepper.reset(config.initial_pose)
     return stepper
+
+
+def build_sim(
+    config_file: str | Path | None,
+    *,
+    xacro_file: str | Path | None = None,
+    timestep_s: float | None = None,
+    realism: Realism = Realism.IDEAL,
+    seed: int | None = None,
+) -> tuple[MecanumSim, RealisticChain | None]:
+    """The simulated robot and, when realistic, its signal chain.
+
+    Ideal: the robot as described, no chain. Realistic: the robot drawn with ``seed`` from the
+    YAML's ``realism.tolerances`` (``seed`` None: as described) and the chain of its
+    ``realism`` section; reproducible from ``(config_file, realism, seed)``.
+
+    Raises:
+        RobotConfigError: The robot YAML has a bad field.
+        RealismError: Its ``realism:`` section has a bad field.
+        SimError: The model does not load.
+    """
+    if realism is Realism.IDEAL:
+        sim = MecanumSim.from_config(config_file, xacro_path=xacro_file, timestep_s=timestep_s)
+        return sim, None
+    profile = load_realism_profile(config_file)
+    plant = draw_plant(profile, seed)
+    sim = MecanumSim.from_config(
+        config_file, xacro_path=xacro_file, timestep_s=timestep_s, plant=plant
+    )
+    return sim, RealisticChain(profile, plant, seed=seed, timestep_s=sim.timestep_s)
 
 
 def check_period(sim: MecanumSim, period_s: float) -> str | None:
@@ -272,6 +343,7 @@ __all__ = [
     "SimNodeConfig",
     "SimState",
     "SimStepper",
+    "build_sim",
     "build_stepper",
     "check_period",
     "sim_node_config_from_params",

@@ -94,3 +94,56 @@ odometry:
   scale_x: 1.00444    # forward
   scale_y: 0.98629    # sideways
   scale_yaw: 0.99638  # turning (wheel heading only)
+
+# The realistic profile (`--realism realistic`; mecanum_sim parameter `realism`): how the real
+# robot's sensors, link and build differ from the ideal simulation. Each number names its source;
+# "assumption" marks numbers no data sheet gives. Read by mecanum_sim.realism (RealismProfile).
+realism:
+  imu:
+    # The OpenCR 1.0's IMU: early boards carry an MPU-9250, later ones an ICM-20648; the vendored
+    # OpenCR IMU library (libraries/IMU, imu_selector.cpp) probes the MPU-9250 first, then the
+    # ICM-20648. Figures are the ICM-20648's (DS-000179): the noisier of the two (MPU-9250,
+    # PS-MPU-9250A-01: 0.01 deg/s/rtHz, 300 ug/rtHz).
+    gyro_noise_density_deg_s_rt_hz: 0.015   # ICM-20648 data sheet, rate noise spectral density
+    # The library sets the 51 Hz gyro DLPF (noise bandwidth ~80 Hz) and averages 3 samples at
+    # 200 Hz (IMU.cpp, FILTER_NUM 3): about 80 / 3 Hz of white noise per reported sample.
+    gyro_bandwidth_hz: 27.0
+    gyro_range_deg_s: 2000.0                # IMU library: GYRO_FULLSCALE_2000DPS, 16-bit signed
+    gyro_reported_rad_s_per_lsb: 0.0010642  # firmware kGyroFactor (as TurtleBot3): 0.1 % low
+    gyro_deadband_lsb: 3                    # IMU.cpp zeroes |rate| <= 3 LSB (0.18 deg/s)
+    # Start-up calibration: 512 samples averaged and truncated to whole LSB (>> 9) leave 0..1 LSB
+    # (drawn per robot); plus drift after it: assumption 0.05 deg/s (0.2 K of warm-up at the
+    # data sheet's +-0.24 deg/s/K... taken as the std of the drift).
+    gyro_residual_bias_std_deg_s: 0.05
+    gyro_bias_random_walk_deg_s_rt_s: 0.0003  # assumption: typical consumer MEMS rate random walk
+    gyro_scale_std: 0.005                     # assumption (data sheet: +-0.5 % sensitivity trim, 25 C)
+    accel_noise_density_ug_rt_hz: 230.0       # ICM-20648 data sheet
+    accel_bandwidth_hz: 50.0                  # IMU library: ACCEL_BW_50HZ
+    accel_range_g: 2.0                        # IMU library: ACCEL_FULLSCALE_2G, 16-bit signed
+  servo:
+    position_ticks_per_rev: 4096   # XL430 e-manual: Present Position (132), 0.088 deg/tick
+    velocity_unit_rpm: 0.229       # XL430 e-manual: Goal/Present Velocity (104/128) unit
+    # Lag of the servo's own velocity loop (PI, default gains) on a goal step: assumption, 20 ms,
+    # +-20 % between servos; the e-manual gives the gains, not the response under load.
+    time_constant_s: 0.02
+    time_constant_tolerance: 0.2
+  link:
+    # Pi -> OpenCR: USB full-speed CDC frame 1 ms; the command waits for the next 100 Hz servo
+    # cycle (0..10 ms, the host and the board are not synchronised): fixed 4 ms here plus a
+    # uniform jitter of 0..4 ms (assumption: the hw node polls right after the board's cycle);
+    # sync write of 4 goals at 1 Mbps: 0.3 ms.
+    command_latency_s: 0.004
+    command_jitter_s: 0.004
+    command_latency_tolerance_s: 0.002   # per robot (USB host, scheduling): assumption
+    # The sync read answers (4 servos, return delay 250 x 2 us each at the e-manual default) and
+    # the USB poll: the state is about 2 ms old when published.
+    state_latency_s: 0.002
+    missed_cycle_probability: 0.002      # a lost sync read or USB transfer every ~5 s: assumption
+  tolerances:                # the robot as built (uniform +-): `--seed N` draws one
+    wheel_radius_rel: 0.01   # 3D-printed hubs and rubber rollers: +-1 % effective radius
+    lx_m: 0.002              # hand-drilled chassis plates: +-2 mm
+    ly_m: 0.002
+    mass_rel: 0.1            # battery and cabling: +-10 %
+    com_offset_m: 0.01       # battery placement: +-10 mm in x and y
+    friction_rel: 0.2        # floor and roller rubber: +-20 %
+    roller_damping_rel: 0.5  # roller bearings: +-50 %

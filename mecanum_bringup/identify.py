@@ -1,0 +1,457 @@
+"""Identification of the robot as built from a recorded run (the fitting core).
+
+Pure: numpy only; :mod:`mecanum_bringup.identify_cli` reads the bag and calls :func:`identify`.
+From the wheel encoders (``/joint_states``), the wheel commands (``/wheel_commands``), a reference
+pose (``/ground_truth/odom`` in simulation, an external pose on the robot) and the gyro (``/imu``):
+
+- per-wheel effective rolling radius and the effective ``lx + ly``: per wheel, the angle turned
+  over a window against the reference's body-frame motion, ``dtheta_i = (dx + c_i dy + b_i L
+  dyaw) / R_i``, is linear in ``1/R_i``, ``c_i/R_i`` and ``L/R_i`` (least squares, with the
+  covariance of the fit);
+- the per-axis odometry factors (true over wheel-odometry motion, x, y, yaw) of an odometry that
+  uses the identified mean radius and ``L``;
+- gyro bias and scale: the z rate against the reference's yaw rate while turning steadily
+  (the firmware's dead band hides the bias at rest);
+- servo velocity response: a first-order lag with dead time from the commanded to the measured
+  wheel speeds, and the command-to-motion latency: the same fit from the commands to the
+  reference's body twist.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import lfilter
+
+from mecanum_bringup.errors import AnalysisError
+
+FloatArray = NDArray[np.float64]
+
+WHEELS = ("FL", "FR", "RL", "RR")
+# Wheel i turns by (dx + SIDE[i] dy + TURN[i] L dyaw) / R_i (the X arrangement).
+SIDE = np.array([-1.0, 1.0, 1.0, -1.0])
+TURN = np.array([-1.0, 1.0, -1.0, 1.0])
+
+WINDOW_S = 0.5
+"""Length of the windows over which encoder and reference increments are compared, s."""
+MIN_TRAVEL = {"x": 0.3, "y": 0.3, "yaw": 2.0}
+"""Least travel (m, m, rad) along each body axis a bag must have for the geometry fit."""
+
+
+class IdentifyError(AnalysisError):
+    """The bag cannot identify the robot: one line naming what is missing."""
+
+
+@dataclass(frozen=True)
+class Series:
+    """Time series: stamps ``t_s`` (N,), values (N, k)."""
+
+    t_s: FloatArray
+    values: FloatArray
+
+    def __post_init__(self) -> None:
+        if self.t_s.ndim != 1 or self.values.shape[0] != self.t_s.shape[0]:
+            msg = f"series shapes differ: t {self.t_s.shape}, values {self.values.shape}"
+            raise ValueError(msg)
+
+    def at(self, t_s: FloatArray) -> FloatArray:
+        """Linear interpolation at ``t_s`` (every column)."""
+        return np.column_stack(
+            [np.interp(t_s, self.t_s, self.values[:, j]) for j in range(self.values.shape[1])]
+        )
+
+
+@dataclass(frozen=True)
+class IdentifyInputs:
+    """What a run recorded, on one clock (s).
+
+    Attributes:
+        joint_positions: Wheel angles, rad, FL FR RL RR, (N, 4).
+        joint_velocities: Wheel speeds, rad/s, (N, 4), same stamps.
+        commands: Commanded wheel speeds, rad/s, (M, 4), stamped with the state they answer.
+        reference_pose: External pose ``(x, y, yaw)``, m and rad (unwrapped or not), (K, 3).
+        reference_twist: Body twist ``(vx, vy, wz)`` of the reference, (K, 3), or None.
+        gyro_z: Reported z rate, rad/s, (L, 1), or None.
+        nominal_radius_m: The believed wheel radius, m.
+        nominal_lx_plus_ly_m: The believed ``lx + ly``, m.
+    """
+
+    joint_positions: Series
+    joint_velocities: Series
+    commands: Series | None
+    reference_pose: Series
+    reference_twist: Series | None
+    gyro_z: Series | None
+    nominal_radius_m: float
+    nominal_lx_plus_ly_m: float
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value and its standard deviation."""
+
+    value: float
+    std: float
+
+
+@dataclass(frozen=True)
+class IdentifyResult:
+    """Everything :func:`identify` fits (SI units)."""
+
+    wheel_radius_m: tuple[Estimate, ...]
+    lx_plus_ly_m: Estimate
+    lateral_factor: tuple[Estimate, ...]
+    odometry_scale: dict[str, Estimate]
+    gyro_bias_rad_s: Estimate | None
+    gyro_scale: Estimate | None
+    servo_time_constant_s: Estimate | None
+    servo_dead_time_s: Estimate | None
+    latency_s: Estimate | None
+    windows: int
+
+    @property
+    def mean_radius_m(self) -> float:
+        """The mean of the four effective radii, m."""
+        return float(np.mean([e.value for e in self.wheel_radius_m]))
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``identified.json`` document (keys as documented in the README)."""
+
+        def pair(name: str, e: Estimate | None) -> dict[str, Any]:
+            return {name: None if e is None else e.value, f"{name}_std": None if e is None else e.std}
+
+        out: dict[str, Any] = {
+            "wheel_radius_m": [e.value for e in self.wheel_radius_m],
+            "wheel_radius_m_std": [e.std for e in self.wheel_radius_m],
+        }
+        out |= pair("lx_plus_ly_m", self.lx_plus_ly_m)
+        out["odometry_scale"] = {k: e.value for k, e in self.odometry_scale.items()}
+        out["odometry_scale_std"] = {k: e.std for k, e in self.odometry_scale.items()}
+        out |= pair("gyro_bias_rad_s", self.gyro_bias_rad_s)
+        out |= pair("gyro_scale", self.gyro_scale)
+        out |= pair("servo_time_constant_s", self.servo_time_constant_s)
+        out |= pair("servo_dead_time_s", self.servo_dead_time_s)
+        out |= pair("latency_s", self.latency_s)
+        out["lateral_factor"] = [e.value for e in self.lateral_factor]
+        out["windows"] = self.windows
+        return out
+
+
+# --- windows of motion -------------------------------------------------------------------
+
+
+def _unwrap_yaw(pose: Series) -> Series:
+    v = pose.values.copy()
+    v[:, 2] = np.unwrap(v[:, 2])
+    return Series(pose.t_s, v)
+
+
+def _windows(inputs: IdentifyInputs, window_s: float) -> tuple[FloatArray, FloatArray]:
+    """Body-frame reference increments (W, 3) and wheel-angle increments (W, 4) per window."""
+    pose = _unwrap_yaw(inputs.reference_pose)
+    joints = inputs.joint_positions
+    start = max(float(pose.t_s[0]), float(joints.t_s[0]))
+    end = min(float(pose.t_s[-1]), float(joints.t_s[-1]))
+    if end - start < 2.0 * window_s:
+        msg = (
+            f"the reference pose and /joint_states overlap for {max(0.0, end - start):.2f} s "
+            f"only (need at least {2.0 * window_s:g} s)"
+        )
+        raise IdentifyError(msg)
+    edges = np.arange(start, end, window_s)
+    p = pose.at(edges)
+    q = joints.at(edges)
+    d_world = np.diff(p[:, :2], axis=0)
+    mid_yaw = 0.5 * (p[1:, 2] + p[:-1, 2])
+    c, s = np.cos(mid_yaw), np.sin(mid_yaw)
+    d_body = np.column_stack(
+        [c * d_world[:, 0] + s * d_world[:, 1], -s * d_world[:, 0] + c * d_world[:, 1]]
+    )
+    d_yaw = np.diff(p[:, 2])
+    # An arc: the chord seen from the mid heading is the body-frame arc to second order.
+    return np.column_stack([d_body, d_yaw]), np.diff(q, axis=0)
+
+
+def _check_excitation(body: FloatArray) -> None:
+    travel = np.abs(body).sum(axis=0)
+    names = {"x": "forward (x)", "y": "sideways (y)", "yaw": "rotation (yaw)"}
+    for j, axis in enumerate(("x", "y", "yaw")):
+        if travel[j] < MIN_TRAVEL[axis]:
+            unit = "rad" if axis == "yaw" else "m"
+            msg = (
+                f"no motion on the {names[axis]} axis in the bag: {travel[j]:.3f} {unit} "
+                f"travelled, need {MIN_TRAVEL[axis]:g} {unit} (record --trajectory excitation)"
+            )
+            raise IdentifyError(msg)
+
+
+def _lstsq(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Least squares ``a x = b``: solution and its covariance (residual variance scaled)."""
+    x, *_ = np.linalg.lstsq(a, b, rcond=None)
+    dof = max(1, a.shape[0] - a.shape[1])
+    sigma2 = float(np.sum((b - a @ x) ** 2)) / dof
+    cov = sigma2 * np.linalg.pinv(a.T @ a)
+    return x, cov
+
+
+def fit_geometry(
+    body: FloatArray, wheels: FloatArray
+) -> tuple[list[Estimate], Estimate, list[Estimate]]:
+    """Per-wheel radius, ``L = lx + ly`` and the per-wheel lateral factor from increments.
+
+    Args:
+        body: Reference body-frame increments ``(dx, dy, dyaw)`` per window, (W, 3).
+        wheels: Wheel-angle increments per window, rad, (W, 4).
+
+    Returns:
+        Radii (FL FR RL RR), the inverse-variance mean of the four wheels' ``L`` and the
+        lateral factors (the sideways rolling of each wheel relative to its forward rolling).
+    """
+    radii: list[Estimate] = []
+    lateral: list[Estimate] = []
+    lengths: list[Estimate] = []
+    for i in range(4):
+        a = np.column_stack([body[:, 0], SIDE[i] * body[:, 1], TURN[i] * body[:, 2]])
+        (u, w, v), cov = _lstsq(a, wheels[:, i])
+        radius = 1.0 / u
+        radius_std = math.sqrt(max(cov[0, 0], 0.0)) / (u * u)
+        radii.append(Estimate(float(radius), float(radius_std)))
+        lateral.append(Estimate(float(w / u), float(math.sqrt(max(cov[1, 1], 0.0)) / abs(u))))
+        # L = v / u: first-order error propagation.
+        grad = np.array([-v / (u * u), 0.0, 1.0 / u])
+        lengths.append(Estimate(float(v / u), float(math.sqrt(max(grad @ cov @ grad, 0.0)))))
+    weights = np.array([1.0 / max(e.std, 1e-12) ** 2 for e in lengths])
+    values = np.array([e.value for e in lengths])
+    length = float(np.sum(weights * values) / np.sum(weights))
+    length_std = float(1.0 / math.sqrt(np.sum(weights)))
+    return radii, Estimate(length, length_std), lateral
+
+
+def fit_odometry_scale(
+    body: FloatArray, wheels: FloatArray, radius_m: float, lx_plus_ly_m: float
+) -> dict[str, Estimate]:
+    """Per-axis factors (true over odometry) of a wheel odometry with ``radius_m``, ``L``."""
+    r, length = radius_m, lx_plus_ly_m
+    fl, fr, rl, rr = wheels.T
+    odo = np.column_stack(
+        [
+            r / 4.0 * (fl + fr + rl + rr),
+            r / 4.0 * (-fl + fr + rl - rr),
+            r / (4.0 * length) * (-fl + fr - rl + rr),
+        ]
+    )
+    out: dict[str, Estimate] = {}
+    for j, axis in enumerate(("x", "y", "yaw")):
+        a = odo[:, j : j + 1]
+        (k,), cov = _lstsq(a, body[:, j])
+        out[axis] = Estimate(float(k), float(math.sqrt(max(cov[0, 0], 0.0))))
+    return out
+
+
+def fit_gyro(
+    gyro_z: Series, yaw_rate: Series, *, min_rate_rad_s: float = 0.02
+) -> tuple[Estimate, Estimate]:
+    """Gyro ``reported = scale * true + bias`` over samples of steady turning.
+
+    Samples whose true rate is below ``min_rate_rad_s`` (where the firmware's dead band may
+    zero the reading) or changing fast are left out.
+
+    Raises:
+        IdentifyError: Too few steady turning samples.
+    """
+    t = gyro_z.t_s
+    true = yaw_rate.at(t)[:, 0]
+    before = yaw_rate.at(t - 0.03)[:, 0]
+    after = yaw_rate.at(t + 0.03)[:, 0]
+    steady = (np.abs(after - before) < 0.02 * np.abs(true) + 1e-3) & (
+        np.abs(true) > min_rate_rad_s
+    )
+    inside = (t > yaw_rate.t_s[0] + 0.03) & (t < yaw_rate.t_s[-1] - 0.03)
+    keep = steady & inside
+    positive = int(np.sum(keep & (true > 0)))
+    negative = int(np.sum(keep & (true < 0)))
+    if positive < 20 or negative < 20:
+        msg = (
+            f"too little steady turning for the gyro fit: {positive} samples turning left, "
+            f"{negative} turning right (need 20 each; record --trajectory excitation)"
+        )
+        raise IdentifyError(msg)
+    a = np.column_stack([true[keep], np.ones(int(keep.sum()))])
+    (scale, bias), cov = _lstsq(a, gyro_z.values[keep, 0])
+    return (
+        Estimate(float(bias), float(math.sqrt(max(cov[1, 1], 0.0)))),
+        Estimate(float(scale), float(math.sqrt(max(cov[0, 0], 0.0)))),
+    )
+
+
+# --- velocity response -------------------------------------------------------------------
+
+
+def _lag_response(
+    command: Series, t_s: FloatArray, tau_s: float, dead_s: float, dt_s: float
+) -> FloatArray:
+    """A first-order lag with dead time driven by a piecewise-constant command, at ``t_s``."""
+    start, end = float(t_s[0]) - 1.0, float(t_s[-1])
+    grid = np.arange(start, end + dt_s, dt_s)
+    idx = np.searchsorted(command.t_s, grid - dead_s, side="right") - 1
+    u = np.where(idx[:, None] >= 0, command.values[np.clip(idx, 0, None)], 0.0)
+    alpha = 1.0 - math.exp(-dt_s / tau_s) if tau_s > 0.0 else 1.0
+    # Exact discretisation of dy/dt = (u - y) / tau under a zero-order hold.
+    y = lfilter([alpha], [1.0, alpha - 1.0], u, axis=0)
+    return np.column_stack([np.interp(t_s, grid, y[:, j]) for j in range(u.shape[1])])
+
+
+def fit_response(
+    command: Series,
+    measured: Series,
+    *,
+    tau_range_s: tuple[float, float] = (0.001, 0.3),
+    dead_range_s: tuple[float, float] = (0.0, 0.06),
+    dt_s: float = 0.0005,
+) -> tuple[Estimate, Estimate]:
+    """Time constant and dead time of ``measured`` following ``command`` (least squares).
+
+    A coarse grid, then a finer one around its best point; the uncertainties are from the
+    curvature of the residual (Gauss-Newton at the optimum).
+
+    Raises:
+        IdentifyError: The command has no steps to respond to.
+    """
+    span = np.ptp(command.values, axis=0)
+    if float(np.max(span)) < 0.1:
+        msg = "the wheel commands never change (no velocity steps to fit the servo response)"
+        raise IdentifyError(msg)
+    t = measured.t_s[(measured.t_s > command.t_s[0] + 0.1) & (measured.t_s < command.t_s[-1])]
+    y = measured.at(t)
+
+    def cost(tau: float, dead: float) -> float:
+        return float(np.sum((_lag_response(command, t, tau, dead, dt_s) - y) ** 2))
+
+    taus = np.geomspace(*tau_range_s, 16)
+    deads = np.linspace(*dead_range_s, 13)
+    best = min(((cost(a, d), a, d) for a in taus for d in deads))
+    _, tau, dead = best
+    for _ in range(3):
+        step_tau, step_dead = tau * 0.25, (dead_range_s[1] - dead_range_s[0]) / 48.0
+        cands = [
+            (cost(a, d), a, d)
+            for a in np.linspace(max(tau - 2 * step_tau, 1e-4), tau + 2 * step_tau, 9)
+            for d in np.linspace(max(dead - 2 * step_dead, 0.0), dead + 2 * step_dead, 9)
+        ]
+        _, tau, dead = min(cands)
+        dead_range_s = (dead - 2 * step_dead, dead + 2 * step_dead)
+    # Uncertainty: numerical Jacobian of the residuals.
+    base = _lag_response(command, t, tau, dead, dt_s).ravel()
+    h_tau, h_dead = max(tau * 0.01, 1e-5), 2.5e-4
+    j_tau = (_lag_response(command, t, tau + h_tau, dead, dt_s).ravel() - base) / h_tau
+    j_dead = (_lag_response(command, t, tau, dead + h_dead, dt_s).ravel() - base) / h_dead
+    jac = np.column_stack([j_tau, j_dead])
+    resid = y.ravel() - base
+    sigma2 = float(resid @ resid) / max(1, resid.size - 2)
+    cov = sigma2 * np.linalg.pinv(jac.T @ jac)
+    return (
+        Estimate(float(tau), float(math.sqrt(max(cov[0, 0], 0.0)))),
+        Estimate(float(dead), float(math.sqrt(max(cov[1, 1], 0.0)))),
+    )
+
+
+def _body_command(command: Series, radius_m: float, lx_plus_ly_m: float) -> Series:
+    """The body twist ``(vx, vy, wz)`` the wheel commands ask for (nominal geometry)."""
+    fl, fr, rl, rr = command.values.T
+    r, length = radius_m, lx_plus_ly_m
+    twist = np.column_stack(
+        [
+            r / 4.0 * (fl + fr + rl + rr),
+            r / 4.0 * (-fl + fr + rl - rr),
+            r / (4.0 * length) * (-fl + fr - rl + rr),
+        ]
+    )
+    return Series(command.t_s, twist)
+
+
+# --- the whole fit -----------------------------------------------------------------------
+
+
+def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyResult:
+    """Fit the robot as built from one run (see the module docstring).
+
+    Raises:
+        IdentifyError: The run lacks what a fit needs (one line naming it).
+    """
+    body, wheels = _windows(inputs, window_s)
+    _check_excitation(body)
+    radii, length, lateral = fit_geometry(body, wheels)
+    mean_radius = float(np.mean([e.value for e in radii]))
+    scale = fit_odometry_scale(body, wheels, mean_radius, length.value)
+    gyro_bias = gyro_scale = None
+    twist = inputs.reference_twist
+    if inputs.gyro_z is not None and twist is not None:
+        gyro_bias, gyro_scale = fit_gyro(inputs.gyro_z, Series(twist.t_s, twist.values[:, 2:3]))
+    tau = dead = latency = None
+    if inputs.commands is not None:
+        tau, dead = fit_response(inputs.commands, inputs.joint_velocities)
+        if twist is not None:
+            # Scale the commanded twist by the odometry's own factors so the lag fit sees the
+            # motion the wheels can make (roller slip included); only its timing is wanted.
+            asked = _body_command(inputs.commands, mean_radius, length.value)
+            factors = np.array([scale["x"].value, scale["y"].value, scale["yaw"].value])
+            asked = Series(asked.t_s, asked.values * factors)
+            weights = np.array([1.0, 1.0, length.value])  # wz in m/s at the wheels
+            _, latency = fit_response(
+                Series(asked.t_s, asked.values * weights),
+                Series(twist.t_s, twist.values * weights),
+            )
+    return IdentifyResult(
+        wheel_radius_m=tuple(radii),
+        lx_plus_ly_m=length,
+        lateral_factor=tuple(lateral),
+        odometry_scale=scale,
+        gyro_bias_rad_s=gyro_bias,
+        gyro_scale=gyro_scale,
+        servo_time_constant_s=tau,
+        servo_dead_time_s=dead,
+        latency_s=latency,
+        windows=int(body.shape[0]),
+    )
+
+
+def format_identified(result: IdentifyResult, *, nominal_radius_m: float, nominal_l_m: float) -> str:
+    """The table ``mecanum-bringup identify`` prints."""
+
+    def row(name: str, e: Estimate | None, unit: str, k: float = 1.0, nominal: float | None = None) -> str:
+        if e is None:
+            return f"{name:24} {'-':>12} {'':>10}  {unit:8} (not in the bag)"
+        rel = "" if nominal is None else f"  {100.0 * (e.value / nominal - 1.0):+.2f} % vs nominal"
+        return f"{name:24} {e.value * k:12.5f} +-{e.std * k:9.5f} {unit:8}{rel}"
+
+    rows = [f"{'parameter':24} {'value':>12} {'std':>11} {'unit':8}"]
+    for name, e in zip(WHEELS, result.wheel_radius_m, strict=True):
+        rows.append(row(f"wheel_radius {name}", e, "mm", 1e3, nominal_radius_m))
+    rows.append(row("lx_plus_ly", result.lx_plus_ly_m, "mm", 1e3, nominal_l_m))
+    for axis, e in result.odometry_scale.items():
+        rows.append(row(f"odometry_scale {axis}", e, ""))
+    rows.append(row("gyro_bias", result.gyro_bias_rad_s, "deg/s", 180.0 / math.pi))
+    rows.append(row("gyro_scale", result.gyro_scale, ""))
+    rows.append(row("servo_time_constant", result.servo_time_constant_s, "ms", 1e3))
+    rows.append(row("servo_dead_time", result.servo_dead_time_s, "ms", 1e3))
+    rows.append(row("latency (cmd->motion)", result.latency_s, "ms", 1e3))
+    return "\n".join(rows)
+
+
+__all__ = [
+    "Estimate",
+    "IdentifyError",
+    "IdentifyInputs",
+    "IdentifyResult",
+    "Series",
+    "fit_geometry",
+    "fit_gyro",
+    "fit_odometry_scale",
+    "fit_response",
+    "format_identified",
+    "identify",
+]
