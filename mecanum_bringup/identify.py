@@ -6,15 +6,15 @@ pose (``/ground_truth/odom`` in simulation, an external pose on the robot) and t
 
 - per-wheel effective rolling radius and the effective ``lx + ly``: per wheel, the angle turned
   over a window against the reference's body-frame motion, ``dtheta_i = (dx + c_i dy + b_i L
-  dyaw) / R_i``, is linear in ``1/R_i``, ``c_i/R_i`` and ``L/R_i`` (least squares, with the
-  covariance of the fit);
+  dyaw) / R_i``, is linear in ``1/R_i`` and ``L/R_i`` (least squares, with the covariance of the
+  fit);
 - the per-axis odometry factors (true over wheel-odometry motion, x, y, yaw) of an odometry that
   uses the identified mean radius and ``L``;
 - gyro bias and scale: the z rate against the reference's yaw rate while turning steadily
   (the firmware's dead band hides the bias at rest);
 - servo velocity response: a first-order lag with dead time from the commanded to the measured
-  wheel speeds, and the command-to-motion latency: the same fit from the commands to the
-  reference's body twist.
+  wheel speeds; the dead time is the command-to-motion latency as the host sees it (from
+  sending a command to the wheels moving in ``/joint_states``: link, board cycle, state age).
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import minimize
 from scipy.signal import lfilter
 
 from mecanum_bringup.errors import AnalysisError
@@ -104,7 +105,6 @@ class IdentifyResult:
 
     wheel_radius_m: tuple[Estimate, ...]
     lx_plus_ly_m: Estimate
-    lateral_factor: tuple[Estimate, ...]
     odometry_scale: dict[str, Estimate]
     gyro_bias_rad_s: Estimate | None
     gyro_scale: Estimate | None
@@ -122,7 +122,10 @@ class IdentifyResult:
         """The ``identified.json`` document (keys as documented in the README)."""
 
         def pair(name: str, e: Estimate | None) -> dict[str, Any]:
-            return {name: None if e is None else e.value, f"{name}_std": None if e is None else e.std}
+            return {
+                name: None if e is None else e.value,
+                f"{name}_std": None if e is None else e.std,
+            }
 
         out: dict[str, Any] = {
             "wheel_radius_m": [e.value for e in self.wheel_radius_m],
@@ -136,7 +139,6 @@ class IdentifyResult:
         out |= pair("servo_time_constant_s", self.servo_time_constant_s)
         out |= pair("servo_dead_time_s", self.servo_dead_time_s)
         out |= pair("latency_s", self.latency_s)
-        out["lateral_factor"] = [e.value for e in self.lateral_factor]
         out["windows"] = self.windows
         return out
 
@@ -191,44 +193,41 @@ def _check_excitation(body: FloatArray) -> None:
 
 def _lstsq(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Least squares ``a x = b``: solution and its covariance (residual variance scaled)."""
-    x, *_ = np.linalg.lstsq(a, b, rcond=None)
+    x = np.asarray(np.linalg.lstsq(a, b, rcond=None)[0], dtype=np.float64)
     dof = max(1, a.shape[0] - a.shape[1])
     sigma2 = float(np.sum((b - a @ x) ** 2)) / dof
-    cov = sigma2 * np.linalg.pinv(a.T @ a)
+    cov: FloatArray = sigma2 * np.linalg.pinv(a.T @ a)
     return x, cov
 
 
-def fit_geometry(
-    body: FloatArray, wheels: FloatArray
-) -> tuple[list[Estimate], Estimate, list[Estimate]]:
-    """Per-wheel radius, ``L = lx + ly`` and the per-wheel lateral factor from increments.
+def fit_geometry(body: FloatArray, wheels: FloatArray) -> tuple[list[Estimate], Estimate]:
+    """Per-wheel radius and ``L = lx + ly`` from increments.
+
+    Per wheel, ``dtheta_i = (dx + c_i dy) / R_i + b_i (L_i / R_i) dyaw`` is linear in ``1/R_i``
+    and ``L_i/R_i``; ``L`` is the inverse-variance mean of the four ``L_i``.
 
     Args:
         body: Reference body-frame increments ``(dx, dy, dyaw)`` per window, (W, 3).
         wheels: Wheel-angle increments per window, rad, (W, 4).
 
     Returns:
-        Radii (FL FR RL RR), the inverse-variance mean of the four wheels' ``L`` and the
-        lateral factors (the sideways rolling of each wheel relative to its forward rolling).
+        Radii (FL FR RL RR) and ``L``.
     """
     radii: list[Estimate] = []
-    lateral: list[Estimate] = []
     lengths: list[Estimate] = []
     for i in range(4):
-        a = np.column_stack([body[:, 0], SIDE[i] * body[:, 1], TURN[i] * body[:, 2]])
-        (u, w, v), cov = _lstsq(a, wheels[:, i])
-        radius = 1.0 / u
+        a = np.column_stack([body[:, 0] + SIDE[i] * body[:, 1], TURN[i] * body[:, 2]])
+        (u, v), cov = _lstsq(a, wheels[:, i])
         radius_std = math.sqrt(max(cov[0, 0], 0.0)) / (u * u)
-        radii.append(Estimate(float(radius), float(radius_std)))
-        lateral.append(Estimate(float(w / u), float(math.sqrt(max(cov[1, 1], 0.0)) / abs(u))))
+        radii.append(Estimate(float(1.0 / u), float(radius_std)))
         # L = v / u: first-order error propagation.
-        grad = np.array([-v / (u * u), 0.0, 1.0 / u])
+        grad = np.array([-v / (u * u), 1.0 / u])
         lengths.append(Estimate(float(v / u), float(math.sqrt(max(grad @ cov @ grad, 0.0)))))
     weights = np.array([1.0 / max(e.std, 1e-12) ** 2 for e in lengths])
     values = np.array([e.value for e in lengths])
     length = float(np.sum(weights * values) / np.sum(weights))
     length_std = float(1.0 / math.sqrt(np.sum(weights)))
-    return radii, Estimate(length, length_std), lateral
+    return radii, Estimate(length, length_std)
 
 
 def fit_odometry_scale(
@@ -253,35 +252,48 @@ def fit_odometry_scale(
 
 
 def fit_gyro(
-    gyro_z: Series, yaw_rate: Series, *, min_rate_rad_s: float = 0.02
+    gyro_z: Series, yaw_rate: Series, *, min_rate_rad_s: float = 0.2, margin_s: float = 0.3
 ) -> tuple[Estimate, Estimate]:
-    """Gyro ``reported = scale * true + bias`` over samples of steady turning.
+    """Gyro ``reported = scale * true + bias`` from the plateaus of steady turning.
 
-    Samples whose true rate is below ``min_rate_rad_s`` (where the firmware's dead band may
-    zero the reading) or changing fast are left out.
+    A plateau is a run of samples turning one way faster than ``min_rate_rad_s`` (the
+    firmware's dead band zeroes small rates), less ``margin_s`` at each end (the speed ramps);
+    the fit uses each plateau's mean reported and true rate, weighted by its length, so the
+    rollers' ripple and a small sampling offset between the gyro and the reference cancel.
 
     Raises:
-        IdentifyError: Too few steady turning samples.
+        IdentifyError: Fewer than one plateau each way.
     """
     t = gyro_z.t_s
     true = yaw_rate.at(t)[:, 0]
-    before = yaw_rate.at(t - 0.03)[:, 0]
-    after = yaw_rate.at(t + 0.03)[:, 0]
-    steady = (np.abs(after - before) < 0.02 * np.abs(true) + 1e-3) & (
-        np.abs(true) > min_rate_rad_s
-    )
-    inside = (t > yaw_rate.t_s[0] + 0.03) & (t < yaw_rate.t_s[-1] - 0.03)
-    keep = steady & inside
-    positive = int(np.sum(keep & (true > 0)))
-    negative = int(np.sum(keep & (true < 0)))
-    if positive < 20 or negative < 20:
+    sign = np.where(true > min_rate_rad_s, 1, np.where(true < -min_rate_rad_s, -1, 0))
+    edges = np.flatnonzero(np.diff(sign) != 0) + 1
+    means: list[tuple[float, float, int]] = []
+    for run in np.split(np.arange(t.size), edges):
+        if run.size == 0 or sign[run[0]] == 0:
+            continue
+        keep = run[(t[run] > t[run[0]] + margin_s) & (t[run] < t[run[-1]] - margin_s)]
+        if keep.size >= 20:
+            means.append(
+                (float(np.mean(true[keep])), float(np.mean(gyro_z.values[keep, 0])), keep.size)
+            )
+    left = sum(1 for m in means if m[0] > 0)
+    right = len(means) - left
+    if left < 1 or right < 1:
         msg = (
-            f"too little steady turning for the gyro fit: {positive} samples turning left, "
-            f"{negative} turning right (need 20 each; record --trajectory excitation)"
+            f"too little steady turning for the gyro fit: {left} plateaus turning left, "
+            f"{right} turning right faster than {min_rate_rad_s:g} rad/s "
+            "(need one each; record --trajectory excitation)"
         )
         raise IdentifyError(msg)
-    a = np.column_stack([true[keep], np.ones(int(keep.sum()))])
-    (scale, bias), cov = _lstsq(a, gyro_z.values[keep, 0])
+    rates = np.array([m[0] for m in means])
+    reported = np.array([m[1] for m in means])
+    weights = np.sqrt(np.array([m[2] for m in means], dtype=np.float64))
+    a = np.column_stack([rates, np.ones(rates.size)]) * weights[:, None]
+    (scale, bias), cov = _lstsq(a, reported * weights)
+    if rates.size <= 2:  # an exact fit: the residual says nothing; use the sample noise
+        noise = float(np.std(np.diff(gyro_z.values[:, 0]))) / math.sqrt(2.0)
+        cov = np.asarray(noise**2 * np.linalg.pinv(a.T @ a), dtype=np.float64)
     return (
         Estimate(float(bias), float(math.sqrt(max(cov[1, 1], 0.0)))),
         Estimate(float(scale), float(math.sqrt(max(cov[0, 0], 0.0)))),
@@ -309,14 +321,15 @@ def fit_response(
     command: Series,
     measured: Series,
     *,
-    tau_range_s: tuple[float, float] = (0.001, 0.3),
-    dead_range_s: tuple[float, float] = (0.0, 0.06),
+    tau_s: float | None = None,
+    tau_range_s: tuple[float, float] = (0.002, 0.2),
+    dead_range_s: tuple[float, float] = (0.0, 0.05),
     dt_s: float = 0.0005,
 ) -> tuple[Estimate, Estimate]:
     """Time constant and dead time of ``measured`` following ``command`` (least squares).
 
-    A coarse grid, then a finer one around its best point; the uncertainties are from the
-    curvature of the residual (Gauss-Newton at the optimum).
+    A coarse grid, then Nelder-Mead from its best point; with ``tau_s`` given only the dead
+    time is fitted. The uncertainties are from the Gauss-Newton curvature at the optimum.
 
     Raises:
         IdentifyError: The command has no steps to respond to.
@@ -328,49 +341,44 @@ def fit_response(
     t = measured.t_s[(measured.t_s > command.t_s[0] + 0.1) & (measured.t_s < command.t_s[-1])]
     y = measured.at(t)
 
-    def cost(tau: float, dead: float) -> float:
-        return float(np.sum((_lag_response(command, t, tau, dead, dt_s) - y) ** 2))
+    def model(tau: float, dead: float) -> FloatArray:
+        return _lag_response(command, t, max(tau, 1e-4), max(dead, 0.0), dt_s)
 
-    taus = np.geomspace(*tau_range_s, 16)
-    deads = np.linspace(*dead_range_s, 13)
-    best = min(((cost(a, d), a, d) for a in taus for d in deads))
-    _, tau, dead = best
-    for _ in range(3):
-        step_tau, step_dead = tau * 0.25, (dead_range_s[1] - dead_range_s[0]) / 48.0
-        cands = [
-            (cost(a, d), a, d)
-            for a in np.linspace(max(tau - 2 * step_tau, 1e-4), tau + 2 * step_tau, 9)
-            for d in np.linspace(max(dead - 2 * step_dead, 0.0), dead + 2 * step_dead, 9)
-        ]
-        _, tau, dead = min(cands)
-        dead_range_s = (dead - 2 * step_dead, dead + 2 * step_dead)
-    # Uncertainty: numerical Jacobian of the residuals.
-    base = _lag_response(command, t, tau, dead, dt_s).ravel()
-    h_tau, h_dead = max(tau * 0.01, 1e-5), 2.5e-4
-    j_tau = (_lag_response(command, t, tau + h_tau, dead, dt_s).ravel() - base) / h_tau
-    j_dead = (_lag_response(command, t, tau, dead + h_dead, dt_s).ravel() - base) / h_dead
-    jac = np.column_stack([j_tau, j_dead])
+    def cost(x: FloatArray) -> float:
+        tau = float(x[0]) if tau_s is None else tau_s
+        return float(np.sum((model(tau, float(x[-1])) - y) ** 2))
+
+    taus = np.geomspace(*tau_range_s, 8) if tau_s is None else np.array([tau_s])
+    deads = np.linspace(*dead_range_s, 11)
+    grid = [(cost(np.array([a, d])), a, d) for a in taus for d in deads]
+    _, tau0, dead0 = min(grid)
+    start = np.array([tau0, dead0]) if tau_s is None else np.array([dead0])
+    step = np.array([0.3 * tau0, 0.003]) if tau_s is None else np.array([0.003])
+    simplex = np.vstack([start, *(start + np.diag(step))])
+    best = minimize(
+        cost,
+        start,
+        method="Nelder-Mead",
+        options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-12, "maxiter": 200},
+    )
+    tau = float(best.x[0]) if tau_s is None else tau_s
+    dead = max(float(best.x[-1]), 0.0)
+    # Uncertainty: central-difference Jacobian of the residuals.
+    base = model(tau, dead).ravel()
+    h_tau, h_dead = max(tau * 0.02, 1e-4), 1e-3
+    j_dead = (model(tau, dead + h_dead).ravel() - model(tau, max(dead - h_dead, 0.0)).ravel()) / (
+        2.0 * h_dead
+    )
+    columns = [j_dead]
+    if tau_s is None:
+        j_tau = (model(tau + h_tau, dead).ravel() - model(tau - h_tau, dead).ravel()) / (2 * h_tau)
+        columns = [j_tau, j_dead]
+    jac = np.column_stack(columns)
     resid = y.ravel() - base
-    sigma2 = float(resid @ resid) / max(1, resid.size - 2)
+    sigma2 = float(resid @ resid) / max(1, resid.size - len(columns))
     cov = sigma2 * np.linalg.pinv(jac.T @ jac)
-    return (
-        Estimate(float(tau), float(math.sqrt(max(cov[0, 0], 0.0)))),
-        Estimate(float(dead), float(math.sqrt(max(cov[1, 1], 0.0)))),
-    )
-
-
-def _body_command(command: Series, radius_m: float, lx_plus_ly_m: float) -> Series:
-    """The body twist ``(vx, vy, wz)`` the wheel commands ask for (nominal geometry)."""
-    fl, fr, rl, rr = command.values.T
-    r, length = radius_m, lx_plus_ly_m
-    twist = np.column_stack(
-        [
-            r / 4.0 * (fl + fr + rl + rr),
-            r / 4.0 * (-fl + fr + rl - rr),
-            r / (4.0 * length) * (-fl + fr - rl + rr),
-        ]
-    )
-    return Series(command.t_s, twist)
+    tau_std = math.sqrt(max(cov[0, 0], 0.0)) if tau_s is None else 0.0
+    return Estimate(tau, tau_std), Estimate(dead, math.sqrt(max(cov[-1, -1], 0.0)))
 
 
 # --- the whole fit -----------------------------------------------------------------------
@@ -384,7 +392,7 @@ def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyR
     """
     body, wheels = _windows(inputs, window_s)
     _check_excitation(body)
-    radii, length, lateral = fit_geometry(body, wheels)
+    radii, length = fit_geometry(body, wheels)
     mean_radius = float(np.mean([e.value for e in radii]))
     scale = fit_odometry_scale(body, wheels, mean_radius, length.value)
     gyro_bias = gyro_scale = None
@@ -394,21 +402,13 @@ def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyR
     tau = dead = latency = None
     if inputs.commands is not None:
         tau, dead = fit_response(inputs.commands, inputs.joint_velocities)
-        if twist is not None:
-            # Scale the commanded twist by the odometry's own factors so the lag fit sees the
-            # motion the wheels can make (roller slip included); only its timing is wanted.
-            asked = _body_command(inputs.commands, mean_radius, length.value)
-            factors = np.array([scale["x"].value, scale["y"].value, scale["yaw"].value])
-            asked = Series(asked.t_s, asked.values * factors)
-            weights = np.array([1.0, 1.0, length.value])  # wz in m/s at the wheels
-            _, latency = fit_response(
-                Series(asked.t_s, asked.values * weights),
-                Series(twist.t_s, twist.values * weights),
-            )
+        # What the host sees: from sending a command to the wheels moving in the state it
+        # reads (link, servo cycle, and the age of the state). The reference pose cannot split
+        # it further: the body lags the wheels by its own contact dynamics.
+        latency = dead
     return IdentifyResult(
         wheel_radius_m=tuple(radii),
         lx_plus_ly_m=length,
-        lateral_factor=tuple(lateral),
         odometry_scale=scale,
         gyro_bias_rad_s=gyro_bias,
         gyro_scale=gyro_scale,
@@ -419,10 +419,14 @@ def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyR
     )
 
 
-def format_identified(result: IdentifyResult, *, nominal_radius_m: float, nominal_l_m: float) -> str:
+def format_identified(
+    result: IdentifyResult, *, nominal_radius_m: float, nominal_l_m: float
+) -> str:
     """The table ``mecanum-bringup identify`` prints."""
 
-    def row(name: str, e: Estimate | None, unit: str, k: float = 1.0, nominal: float | None = None) -> str:
+    def row(
+        name: str, e: Estimate | None, unit: str, k: float = 1.0, nominal: float | None = None
+    ) -> str:
         if e is None:
             return f"{name:24} {'-':>12} {'':>10}  {unit:8} (not in the bag)"
         rel = "" if nominal is None else f"  {100.0 * (e.value / nominal - 1.0):+.2f} % vs nominal"

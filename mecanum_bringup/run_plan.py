@@ -62,6 +62,10 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        realism: ``ideal`` or ``realistic`` (the robot YAML's ``realism:`` section).
+        seed: Realistic: the robot as built is drawn with this seed (None: the nominal robot).
+        plant_path: Robot YAML the simulator is built from (None: ``config_path``, what the
+            drive and the tracker believe).
     """
 
     trajectory: str = "lemniscate"
@@ -75,8 +79,17 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    realism: str = "ideal"
+    seed: int | None = None
+    plant_path: Path | None = None
 
     def __post_init__(self) -> None:
+        if self.realism not in ("ideal", "realistic"):
+            msg = f"realism must be ideal or realistic, got {self.realism!r}"
+            raise ValueError(msg)
+        if self.seed is not None and self.seed < 0:
+            msg = f"seed must be >= 0, got {self.seed!r}"
+            raise ValueError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise ValueError(msg)
@@ -91,7 +104,10 @@ class SimRunOptions:
     def label(self) -> str:
         """Short name of the run, used for its output folder."""
         name = Path(self.trajectory).stem if _is_file(self.trajectory) else self.trajectory
-        return f"{name}-{self.heading}-{self.odom.value}"
+        label = f"{name}-{self.heading}-{self.odom.value}"
+        if self.realism != "ideal":
+            label += "-realistic" + ("" if self.seed is None else f"-seed{self.seed}")
+        return label
 
 
 def _is_file(trajectory: str) -> bool:
@@ -172,8 +188,12 @@ def sim_node_parameters(
         "lockstep": lockstep,
         "real_time_factor": options.real_time_factor,
     }
-    if options.config_path is not None:
-        sim["config_file"] = str(options.config_path)
+    plant = options.plant_path if options.plant_path is not None else options.config_path
+    if plant is not None:
+        sim["config_file"] = str(plant)
+    if options.realism != "ideal":
+        sim["realism"] = options.realism
+        sim["seed"] = -1 if options.seed is None else options.seed
     drive: dict[str, ParamValue] = {
         **geometry_params,
         "max_wheel_speed": max_wheel_speed_rad_s,

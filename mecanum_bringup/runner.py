@@ -191,6 +191,7 @@ def run_sim(
             "odom_source": options.odom.value,
             "lockstep": options.lockstep,
             "real_time_factor_requested": None if options.lockstep else options.real_time_factor,
+            **_realism_summary(options),
         },
         stream=stream,
         show_progress=show_progress,
@@ -203,6 +204,23 @@ def run_sim(
         video = render_bag(result.bag, options.config_path, out_dir / "run.mp4", stream=stream)
         result = replace(result, video=video)
     return result
+
+
+def _realism_summary(options: SimRunOptions) -> dict[str, object]:
+    """``realism``, ``seed``, the plant's file and, when realistic, its drawn parameters."""
+    from mecanum_description.realism import draw_plant, load_realism_profile  # noqa: PLC0415
+
+    plant_file = options.plant_path or options.config_path
+    out: dict[str, object] = {
+        "realism": options.realism,
+        "seed": options.seed,
+        "config": None if options.config_path is None else str(options.config_path),
+        "plant": None if plant_file is None else str(plant_file),
+    }
+    if options.realism != "ideal":
+        draw = draw_plant(load_realism_profile(plant_file), options.seed)
+        out["plant_parameters"] = draw.to_dict()
+    return out
 
 
 def run_hw(
@@ -310,6 +328,31 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
     parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
     parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
+    parser.add_argument(
+        "--realism",
+        choices=("ideal", "realistic"),
+        default="ideal",
+        help="ideal sensors and link, or the robot YAML's realism section (ideal)",
+    )
+    if benchmark:
+        parser.add_argument(
+            "--seeds",
+            type=int,
+            default=0,
+            metavar="K",
+            help="realistic: run K robots as built (seeds 0..K-1) and give mean and worst",
+        )
+    else:
+        parser.add_argument(
+            "--seed",
+            type=int,
+            help="realistic: draw the robot as built with this seed (default: nominal robot)",
+        )
+    parser.add_argument(
+        "--plant",
+        type=Path,
+        help="robot YAML the simulator runs (default: --config, what the controllers believe)",
+    )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -379,14 +422,38 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--speed", type=float, default=0.15, help="m/s forward and sideways (0.15)")
     cal.add_argument("--yaw-rate", type=float, default=0.5, help="rad/s on the spot (0.5)")
     cal.add_argument("--seconds", type=float, default=5.0, help="measured s per motion (5)")
+    ident = sub.add_parser(
+        "identify",
+        help="fit the robot as built (wheel radii, lx + ly, odometry, gyro, servo, latency)",
+        description="Read a recorded run (best: --trajectory excitation), fit the parameters "
+        "that decide odometry and tracking, each with its uncertainty; print a table and write "
+        "DIR/identified.json; --write stores them in a robot YAML.",
+    )
+    ident.add_argument("bag", type=Path, help="the run's bag folder (or file)")
+    ident.add_argument(
+        "--reference-topic",
+        default="/ground_truth/odom",
+        help="external pose (nav_msgs/Odometry) to fit against (/ground_truth/odom)",
+    )
+    ident.add_argument("--config", type=Path, help="the believed robot YAML (default: --write's)")
+    ident.add_argument("--write", type=Path, metavar="CONFIG", help="store the result here")
+    ident.add_argument("-o", "--out", type=Path, help="output folder (default: the bag's run)")
     return parser
 
 
 def _options_from_args(
-    args: argparse.Namespace, trajectory: str, odom: OdomSource, heading: str | None = None
+    args: argparse.Namespace,
+    trajectory: str,
+    odom: OdomSource,
+    heading: str | None = None,
+    *,
+    seed: int | None = None,
 ) -> SimRunOptions:
     rtf = args.real_time_factor
     return SimRunOptions(
+        realism=args.realism,
+        seed=seed if seed is not None else getattr(args, "seed", None),
+        plant_path=args.plant,
         trajectory=trajectory,
         heading=heading or args.heading,
         odom=odom,
@@ -448,6 +515,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0 if result.interrupted is None and result.state == "done" else 1
         if args.command == "hw":
             return _hw(args, out)
+        if args.command == "identify":
+            from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
+
+            run_identify(
+                args.bag,
+                reference_topic=args.reference_topic,
+                config_path=args.config,
+                write=args.write,
+                out_dir=args.out,
+                out=out,
+            )
+            return 0
         if args.command == "calibrate":
             from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
 
@@ -470,33 +549,78 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
     root = args.out or default_out_dir("benchmark")
     headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
+    seeds: list[int | None] = list(range(args.seeds)) if args.realism == "realistic" else []
+    if args.realism == "realistic" and not seeds:
+        seeds = [None]  # the nominal robot with realistic sensors
     rows: list[tuple[SimRunOptions, BagAnalysis]] = []
+    realistic: list[list[BagAnalysis]] = []
     start = time.monotonic()
     failed = 0
     for odom in OdomSource:
         for trajectory in THESIS_TRAJECTORIES:
             for heading in headings:
-                options = _options_from_args(args, trajectory, odom, heading)
-                print(f"== {options.label}", file=sys.stderr)
-                result = run_sim(
-                    options,
-                    root / options.label,
-                    figures=not args.no_figures,
-                    log_level="info" if args.verbose else "warn",
+                ideal = replace(
+                    _options_from_args(args, trajectory, odom, heading), realism="ideal"
                 )
-                if result.interrupted is not None:
-                    print(f"stopped by {result.interrupted}", file=sys.stderr)
-                    return 1
-                if result.analysis is None or result.state != "done":
-                    failed += 1
+                runs = [ideal] + [
+                    _options_from_args(args, trajectory, odom, heading, seed=seed) for seed in seeds
+                ]
+                done: list[BagAnalysis] = []
+                for options in runs:
+                    print(f"== {options.label}", file=sys.stderr)
+                    result = run_sim(
+                        options,
+                        root / options.label,
+                        figures=not args.no_figures,
+                        log_level="info" if args.verbose else "warn",
+                    )
+                    if result.interrupted is not None:
+                        print(f"stopped by {result.interrupted}", file=sys.stderr)
+                        return 1
+                    if result.analysis is None or result.state != "done":
+                        failed += 1
+                        continue
+                    done.append(result.analysis)
+                if len(done) != len(runs):
                     continue
-                rows.append((options, result.analysis))
-    print(comparison_table(rows), file=out)
+                rows.append((ideal, done[0]))
+                realistic.append(done[1:])
+    if seeds:
+        print(realistic_table(rows, realistic, seeds=len(seeds)), file=out)
+    else:
+        print(comparison_table(rows), file=out)
     print(
-        f"{len(rows)} runs in {time.monotonic() - start:.1f} s wall; folders under {root}",
+        f"{len(rows) * (1 + len(seeds))} runs in {time.monotonic() - start:.1f} s wall; "
+        f"folders under {root}",
         file=out,
     )
     return 0 if failed == 0 else 1
+
+
+def realistic_table(
+    rows: Sequence[tuple[SimRunOptions, BagAnalysis]],
+    realistic: Sequence[Sequence[BagAnalysis]],
+    *,
+    seeds: int,
+) -> str:
+    """The thesis table: ideal, and over ``seeds`` realistic robots the mean and the worst, mm."""
+    head = (
+        f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ideal mean':>11}{'ideal max':>10}"
+        f"{'real mean':>10}{'worst mean':>11}{'worst max':>10}"
+        f"{'thesis mean':>13}{'thesis max':>12}"
+    )
+    lines = [head + f"   [mm], realistic over {seeds} robot(s)", "-" * len(head)]
+    for (options, ideal), real in zip(rows, realistic, strict=True):
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
+        means = [a.errors.mean_m * 1e3 for a in real]
+        maxes = [a.errors.max_m * 1e3 for a in real]
+        lines.append(
+            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
+            f"{ideal.errors.mean_m * 1e3:>11.3f}{ideal.errors.max_m * 1e3:>10.3f}"
+            f"{sum(means) / len(means):>10.3f}{max(means):>11.3f}{max(maxes):>10.3f}"
+            f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
+        )
+    return "\n".join(lines)
 
 
 def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:

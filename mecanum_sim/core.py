@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mecanum_description.realism import PlantDraw
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
 from mecanum_kinematics.geometry import MecanumGeometry
@@ -22,7 +23,6 @@ from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.urdf import geometry_from_urdf
 from mecanum_sim.errors import SimError, SimValueError
 from mecanum_sim.model import ModelIndex, apply_plant, build_spec, compile_model
-from mecanum_sim.realism import PlantDraw
 
 FloatArray = NDArray[np.float64]
 

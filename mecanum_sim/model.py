@@ -35,10 +35,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mecanum_description.realism import PlantDraw
 from mecanum_description.robot import RobotConfig
 from mecanum_kinematics.urdf import WHEEL_JOINT_NAMES
 from mecanum_sim.errors import SimError
-from mecanum_sim.realism import PlantDraw
 
 FREE_JOINT_NAME = "base_free"
 IMU_SITE_NAME = "imu"

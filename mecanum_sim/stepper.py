@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from mecanum_description.realism import PlantDraw, Realism, draw_plant, load_realism_profile
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import ParamSpec, ParamValue
 from mecanum_sim.core import ImuReading, MecanumSim
 from mecanum_sim.errors import SimError
-from mecanum_sim.realism import Realism, draw_plant, load_realism_profile
 from mecanum_sim.realistic import RealisticChain
 
 FloatArray = NDArray[np.float64]
@@ -304,12 +304,14 @@ def build_sim(
     timestep_s: float | None = None,
     realism: Realism = Realism.IDEAL,
     seed: int | None = None,
+    plant: PlantDraw | None = None,
 ) -> tuple[MecanumSim, RealisticChain | None]:
     """The simulated robot and, when realistic, its signal chain.
 
     Ideal: the robot as described, no chain. Realistic: the robot drawn with ``seed`` from the
     YAML's ``realism.tolerances`` (``seed`` None: as described) and the chain of its
-    ``realism`` section; reproducible from ``(config_file, realism, seed)``.
+    ``realism`` section; reproducible from ``(config_file, realism, seed)``. ``plant`` (realistic
+    only) replaces the seeded draw by a given robot as built.
 
     Raises:
         RobotConfigError: The robot YAML has a bad field.
@@ -320,7 +322,7 @@ def build_sim(
         sim = MecanumSim.from_config(config_file, xacro_path=xacro_file, timestep_s=timestep_s)
         return sim, None
     profile = load_realism_profile(config_file)
-    plant = draw_plant(profile, seed)
+    plant = plant if plant is not None else draw_plant(profile, seed)
     sim = MecanumSim.from_config(
         config_file, xacro_path=xacro_file, timestep_s=timestep_s, plant=plant
     )

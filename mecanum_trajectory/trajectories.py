@@ -1008,7 +1008,7 @@ class Transformed(Trajectory):
         return pose, s.velocity @ rot.T, s.acceleration @ rot.T
 
 
-TRAJECTORY_NAMES: tuple[str, ...] = ("lemniscate", "circle", "square")
+TRAJECTORY_NAMES: tuple[str, ...] = ("lemniscate", "circle", "square", "excitation")
 """Built-in trajectories :func:`make_trajectory` knows by name (or give a .csv/.yaml path)."""
 
 
@@ -1084,6 +1084,10 @@ def make_trajectory(
             square_side_m, cruise_speed_m_s=peak_speed_m_s, accel_m_s2=accel_m_s2,
             turn_rate_rad_s=turn_rate_rad_s, heading=heading, yaw_rad=yaw_rad,
         )  # fmt: skip
+    elif key == "excitation":
+        from mecanum_trajectory.excitation import Excitation  # noqa: PLC0415 (imports this)
+
+        base = Excitation()
     elif Path(text).suffix.lower() in (".csv", ".yaml", ".yml"):
         base = Waypoints.from_file(
             text, cruise_speed_m_s=peak_speed_m_s, heading=heading, yaw_rad=yaw_rad
