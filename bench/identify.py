@@ -90,7 +90,8 @@ def main() -> None:
         f"(target 1.5 +- 0.2 %): {'yes' if abs(100.0 * ratio - 1.5) <= 0.2 else 'NO'}"
     )
     print(
-        f"{args.seeds + 2} excitation runs in {time.monotonic() - start:.0f} s wall (loaded machine)"
+        f"{args.seeds + 2} excitation runs in {time.monotonic() - start:.0f} s wall "
+        "(loaded machine)"
     )
 
 

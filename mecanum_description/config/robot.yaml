@@ -108,7 +108,7 @@ odometry:
 
 # The realistic profile (`--realism realistic`; mecanum_sim parameter `realism`): how the real
 # robot's sensors, link and build differ from the ideal simulation. Each number names its source;
-# "assumption" marks numbers no data sheet gives. Read by mecanum_sim.realism (RealismProfile).
+# "assumption" marks numbers no data sheet gives. Read by mecanum_description.realism.
 realism:
   imu:
     # The OpenCR 1.0's IMU: early boards carry an MPU-9250, later ones an ICM-20648; the vendored
@@ -122,12 +122,12 @@ realism:
     gyro_range_deg_s: 2000.0                # IMU library: GYRO_FULLSCALE_2000DPS, 16-bit signed
     gyro_reported_rad_s_per_lsb: 0.0010642  # firmware kGyroFactor (as TurtleBot3): 0.1 % low
     gyro_deadband_lsb: 3                    # IMU.cpp zeroes |rate| <= 3 LSB (0.18 deg/s)
-    # Start-up calibration: 512 samples averaged and truncated to whole LSB (>> 9) leave 0..1 LSB
-    # (drawn per robot); plus drift after it: assumption 0.05 deg/s (0.2 K of warm-up at the
-    # data sheet's +-0.24 deg/s/K... taken as the std of the drift).
+    # Start-up calibration (ICM20648.cpp/MPU9250.cpp gyro_common): 512 samples averaged and
+    # truncated to whole LSB (>> 9) leave 0..1 LSB, drawn per robot; plus the drift after it
+    # (warm-up): assumption, a std of 0.05 deg/s.
     gyro_residual_bias_std_deg_s: 0.05
     gyro_bias_random_walk_deg_s_rt_s: 0.0003  # assumption: typical consumer MEMS rate random walk
-    gyro_scale_std: 0.005                     # assumption (data sheet: +-0.5 % sensitivity trim, 25 C)
+    gyro_scale_std: 0.005                     # assumption: 0.5 % sensitivity error (std)
     accel_noise_density_ug_rt_hz: 230.0       # ICM-20648 data sheet
     accel_bandwidth_hz: 50.0                  # IMU library: ACCEL_BW_50HZ
     accel_range_g: 2.0                        # IMU library: ACCEL_FULLSCALE_2G, 16-bit signed
@@ -153,7 +153,7 @@ realism:
   tolerances:                # the robot as built (uniform +-): `--seed N` draws one
     wheel_radius_rel: 0.01   # 3D-printed hubs and rubber rollers: +-1 % effective radius
     lx_m: 0.002              # hand-drilled chassis plates: +-2 mm
-    ly_m: 0.002
+    ly_m: 0.002              # the same for the track
     mass_rel: 0.1            # battery and cabling: +-10 %
     com_offset_m: 0.01       # battery placement: +-10 mm in x and y
     friction_rel: 0.2        # floor and roller rubber: +-20 %

@@ -155,4 +155,5 @@ def test_to_json_has_the_documented_keys() -> None:
     assert set(doc["odometry_scale"]) == {"x", "y", "yaw"}
     assert doc["servo_time_constant_s"] is None  # no commands in these inputs
     assert doc["lx_plus_ly_m"] == pytest.approx(0.22, rel=1e-3)
-    assert all(math.isclose(r, 0.04, rel_tol=1e-3) for r in doc["wheel_radius_m"])
+    # Euler-integrated synthetic poses: within 0.2 %.
+    assert all(math.isclose(r, 0.04, rel_tol=2e-3) for r in doc["wheel_radius_m"])

@@ -96,3 +96,27 @@ def test_progress_on_a_pipe_prints_every_ten_percent() -> None:
     assert len(lines) == 11
     assert "100.0 %" in lines[-1]
     assert "10.0x real time" in lines[-1]
+
+
+def test_realistic_run_builds_the_sim_from_the_plant_and_the_controllers_from_the_config() -> None:
+    from pathlib import Path  # noqa: PLC0415
+
+    specs = (
+        *SIM_SPECS,
+        ParamSpec("realism", "ideal", "", choices=("ideal", "realistic")),
+        ParamSpec("seed", -1, "", -1, 2**31 - 1),
+    )
+    options = SimRunOptions(
+        realism="realistic", seed=7, config_path=Path("belief.yaml"), plant_path=Path("plant.yaml")
+    )
+    params = sim_node_parameters(options, G, max_wheel_speed_rad_s=6.0, sim_specs=specs)
+    sim = params["mecanum_sim"]
+    assert (sim["realism"], sim["seed"], sim["config_file"]) == ("realistic", 7, "plant.yaml")
+    assert params["mecanum_drive"]["wheel_radius"] == 0.05  # the belief's geometry
+    assert options.label.endswith("-realistic-seed7")
+    ideal = sim_node_parameters(SimRunOptions(), G, max_wheel_speed_rad_s=6.0, sim_specs=specs)
+    assert "realism" not in ideal["mecanum_sim"]  # the node's default: ideal
+    with pytest.raises(ValueError, match="realism must be ideal or realistic"):
+        SimRunOptions(realism="noisy")
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        SimRunOptions(realism="realistic", seed=-2)

@@ -48,11 +48,14 @@ class Responder:
         self.pub.publish(cmd)
 
 
-def _run_lockstep(steps: int, speeds: list[float]) -> tuple[list[JointState], list[Odometry]]:
+def _run_lockstep(
+    steps: int, speeds: list[float], **extra: object
+) -> tuple[list[JointState], list[Odometry]]:
     with ros_harness() as h:
         h.add(
             MecanumSimNode(
-                context=h.context, parameter_overrides=_params(lockstep=True, lockstep_timeout=5.0)
+                context=h.context,
+                parameter_overrides=_params(lockstep=True, lockstep_timeout=5.0, **extra),
             )
         )
         helper = h.node("responder")
@@ -80,6 +83,20 @@ def test_lockstep_steps_once_per_command_and_is_deterministic() -> None:
     for a, b in zip(states_a, states_b, strict=True):
         assert a.header.stamp == b.header.stamp
         assert list(a.position) == list(b.position)
+
+
+def test_realistic_robot_reports_register_units_and_is_reproducible_from_its_seed() -> None:
+    speeds = [3.0, 3.0, 3.0, 3.0]
+    states_a, _ = _run_lockstep(40, speeds, realism="realistic", seed=4)
+    tick, unit = 2.0 * math.pi / 4096.0, 0.229 * 2.0 * math.pi / 60.0
+    positions = np.array([s.position for s in states_a])
+    velocities = np.array([s.velocity for s in states_a])
+    np.testing.assert_allclose(positions / tick, np.round(positions / tick), atol=1e-6)
+    np.testing.assert_allclose(velocities / unit, np.round(velocities / unit), atol=1e-6)
+    states_b, _ = _run_lockstep(40, speeds, realism="realistic", seed=4)
+    assert [list(s.position) for s in states_a] == [list(s.position) for s in states_b]
+    states_c, _ = _run_lockstep(40, speeds, realism="realistic", seed=5)
+    assert [list(s.position) for s in states_a] != [list(s.position) for s in states_c]
 
 
 def test_lockstep_ignores_stale_commands_and_times_out_with_a_warning() -> None:
