@@ -29,11 +29,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description.errors import RobotConfigError
-from mecanum_description.robot import DEFAULT_ROBOT_CONFIG
 
 FloatArray = NDArray[np.float64]
 
@@ -249,17 +247,24 @@ def load_realism_profile(config_file: str | Path | None) -> RealismProfile:
     """The ``realism:`` section of a robot YAML (default: the default robot's).
 
     Raises:
-        RealismError: The file cannot be read, or the section has a bad field.
+        RobotConfigError: The file cannot be read or has a bad field (``RealismError`` for the
+            ``realism:`` section).
     """
-    path = Path(config_file) if config_file is not None else DEFAULT_ROBOT_CONFIG
+    from mecanum_description.robot import load_robot_config  # noqa: PLC0415 (imports this)
+
+    return load_robot_config(config_file).realism
+
+
+def realism_section(data: object, path: Path) -> RealismProfile:
+    """The profile of a parsed robot YAML's ``realism:`` entry (absent: the defaults).
+
+    Raises:
+        RealismError: A bad field; the message names the file and the field.
+    """
+    if not isinstance(data, dict) or data.get("realism") is None:
+        return RealismProfile()
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as err:
-        msg = f"cannot read the realism section of {path}: {err}"
-        raise RealismError(msg) from err
-    section = data.get("realism") if isinstance(data, dict) else None
-    try:
-        return profile_from_mapping(section)
+        return profile_from_mapping(data["realism"])
     except RealismError as err:
         msg = f"{path}: {err}"
         raise RealismError(msg) from err
@@ -403,4 +408,5 @@ __all__ = [
     "load_realism_profile",
     "nominal_plant",
     "profile_from_mapping",
+    "realism_section",
 ]

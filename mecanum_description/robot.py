@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from mecanum_description.errors import RobotConfigError
+from mecanum_description.realism import RealismProfile, realism_section
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_ROBOT_CONFIG = PACKAGE_DIR / "config" / "robot.yaml"
@@ -130,6 +131,7 @@ class RobotConfig:
         simulation: MuJoCo settings.
         path: The file this was read from.
         odometry: Wheel odometry calibration (1.0 each without the section).
+        realism: The realistic simulation profile (``realism:``; the defaults without it).
     """
 
     name: str
@@ -142,6 +144,7 @@ class RobotConfig:
     simulation: SimulationConfig
     path: Path
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    realism: RealismProfile = field(default_factory=RealismProfile)
 
 
 class _Reader:
@@ -305,6 +308,7 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         simulation=simulation,
         path=file,
         odometry=odometry,
+        realism=realism_section(data, file),
     )
 
 

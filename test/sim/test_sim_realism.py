@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -201,3 +202,14 @@ def test_a_plant_with_larger_wheels_rolls_farther(sim: MecanumSim) -> None:
         s.step([3.0, 3.0, 3.0, 3.0], 3.0)
     assert big.pose.x / sim.pose.x == pytest.approx(1.015, abs=0.001)
     assert big.geometry == sim.geometry  # the belief stays the described robot
+
+
+def test_a_bad_realism_field_fails_when_the_robot_yaml_is_loaded(tmp_path: Path) -> None:
+    from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, load_robot_config  # noqa: PLC0415
+
+    text = DEFAULT_ROBOT_CONFIG.read_text(encoding="utf-8")
+    bad = tmp_path / "robot.yaml"
+    bad.write_text(text.replace("wheel_radius_rel: 0.01", "wheel_radius_rel: -0.01"), "utf-8")
+    with pytest.raises(RealismError, match=r"robot\.yaml: realism\.tolerances\.wheel_radius_rel"):
+        load_robot_config(bad)
+    assert load_robot_config(None).realism == load_realism_profile(None)
