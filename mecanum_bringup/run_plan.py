@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mecanum_bringup.errors import RunOptionsError
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, ODOM
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
@@ -22,7 +24,7 @@ from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import OdometryCalibration
 from mecanum_kinematics.params import ParamSpec, ParamValue, validate_all
 from mecanum_kinematics.urdf import geometry_from_urdf
-from mecanum_trajectory.tracker import TRACKER_PARAMS, settings_from_params
+from mecanum_trajectory.tracker import TRACKER_PARAMS, TrackerParams
 from mecanum_trajectory.trajectories import Trajectory
 
 NodeParameters = dict[str, dict[str, ParamValue]]
@@ -43,6 +45,23 @@ class OdomSource(enum.Enum):
     def topic(self) -> str:
         """The odometry topic the tracker subscribes to."""
         return GROUND_TRUTH_ODOM.name if self is OdomSource.GROUND_TRUTH else ODOM.name
+
+
+_NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> None:
+    """Refuse a namespace ROS would refuse (``/r1`` and ``/lab/r1`` are fine, empty is none).
+
+    Raises:
+        RunOptionsError: Not of the form ``/name[/name...]``.
+    """
+    if namespace and not _NAMESPACE.fullmatch(namespace):
+        msg = (
+            f"namespace {namespace!r} is not a ROS namespace: /name[/name...], names of letters, "
+            "digits and _ not starting with a digit"
+        )
+        raise RunOptionsError(msg)
 
 
 @dataclass(frozen=True)
@@ -66,6 +85,8 @@ class SimRunOptions:
         seed: Realistic: the robot as built is drawn with this seed (None: the nominal robot).
         plant_path: Robot YAML the simulator is built from (None: ``config_path``, what the
             drive and the tracker believe).
+        namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
+            robots share one ROS domain; their topics and bags stay apart.
     """
 
     trajectory: str = "lemniscate"
@@ -82,23 +103,25 @@ class SimRunOptions:
     realism: str = "ideal"
     seed: int | None = None
     plant_path: Path | None = None
+    namespace: str = ""
 
     def __post_init__(self) -> None:
+        check_namespace(self.namespace)
         if self.realism not in ("ideal", "realistic"):
             msg = f"realism must be ideal or realistic, got {self.realism!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.seed is not None and self.seed < 0:
             msg = f"seed must be >= 0, got {self.seed!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.laps < 1:
             msg = f"laps must be >= 1, got {self.laps!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
         if self.storage not in ("mcap", "sqlite3"):
             msg = f"storage must be mcap or sqlite3, got {self.storage!r}"
-            raise ValueError(msg)
+            raise RunOptionsError(msg)
 
     @property
     def label(self) -> str:
@@ -122,7 +145,7 @@ def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | No
 
 def reference_of(tracker: Mapping[str, ParamValue]) -> Trajectory:
     """The trajectory a ``trajectory_tracker`` with these parameters follows (limits applied)."""
-    return settings_from_params(validate_all(TRACKER_PARAMS, tracker)).trajectory
+    return TrackerParams.from_values(tracker).reference()
 
 
 def _start_pose(tracker: dict[str, ParamValue]) -> dict[str, ParamValue]:
@@ -358,13 +381,18 @@ def plan_sim_run(options: SimRunOptions, *, sim_specs: tuple[ParamSpec, ...]) ->
     Used by the runner and by ``launch/sim.launch.py``, so both start the same graph.
     """
     robot, geometry = robot_description(options.config_path)
-    return sim_node_parameters(
+    params = sim_node_parameters(
         options,
         geometry,
         max_wheel_speed_rad_s=usable_wheel_speed_rad_s(robot),
         sim_specs=sim_specs,
         odometry_calibration=odometry_calibration_of(robot),
     )
+    if options.namespace:  # frames of a second robot: r1/odom, r1/base_link, ...
+        prefix = options.namespace.strip("/") + "/"
+        for values in params.values():
+            values["frame_prefix"] = prefix
+    return params
 
 
 def plan_hw_run(options: HwRunOptions, *, hw_specs: tuple[ParamSpec, ...]) -> NodeParameters:

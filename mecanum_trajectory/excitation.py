@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_trajectory.trajectories import Trajectory
+from mecanum_trajectory.trajectories.base import Trajectory
 
 FloatArray = NDArray[np.float64]
 
