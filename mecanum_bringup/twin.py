@@ -64,6 +64,9 @@ def run_excitation(
     q, w, cmd = np.empty((n, 4)), np.empty((n, 4)), np.zeros((n, 4))
     pose, twist, gyro = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 1))
     bias = np.empty(n)
+    # The host's commands: the excitation's feed-forward at every state time (one call).
+    reference = trajectory.sample(np.arange(n) * period_s).body_twist
+    feed_forward = np.array([geometry.wheel_speeds_from_twist(v) for v in reference])
     for k in range(n):
         s = stepper.state()
         t[k] = s.time_s
@@ -73,8 +76,7 @@ def run_excitation(
         bias[k] = chain.imu.bias_rad_s[2]
         if k == steps:
             break
-        ref = trajectory.sample(s.time_s)
-        cmd[k] = geometry.wheel_speeds_from_twist(ref.body_twist)
+        cmd[k] = feed_forward[k]
         stepper.on_command(JOINT_NAMES_DEFAULT, cmd[k].tolist(), s.time_s)
         stepper.advance()
     inputs = IdentifyInputs(

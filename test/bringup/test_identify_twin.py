@@ -16,6 +16,9 @@ from mecanum_bringup.identify_cli import run_identify, write_identified
 from mecanum_bringup.twin import TwinRun, identify_twin
 from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, load_robot_config
 
+# Two 142 s excitation runs of the realistic simulator in-process (a few minutes when loaded).
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
+
 
 @pytest.fixture(scope="module")
 def twins() -> tuple[TwinRun, TwinRun]:
