@@ -3,29 +3,29 @@
 ``mecanum-bringup sim --trajectory lemniscate --lockstep`` runs the graph (see
 :mod:`mecanum_bringup.runner`) and prints the error table and the paths of the bag, figures and
 summary. ``mecanum-bringup benchmark`` does that for the thesis's three trajectories with both
-odometry sources and prints the thesis's numbers beside ours. This module is argparse and
-printing only.
+odometry sources (a predefined sweep on Ray) and prints the thesis's numbers beside ours;
+``mecanum-bringup sweep`` runs any grid of ``sim`` options (:mod:`mecanum_bringup.sweep`). This
+module is argparse and printing only.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
 
 from mecanum_bringup.analysis import THESIS_ERRORS_CM, BagAnalysis, format_table
+from mecanum_bringup.overrides import apply_overrides, sim_node_tables
 from mecanum_bringup.run_plan import (
-    THESIS_TRAJECTORIES,
     HwRunOptions,
     OdomSource,
     SimRunOptions,
     default_out_dir,
 )
 from mecanum_bringup.runner import RunResult, run_hw, run_sim
+from mecanum_bringup.sweep.spec import subcommand_parser
 from mecanum_description.errors import MecanumError
 
 
@@ -94,7 +94,7 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
             type=int,
             default=0,
             metavar="K",
-            help="realistic: run K robots as built (seeds 0..K-1) and give mean and worst",
+            help="realistic: also run K robots as built (seeds 0..K-1): mean and worst",
         )
     else:
         parser.add_argument(
@@ -106,6 +106,14 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
         "--plant",
         type=Path,
         help="robot YAML the simulator runs (default: --config, what the controllers believe)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a robot YAML field (servo.velocity_gain_per_rad_s=0.5) or a node "
+        "parameter (trajectory_tracker.kp=10); repeatable",
     )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
@@ -151,6 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
         "feedback (lockstep) and print the thesis's errors beside ours.",
     )
     _add_sim_options(bench, benchmark=True)
+    from mecanum_bringup.sweep.cli import add_engine_options, add_sweep_parser  # noqa: PLC0415
+
+    add_engine_options(bench)
+    add_sweep_parser(sub, sim)
     hw = sub.add_parser(
         "hw",
         help="the real robot (mecanum_hw on the OpenCR's serial port) on a trajectory",
@@ -203,18 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _options_from_args(
-    args: argparse.Namespace,
-    trajectory: str,
-    odom: OdomSource,
-    heading: str | None = None,
-    *,
-    seed: int | None = None,
+    args: argparse.Namespace, trajectory: str, odom: OdomSource, heading: str | None = None
 ) -> SimRunOptions:
     rtf = args.real_time_factor
     return SimRunOptions(
-        realism=args.realism,
-        seed=seed if seed is not None else getattr(args, "seed", None),
-        plant_path=args.plant,
         trajectory=trajectory,
         heading=heading or args.heading,
         odom=odom,
@@ -225,7 +229,26 @@ def _options_from_args(
         config_path=args.config,
         storage=args.storage,
         namespace=getattr(args, "namespace", ""),
+        realism=getattr(args, "realism", "ideal"),
+        seed=getattr(args, "seed", None),
+        plant_path=getattr(args, "plant", None),
     )
+
+
+def sim_run_options(args: argparse.Namespace) -> SimRunOptions:
+    """The run ``mecanum-bringup sim`` makes of its parsed command line, before ``--set``."""
+    return _options_from_args(args, args.trajectory, OdomSource(args.odom))
+
+
+def sim_options_from_args(args: argparse.Namespace, out_dir: Path) -> SimRunOptions:
+    """The run ``mecanum-bringup sim`` makes of its parsed command line (each sweep run too).
+
+    ``--set`` robot fields are written to ``out_dir/robot.yaml``, which the run then uses.
+
+    Raises:
+        MecanumError: A bad option or ``--set`` key or value.
+    """
+    return apply_overrides(sim_run_options(args), args.set, out_dir, tables=sim_node_tables())
 
 
 def _hw(args: argparse.Namespace, out: TextIO) -> int:
@@ -252,14 +275,41 @@ def _hw(args: argparse.Namespace, out: TextIO) -> int:
     return 0 if result.interrupted is None and result.state == "done" else 1
 
 
+def _offline(args: argparse.Namespace, out: TextIO) -> None:
+    """``identify`` (a bag) and ``calibrate`` (MuJoCo alone): no ROS graph."""
+    if args.command == "identify":
+        from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
+
+        run_identify(
+            args.bag,
+            reference_topic=args.reference_topic,
+            config_path=args.config,
+            write=args.write,
+            out_dir=args.out,
+            out=out,
+        )
+        return
+    from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
+
+    run_calibrate(
+        args.config,
+        write=args.write,
+        speed_m_s=args.speed,
+        yaw_rate_rad_s=args.yaw_rate,
+        seconds=args.seconds,
+        out=out,
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mecanum-bringup``."""
     args = build_parser().parse_args(argv)
     out = sys.stdout
     try:
         if args.command == "sim":
-            options = _options_from_args(args, args.trajectory, OdomSource(args.odom))
-            out_dir = args.out or default_out_dir(options.label)
+            label = _options_from_args(args, args.trajectory, OdomSource(args.odom)).label
+            out_dir = args.out or default_out_dir(label)
+            options = sim_options_from_args(args, out_dir)
             mode = "lockstep" if options.lockstep else f"paced x{options.real_time_factor:g}"
             print(
                 f"mecanum-bringup: {options.trajectory}, heading {options.heading}, "
@@ -277,29 +327,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0 if result.interrupted is None and result.state == "done" else 1
         if args.command == "hw":
             return _hw(args, out)
-        if args.command == "identify":
-            from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
+        if args.command == "sweep":
+            from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
 
-            run_identify(
-                args.bag,
-                reference_topic=args.reference_topic,
-                config_path=args.config,
-                write=args.write,
-                out_dir=args.out,
-                out=out,
-            )
-            return 0
-        if args.command == "calibrate":
-            from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
-
-            run_calibrate(
-                args.config,
-                write=args.write,
-                speed_m_s=args.speed,
-                yaw_rate_rad_s=args.yaw_rate,
-                seconds=args.seconds,
-                out=out,
-            )
+            return sweep_command(args, out, options_of=sim_run_options)
+        if args.command in ("identify", "calibrate"):
+            _offline(args, out)
             return 0
         return _benchmark(args, out)
 
@@ -309,76 +342,61 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
-    root = args.out or default_out_dir("benchmark")
-    headings = ("fixed", "tangent") if args.heading == "both" else (args.heading,)
-    seeds: list[int | None] = list(range(args.seeds)) if args.realism == "realistic" else []
-    if args.realism == "realistic" and not seeds:
-        seeds = [None]  # the nominal robot with realistic sensors
-    rows: list[tuple[SimRunOptions, BagAnalysis]] = []
-    realistic: list[list[BagAnalysis]] = []
-    start = time.monotonic()
-    failed = 0
-    for odom in OdomSource:
-        for trajectory in THESIS_TRAJECTORIES:
-            for heading in headings:
-                ideal = replace(
-                    _options_from_args(args, trajectory, odom, heading), realism="ideal"
-                )
-                runs = [ideal] + [
-                    _options_from_args(args, trajectory, odom, heading, seed=seed) for seed in seeds
-                ]
-                done: list[BagAnalysis] = []
-                for options in runs:
-                    print(f"== {options.label}", file=sys.stderr)
-                    result = run_sim(
-                        options,
-                        root / options.label,
-                        figures=not args.no_figures,
-                        log_level="info" if args.verbose else "warn",
-                    )
-                    if result.interrupted is not None:
-                        print(f"stopped by {result.interrupted}", file=sys.stderr)
-                        return 1
-                    if result.analysis is None or result.state != "done":
-                        failed += 1
-                        continue
-                    done.append(result.analysis)
-                if len(done) != len(runs):
-                    continue
-                rows.append((ideal, done[0]))
-                realistic.append(done[1:])
-    if seeds:
-        print(realistic_table(rows, realistic, seeds=len(seeds)), file=out)
+    """The thesis's runs as a predefined sweep, then the table beside the thesis's."""
+    from mecanum_bringup.sweep.benchmark import benchmark_runs, benchmark_settings  # noqa: PLC0415
+    from mecanum_bringup.sweep.cli import exit_code, print_outcome, run_sweep_runs  # noqa: PLC0415
+
+    sim = subcommand_parser(build_parser(), "sim")
+    runs = benchmark_runs(args, sim)
+    settings = benchmark_settings(args)
+    print(f"mecanum-bringup benchmark: {len(runs)} runs -> {settings.out_dir}", file=sys.stderr)
+    outcome = run_sweep_runs(runs, sim, settings, options_of=sim_run_options)
+    entries = [
+        (str(r["trajectory"]), str(r["heading"]), str(r["odom"]),
+         float(r["mean_error_m"]), float(r["max_error_m"]))
+        for r in outcome.rows
+        if r["status"] == "ok" and r.get("realism") in (None, "", "ideal")
+    ]  # fmt: skip
+    if args.realism == "realistic":
+        real = [
+            (str(r["trajectory"]), str(r["heading"]), str(r["odom"]),
+             float(r["mean_error_m"]), float(r["max_error_m"]))
+            for r in outcome.rows
+            if r["status"] == "ok" and r.get("realism") == "realistic"
+        ]  # fmt: skip
+        print(realistic_table(entries, real, seeds=max(1, args.seeds)), file=out)
     else:
-        print(comparison_table(rows), file=out)
-    print(
-        f"{len(rows) * (1 + len(seeds))} runs in {time.monotonic() - start:.1f} s wall; "
-        f"folders under {root}",
-        file=out,
-    )
-    return 0 if failed == 0 else 1
+        print(thesis_table(entries), file=out)
+    print_outcome(outcome, out, summary=False)
+    return exit_code(outcome)
 
 
 def realistic_table(
-    rows: Sequence[tuple[SimRunOptions, BagAnalysis]],
-    realistic: Sequence[Sequence[BagAnalysis]],
+    ideal: Sequence[tuple[str, str, str, float, float]],
+    realistic: Sequence[tuple[str, str, str, float, float]],
     *,
     seeds: int,
 ) -> str:
-    """The thesis table: ideal, and over ``seeds`` realistic robots the mean and the worst, mm."""
+    """The thesis table: the ideal run, and over the realistic robots the mean and worst, mm.
+
+    Both take (trajectory, heading, odometry, mean error m, max error m); the realistic entries
+    of one row (one per seed) are grouped by the first three.
+    """
     head = (
         f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ideal mean':>11}{'ideal max':>10}"
         f"{'real mean':>10}{'worst mean':>11}{'worst max':>10}"
         f"{'thesis mean':>13}{'thesis max':>12}"
     )
     lines = [head + f"   [mm], realistic over {seeds} robot(s)", "-" * len(head)]
-    for (options, ideal), real in zip(rows, realistic, strict=True):
-        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
-        means = [a.errors.mean_m * 1e3 for a in real]
-        maxes = [a.errors.max_m * 1e3 for a in real]
+    for trajectory, heading, odom, mean_m, max_m in ideal:
+        runs = [e for e in realistic if e[:3] == (trajectory, heading, odom)]
+        if not runs:
+            continue
+        means = [e[3] * 1e3 for e in runs]
+        maxes = [e[4] * 1e3 for e in runs]
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[trajectory]
         lines.append(
-            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
-            f"{ideal.errors.mean_m * 1e3:>11.3f}{ideal.errors.max_m * 1e3:>10.3f}"
+            f"{trajectory:<11}{heading:<9}{odom:<14}{mean_m * 1e3:>11.3f}{max_m * 1e3:>10.3f}"
             f"{sum(means) / len(means):>10.3f}{max(means):>11.3f}{max(maxes):>10.3f}"
             f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
         )
@@ -391,16 +409,23 @@ def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
     The error is always that of the simulator's true pose (the thesis's definition), whichever
     odometry the tracker followed.
     """
+    return thesis_table(
+        [(o.trajectory, o.heading, o.odom.value, a.errors.mean_m, a.errors.max_m) for o, a in rows]
+    )
+
+
+def thesis_table(entries: Sequence[tuple[str, str, str, float, float]]) -> str:
+    """:func:`comparison_table` of (trajectory, heading, odometry, mean error m, max error m)."""
     head = (
         f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ours mean':>10}{'ours max':>10}"
         f"{'thesis mean':>13}{'thesis max':>12}{'mean ratio':>12}"
     )
     lines = [head + "   [mm]", "-" * len(head)]
-    for options, analysis in rows:
-        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[options.trajectory]
-        mean_mm, max_mm = analysis.errors.mean_m * 1e3, analysis.errors.max_m * 1e3
+    for trajectory, heading, odom, mean_m, max_m in entries:
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[trajectory]
+        mean_mm, max_mm = mean_m * 1e3, max_m * 1e3
         lines.append(
-            f"{options.trajectory:<11}{options.heading:<9}{options.odom.value:<14}"
+            f"{trajectory:<11}{heading:<9}{odom:<14}"
             f"{mean_mm:>10.3f}{max_mm:>10.3f}"
             f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
             f"{thesis_mean_cm * 10 / mean_mm:>11.0f}x"

@@ -24,6 +24,7 @@ from geometry_msgs.msg import (
 )
 from nav_msgs.msg import Odometry, Path
 from numpy.typing import NDArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -329,3 +330,19 @@ def contract_subscription(
     return node.create_subscription(
         msg_type, topic.name, callback, qos_profile(topic.qos), **kwargs
     )
+
+
+def commands_heard(publisher: Publisher, probe: Any) -> bool:
+    """True once a subscriber acknowledged a command of ``publisher``; else publish ``probe``.
+
+    Seeing a subscriber means this end matched it; over a lossy link the subscriber may not
+    have matched this publisher yet (its discovery data lost, resent about a second later) and
+    drops every command meanwhile. A reliable subscriber acknowledges only a publisher it has
+    matched, so an acknowledged ``probe`` (a zero command) proves commands get through.
+    """
+    if publisher.get_subscription_count() == 0:
+        return False
+    if publisher.wait_for_all_acked(Duration(seconds=0)):
+        return True
+    publisher.publish(probe)
+    return False
