@@ -9,15 +9,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mecanum_description.realism import PlantDraw, Realism, draw_plant, load_realism_profile
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import NodeParams, ParamSpec, param
 from mecanum_sim.core import ImuReading, MecanumSim
 from mecanum_sim.errors import SimError
+from mecanum_sim.realistic import RealisticChain
 
 FloatArray = NDArray[np.float64]
 
@@ -73,6 +76,30 @@ class SimNodeConfig(NodeParams):
         name="wheel_joint_names",
     )
 
+    realism_name: str = param(
+        "ideal",
+        "ideal: exact sensors, no link; realistic: the robot YAML's realism section",
+        choices=("ideal", "realistic"),
+        name="realism",
+    )
+    seed_value: int = param(
+        -1,
+        "realistic: robot as built drawn with this seed, and the noise seed (-1: nominal robot)",
+        -1,
+        2**31 - 1,
+        name="seed",
+    )
+
+    @property
+    def realism(self) -> Realism:
+        """The simulation's fidelity."""
+        return Realism(self.realism_name)
+
+    @property
+    def seed(self) -> int | None:
+        """The realistic robot's seed; None: the nominal robot."""
+        return None if self.seed_value < 0 else self.seed_value
+
     @property
     def timestep_s(self) -> float | None:
         """Physics step, s; None: the robot YAML's."""
@@ -127,6 +154,7 @@ class SimStepper:
         period_s: Publishing period; one :meth:`advance` simulates this long, s.
         cmd_timeout_s: With no command for this long (sim time) the wheels get zero, s.
         joint_names: Wheel joint names in FL FR RL RR order (commands are matched by name).
+        chain: The realistic link, servo and IMU chain (None: ideal, exact and instant).
     """
 
     def __init__(
@@ -136,8 +164,10 @@ class SimStepper:
         period_s: float,
         cmd_timeout_s: float,
         joint_names: Sequence[str],
+        chain: RealisticChain | None = None,
     ) -> None:
         self.sim = sim
+        self.chain = chain
         self.period_s = period_s
         self.cmd_timeout_s = cmd_timeout_s
         self.joint_names = tuple(joint_names)
@@ -154,6 +184,8 @@ class SimStepper:
     def reset(self, pose: Pose2D) -> None:
         """Robot back to ``pose`` at rest, time 0, no command."""
         self.sim.reset(pose)
+        if self.chain is not None:
+            self.chain.reset()
         self.step_index = 0
         self._command = np.zeros(4)
         self._command_time_s = None
@@ -208,12 +240,25 @@ class SimStepper:
 
     def advance(self) -> None:
         """Simulate one period under the command in force."""
-        self.sim.step(self.command_in_force(), self.period_s)
+        if self.chain is not None:
+            self.chain.advance(self.sim, self.command_in_force(), self.period_s)
+        else:
+            self.sim.step(self.command_in_force(), self.period_s)
         self.step_index += 1
 
     def state(self) -> SimState:
         """The state at the current time."""
         sim = self.sim
+        if self.chain is not None:
+            seen = self.chain.observation(sim)
+            return SimState(
+                time_s=self.time_s,
+                wheel_positions=seen.wheel_positions,
+                wheel_velocities=seen.wheel_velocities,
+                pose=sim.pose,
+                body_twist=sim.body_twist,
+                imu=seen.imu,
+            )
         return SimState(
             time_s=self.time_s,
             wheel_positions=sim.wheel_positions,
@@ -232,10 +277,12 @@ def build_stepper(config: SimNodeConfig) -> SimStepper:
         SimError: The model does not load, or the publishing period is not a whole number of
             physics steps.
     """
-    sim = MecanumSim.from_config(
+    sim, chain = build_sim(
         config.config_file or None,
-        xacro_path=config.xacro_file or None,
+        xacro_file=config.xacro_file or None,
         timestep_s=config.timestep_s,
+        realism=config.realism,
+        seed=config.seed,
     )
     problem = check_period(sim, config.period_s)
     if problem is not None:
@@ -245,9 +292,42 @@ def build_stepper(config: SimNodeConfig) -> SimStepper:
         period_s=config.period_s,
         cmd_timeout_s=config.cmd_timeout_s,
         joint_names=config.joint_names,
+        chain=chain,
     )
     stepper.reset(config.initial_pose)
     return stepper
+
+
+def build_sim(
+    config_file: str | Path | None,
+    *,
+    xacro_file: str | Path | None = None,
+    timestep_s: float | None = None,
+    realism: Realism = Realism.IDEAL,
+    seed: int | None = None,
+    plant: PlantDraw | None = None,
+) -> tuple[MecanumSim, RealisticChain | None]:
+    """The simulated robot and, when realistic, its signal chain.
+
+    Ideal: the robot as described, no chain. Realistic: the robot drawn with ``seed`` from the
+    YAML's ``realism.tolerances`` (``seed`` None: as described) and the chain of its
+    ``realism`` section; reproducible from ``(config_file, realism, seed)``. ``plant`` (realistic
+    only) replaces the seeded draw by a given robot as built.
+
+    Raises:
+        RobotConfigError: The robot YAML has a bad field.
+        RealismError: Its ``realism:`` section has a bad field.
+        SimError: The model does not load.
+    """
+    if realism is Realism.IDEAL:
+        sim = MecanumSim.from_config(config_file, xacro_path=xacro_file, timestep_s=timestep_s)
+        return sim, None
+    profile = load_realism_profile(config_file)
+    plant = plant if plant is not None else draw_plant(profile, seed)
+    sim = MecanumSim.from_config(
+        config_file, xacro_path=xacro_file, timestep_s=timestep_s, plant=plant
+    )
+    return sim, RealisticChain(profile, plant, seed=seed, timestep_s=sim.timestep_s)
 
 
 def check_period(sim: MecanumSim, period_s: float) -> str | None:
@@ -266,6 +346,7 @@ __all__ = [
     "SimNodeConfig",
     "SimState",
     "SimStepper",
+    "build_sim",
     "build_stepper",
     "check_period",
 ]

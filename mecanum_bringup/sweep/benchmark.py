@@ -40,11 +40,18 @@ def benchmark_runs(args: argparse.Namespace, sim: argparse.ArgumentParser) -> li
     ]
     for dest, info in options.items():
         value = getattr(args, dest, None)
-        if dest in AXES or not info.takes_value or value is None:
+        if dest in (*AXES, "realism", "seed") or not info.takes_value or value is None:
             continue
         columns.append((dest, (token(value),)))
     sets = [(k.strip(), (v,)) for k, _, v in (item.partition("=") for item in args.set)]
-    return expand([Grid(tuple(columns), tuple(sets))], options)
+    grids = [Grid(tuple(columns), tuple(sets))]
+    if getattr(args, "realism", "ideal") == "realistic":
+        # The same runs on realistic robots: seeds 0..K-1 (none: the nominal robot).
+        real = [*columns, ("realism", ("realistic",))]
+        if getattr(args, "seeds", 0) > 0:
+            real.append(("seed", tuple(token(k) for k in range(args.seeds))))
+        grids.append(Grid(tuple(real), tuple(sets)))
+    return expand(grids, options)
 
 
 def benchmark_settings(args: argparse.Namespace) -> SweepSettings:

@@ -11,7 +11,7 @@ from mecanum_trajectory.trajectories.limits import TrajectoryLimits, apply_limit
 from mecanum_trajectory.trajectories.shapes import Circle, Lemniscate, Square
 from mecanum_trajectory.trajectories.waypoints import Waypoints
 
-TRAJECTORY_NAMES: tuple[str, ...] = ("lemniscate", "circle", "square")
+TRAJECTORY_NAMES: tuple[str, ...] = ("lemniscate", "circle", "square", "excitation")
 """Built-in trajectories :func:`make_trajectory` knows by name (or give a .csv/.yaml path)."""
 
 
@@ -87,6 +87,10 @@ def make_trajectory(
             square_side_m, cruise_speed_m_s=peak_speed_m_s, accel_m_s2=accel_m_s2,
             turn_rate_rad_s=turn_rate_rad_s, heading=heading, yaw_rad=yaw_rad,
         )  # fmt: skip
+    elif key == "excitation":
+        from mecanum_trajectory.excitation import Excitation  # noqa: PLC0415 (imports this)
+
+        base = Excitation()
     elif Path(text).suffix.lower() in (".csv", ".yaml", ".yml"):
         base = Waypoints.from_file(
             text, cruise_speed_m_s=peak_speed_m_s, heading=heading, yaw_rad=yaw_rad
