@@ -199,7 +199,8 @@ def run_sim(
 
 def _realism_summary(options: SimRunOptions) -> dict[str, object]:
     """``realism``, ``seed``, the plant's file and, when realistic, its drawn parameters."""
-    from mecanum_description.realism import draw_plant, load_realism_profile  # noqa: PLC0415
+    from mecanum_description.realism import draw_plant  # noqa: PLC0415
+    from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
 
     plant_file = options.plant_path or options.config_path
     out: dict[str, object] = {

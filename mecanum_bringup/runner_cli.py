@@ -27,6 +27,7 @@ from mecanum_bringup.run_plan import (
 from mecanum_bringup.runner import RunResult, run_hw, run_sim
 from mecanum_bringup.sweep.spec import subcommand_parser
 from mecanum_description.errors import MecanumError
+from mecanum_description.interfaces import GROUND_TRUTH_ODOM
 
 
 def _print_result(result: RunResult, out: TextIO) -> None:
@@ -205,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("bag", type=Path, help="the run's bag folder (or file)")
     ident.add_argument(
         "--reference-topic",
-        default="/ground_truth/odom",
+        default=GROUND_TRUTH_ODOM.absolute,
         help="external pose (nav_msgs/Odometry) to fit against (/ground_truth/odom)",
     )
     ident.add_argument("--config", type=Path, help="the believed robot YAML (default: --write's)")

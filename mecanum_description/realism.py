@@ -243,18 +243,6 @@ def profile_from_mapping(
     return profile
 
 
-def load_realism_profile(config_file: str | Path | None) -> RealismProfile:
-    """The ``realism:`` section of a robot YAML (default: the default robot's).
-
-    Raises:
-        RobotConfigError: The file cannot be read or has a bad field (``RealismError`` for the
-            ``realism:`` section).
-    """
-    from mecanum_description.robot import load_robot_config  # noqa: PLC0415 (imports this)
-
-    return load_robot_config(config_file).realism
-
-
 def realism_section(data: object, path: Path) -> RealismProfile:
     """The profile of a parsed robot YAML's ``realism:`` entry (absent: the defaults).
 
@@ -405,7 +393,6 @@ __all__ = [
     "ServoProfile",
     "Tolerances",
     "draw_plant",
-    "load_realism_profile",
     "nominal_plant",
     "profile_from_mapping",
     "realism_section",

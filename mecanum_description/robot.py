@@ -312,5 +312,15 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
     )
 
 
+def load_realism_profile(config_file: str | Path | None) -> RealismProfile:
+    """The ``realism:`` section of a robot YAML (default: the default robot's).
+
+    Raises:
+        RobotConfigError: The file cannot be read or has a bad field (``RealismError`` for the
+            ``realism:`` section).
+    """
+    return load_robot_config(config_file).realism
+
+
 DEFAULT_ROBOT: RobotConfig = load_robot_config()
 """The packaged default robot, read once at import; the source of every default limit."""

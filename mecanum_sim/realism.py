@@ -36,10 +36,10 @@ from mecanum_description.realism import (
     ServoProfile,
     Tolerances,
     draw_plant,
-    load_realism_profile,
     nominal_plant,
     profile_from_mapping,
 )
+from mecanum_description.robot import load_realism_profile
 
 FloatArray = NDArray[np.float64]
 

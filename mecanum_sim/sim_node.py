@@ -15,34 +15,27 @@ import sys
 import time
 from typing import Any
 
-from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from mecanum_description.interfaces import (
-    CLOCK,
-    GROUND_TRUTH_ODOM,
-    IMU,
-    JOINT_STATES,
     RESET_SIMULATION,
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
-    fill_imu,
-    fill_odometry,
-    qos_profile,
-    seconds_to_stamp,
+    contract_subscription,
     stamp_to_seconds,
 )
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
 from mecanum_sim.errors import SimError
+from mecanum_sim.lockstep import LockstepAction, LockstepWatch
 from mecanum_sim.render import FrameRecorder
+from mecanum_sim.ros_state import SimStatePublisher
 from mecanum_sim.stepper import SimNodeConfig, build_stepper
 
 
@@ -64,42 +57,15 @@ class MecanumSimNode(Node):
             self._recorder = FrameRecorder(
                 sim, c.render_file, fps=c.render_fps, width=width, height=height
             )
-        # No QoS-event handlers: each is one more waitable the executor polls on every spin,
-        # which costs more than the physics at lockstep speed.
-        events = PublisherEventCallbacks(use_default_callbacks=False)
-        self._joint_pub = self.create_publisher(
-            JointState, JOINT_STATES.name, qos_profile(JOINT_STATES.qos), event_callbacks=events
-        )
-        self._odom_pub = self.create_publisher(
-            Odometry,
-            GROUND_TRUTH_ODOM.name,
-            qos_profile(GROUND_TRUTH_ODOM.qos),
-            event_callbacks=events,
-        )
-        self._imu_pub = self.create_publisher(
-            Imu, IMU.name, qos_profile(IMU.qos), event_callbacks=events
-        )
-        self._clock_pub = self.create_publisher(
-            ClockMsg, CLOCK.name, qos_profile(CLOCK.qos), event_callbacks=events
-        )
-        self._joint_msg = JointState(name=list(c.joint_names))
-        self._odom_msg = Odometry()
-        self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = c.frame(c.imu_frame_id)
-        self._clock_msg = ClockMsg()
-        self.create_subscription(
-            JointState,
-            WHEEL_COMMANDS.name,
-            self._on_command,
-            qos_profile(WHEEL_COMMANDS.qos),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+        self._state_out = SimStatePublisher(self, c)
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+        contract_subscription(
+            self, JointState, WHEEL_COMMANDS, self._on_command, event_callbacks=quiet
         )
         self.create_service(Trigger, RESET_SIMULATION.name, self._on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._published_wall: float | None = None
+        self._watch = LockstepWatch(c.lockstep_timeout_s, created_s=time.monotonic())
         self._timed_out = False
-        self._republished = False  # the current state was published a second time (lockstep)
-        self._created_wall = time.monotonic()
         if c.lockstep:
             self.create_timer(
                 min(0.02, c.lockstep_timeout_s / 4.0), self._check_lockstep, clock=wall
@@ -117,33 +83,27 @@ class MecanumSimNode(Node):
         released = self._stepper.on_command(
             msg.name, msg.velocity, stamp_to_seconds(msg.header.stamp)
         )
-        if released and self._config.lockstep and self._published_wall is not None:
+        if released and self._config.lockstep and self._watch.published_s is not None:
             self._step_and_publish()
 
     def _check_lockstep(self) -> None:
-        now = time.monotonic()
-        timeout = self._config.lockstep_timeout_s
-        if self._published_wall is None:
-            # First state: wait (bounded) until someone listens and someone commands.
-            ready = self._joint_pub.get_subscription_count() > 0
-            ready = ready and self.count_publishers(WHEEL_COMMANDS.name) > 0
-            if ready or now - self._created_wall > timeout:
-                self._publish()
-        elif now - self._published_wall > timeout:
-            # Once more first: the state topics are best effort, the state may have been lost.
-            again = not self._republished
-            then = "publishing that state again" if again else "stepping on with the last command"
+        ready = self._state_out.joint_pub.get_subscription_count() > 0
+        action = self._watch.check(
+            time.monotonic(), graph_ready=ready and self.count_publishers(WHEEL_COMMANDS.name) > 0
+        )
+        if action in (LockstepAction.REPUBLISH, LockstepAction.STEP_ON):
             self.get_logger().warning(
                 f"lockstep: no {WHEEL_COMMANDS.name} stamped {self._stepper.time_s:.3f} s "
-                f"within {timeout:g} s; {then}",
+                f"within {self._watch.timeout_s:g} s; {action.value}",
                 throttle_duration_sec=5.0,
             )
-            self._republished = again
-            self._publish() if again else self._step_and_publish()
+        if action is LockstepAction.STEP_ON:
+            self._step_and_publish()
+        elif action is not LockstepAction.WAIT:
+            self._publish(stepped=False)
 
     def _step_and_publish(self) -> None:
         self._stepper.advance()
-        self._republished = False
         self._publish()
         timed_out = self._stepper.command_timed_out
         if timed_out != self._timed_out:
@@ -151,40 +111,14 @@ class MecanumSimNode(Node):
             if timed_out:
                 self.get_logger().warning(
                     f"no {WHEEL_COMMANDS.name} for {self._stepper.cmd_timeout_s:g} s: "
-                    "wheels stopped, "
-                    "waiting for commands"
+                    "wheels stopped, waiting for commands"
                 )
             else:
                 self.get_logger().info(f"{WHEEL_COMMANDS.name} again: driving")
 
-    def _publish(self) -> None:
-        s = self._stepper.state()
-        stamp = seconds_to_stamp(s.time_s)
-        self._clock_msg.clock = stamp
-        self._clock_pub.publish(self._clock_msg)
-        j = self._joint_msg
-        j.header.stamp = stamp
-        j.position = s.wheel_positions.tolist()
-        j.velocity = s.wheel_velocities.tolist()
-        self._joint_pub.publish(j)
-        odom = fill_odometry(
-            self._odom_msg,
-            stamp=stamp,
-            frame_id=self._config.frame(self._config.odom_frame_id),
-            child_frame_id=self._config.frame(self._config.base_frame_id),
-            pose_xyyaw=s.pose,
-            twist_body=s.body_twist,
-        )
-        self._odom_pub.publish(odom)
-        imu = fill_imu(
-            self._imu_msg,
-            stamp=stamp,
-            orientation_xyzw=s.imu.orientation,
-            gyro_rad_s=s.imu.gyro,
-            accel_m_s2=s.imu.accel,
-        )
-        self._imu_pub.publish(imu)
-        self._published_wall = time.monotonic()
+    def _publish(self, *, stepped: bool = True) -> None:
+        self._state_out.publish(self._stepper.state())
+        self._watch.published(time.monotonic(), stepped=stepped)
         if self._recorder is not None:
             self._recorder.capture_due()
 

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_description.realism import PlantDraw, Realism, draw_plant, load_realism_profile
+from mecanum_description.realism import PlantDraw, Realism, draw_plant
+from mecanum_description.robot import load_realism_profile
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import NodeParams, ParamSpec, param

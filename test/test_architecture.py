@@ -26,9 +26,7 @@ LAYERS = {
 """Imports only go down (or stay inside a package)."""
 
 # Modules that talk to ROS; everything else in a package is a pure core (no rclpy, no messages).
-ROS_MODULE = re.compile(
-    r"(_node|ros_convert|ros_main|ros_params|graph|runner|replay|cli|__main__)$|launch\."
-)
+ROS_MODULE = re.compile(r"(_node|graph|runner|replay|cli|__main__)$|\.ros_[a-z_]+$|launch\.")
 ROS_IMPORTS = (
     "rclpy",
     "geometry_msgs",

@@ -16,10 +16,10 @@ from mecanum_description.realism import (
     RealismError,
     RealismProfile,
     draw_plant,
-    load_realism_profile,
     nominal_plant,
     profile_from_mapping,
 )
+from mecanum_description.robot import load_realism_profile
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_sim.core import MecanumSim
 from mecanum_sim.realism import (
