@@ -1,15 +1,20 @@
 """Shared test set-up: every pytest process gets a ROS graph of its own.
 
-Several test runs (and a demo) may share a machine; DDS would join them into one graph. A random
-``ROS_DOMAIN_ID`` per process and localhost-only discovery keep each run's nodes to itself.
+Several test runs (and a demo, and the runs of a sweep) may share a machine; DDS would join them
+into one graph. Each pytest process leases a ``ROS_DOMAIN_ID`` for its lifetime, from the same
+host-wide set of locks as ``mecanum-bringup sweep`` runs (``mecanum_bringup.sweep.domain``), so no
+two of them ever share a domain; discovery stays on the machine.
 """
 
 from __future__ import annotations
 
 import os
-import random
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+if "ROS_DOMAIN_ID" not in os.environ:
+    from mecanum_bringup.sweep.domain import leased_domain
+
+    _DOMAIN_LEASE = leased_domain()  # held (its lock file open) until this process ends
+    _DOMAIN_LEASE.__enter__()
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
