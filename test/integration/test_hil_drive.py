@@ -27,11 +27,13 @@ from rclpy.parameter import Parameter
 from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import JointState
 
+from mecanum_description.interfaces import CMD_VEL, JOINT_STATES
 from mecanum_hw import control_table as ct
 from mecanum_hw.hw_node import MecanumHwNode
 from mecanum_hw.opencr import OpenCR, open_serial
 from mecanum_kinematics import MecanumGeometry
 from mecanum_kinematics.drive_node import MecanumDriveNode
+from mecanum_kinematics.ros_convert import qos_profile
 
 GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)  # the defaults of mecanum_drive and virtual_opencr
 TWIST = (0.10, 0.05, 0.30)
@@ -65,10 +67,14 @@ class Graph:
         )
         self.probe = h.node("probe")
         self.joints: list[tuple[float, JointState]] = []
+        # The contract's QoS (state topics are best effort): a reliable reader would get nothing.
         self.probe.create_subscription(
-            JointState, "/joint_states", lambda m: self.joints.append((time.monotonic(), m)), 100
+            JointState,
+            "/joint_states",
+            lambda m: self.joints.append((time.monotonic(), m)),
+            qos_profile(JOINT_STATES.qos),
         )
-        self.cmd = self.probe.create_publisher(Twist, "/cmd_vel", 10)
+        self.cmd = self.probe.create_publisher(Twist, "/cmd_vel", qos_profile(CMD_VEL.qos))
         assert h.spin_until(lambda: self.cmd.get_subscription_count() > 0 and bool(self.joints))
 
     def send(self, twist: tuple[float, float, float]) -> None:

@@ -22,7 +22,9 @@ from rclpy.parameter import Parameter
 from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import BatteryState, JointState
 
+from mecanum_description.interfaces import BATTERY_STATE, DIAGNOSTICS, JOINT_STATES, WHEEL_COMMANDS
 from mecanum_hw.hw_node import MecanumHwNode
+from mecanum_kinematics.ros_convert import qos_profile
 
 NAMES = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint"]
 GOALS = [1.0, -1.5, 2.0, -2.5]
@@ -43,12 +45,22 @@ class Rig:
         self.joints: list[tuple[float, JointState]] = []
         self.battery: list[BatteryState] = []
         self.diagnostics: list[DiagnosticArray] = []
+        # The contract's QoS (state topics are best effort): a reliable reader would get nothing.
         self.probe.create_subscription(
-            JointState, "/joint_states", lambda m: self.joints.append((time.monotonic(), m)), 100
+            JointState,
+            "/joint_states",
+            lambda m: self.joints.append((time.monotonic(), m)),
+            qos_profile(JOINT_STATES.qos),
         )
-        self.probe.create_subscription(BatteryState, "/battery_state", self.battery.append, 100)
-        self.probe.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
-        self.cmd = self.probe.create_publisher(JointState, "/wheel_commands", 10)
+        self.probe.create_subscription(
+            BatteryState, "/battery_state", self.battery.append, qos_profile(BATTERY_STATE.qos)
+        )
+        self.probe.create_subscription(
+            DiagnosticArray, "/diagnostics", self.diagnostics.append, qos_profile(DIAGNOSTICS.qos)
+        )
+        self.cmd = self.probe.create_publisher(
+            JointState, "/wheel_commands", qos_profile(WHEEL_COMMANDS.qos)
+        )
         self.probe.create_timer(0.02, self._command)
         self.goals = GOALS
 
