@@ -158,16 +158,31 @@ void SimXl430Bus::advance_to(uint32_t now_ms) {
   }
   while (static_cast<int32_t>(now_ms - now_ms_) > 0) {
     ++now_ms_;
-    for (int i = 0; i < kServos; ++i) step(i, 0.001);
+    for (int i = 0; i < kServos; ++i) step(i, 0.001, true);
   }
   for (int i = 0; i < kServos; ++i) publish(i);
 }
 
-void SimXl430Bus::step(int i, double dt) {
+void SimXl430Bus::advance_to_fed(uint32_t now_ms) {
+  if (!clock_set_) {
+    advance_to(now_ms);
+    return;
+  }
+  while (static_cast<int32_t>(now_ms - now_ms_) > 0) {
+    ++now_ms_;
+    for (int i = 0; i < kServos; ++i) step(i, 0.001, false);
+  }
+  for (int i = 0; i < kServos; ++i) {
+    if (responding_[i]) last_packet_ms_[i] = now_ms_;
+    publish(i);
+  }
+}
+
+void SimXl430Bus::step(int i, double dt, bool watchdog_on) {
   uint8_t* m = mem_[i];
   const uint8_t watchdog = m[xl430::kBusWatchdog];
   const bool torque = m[xl430::kTorqueEnable] != 0 && m[kHardwareErrorStatus] == 0;
-  if (torque && watchdog != 0 && watchdog != 0xFF &&
+  if (watchdog_on && torque && watchdog != 0 && watchdog != 0xFF &&
       now_ms_ - last_packet_ms_[i] > static_cast<uint32_t>(watchdog) * 20u) {
     m[xl430::kBusWatchdog] = 0xFF;  // fired: stop and refuse goals until cleared
     std::memset(m + xl430::kGoalVelocity, 0, 4);

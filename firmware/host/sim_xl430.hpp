@@ -31,6 +31,9 @@ class SimXl430Bus : public ServoBus {
 
   // Advances the physics to now_ms (1 ms steps). The first call only sets the clock.
   void advance_to(uint32_t now_ms);
+  // The same, but as if the master had kept the bus busy meanwhile: no Bus Watchdog fires for
+  // this stretch (virtual_opencr uses it when the host, not the board, stopped running it).
+  void advance_to_fed(uint32_t now_ms);
 
   // ServoBus.
   bool write(uint8_t id, uint16_t addr, const uint8_t* data, uint16_t size) override;
@@ -59,7 +62,7 @@ class SimXl430Bus : public ServoBus {
  private:
   int index_of(uint8_t id) const;
   bool accept_write(int index, uint16_t addr, const uint8_t* data, uint16_t size);
-  void step(int index, double dt_s);
+  void step(int index, double dt_s, bool watchdog);
   void publish(int index);  // physics state -> present registers
   void heard(int index) { last_packet_ms_[index] = now_ms_; }
 

@@ -33,6 +33,8 @@ using mecanum_fw::ByteSink;
 using mecanum_fw::Sensors;
 using mecanum_fw::sim::SimXl430Bus;
 
+constexpr uint32_t kHostGapMs = 50;  // a loop pass this late: the host, not the board, stalled
+
 volatile sig_atomic_t g_stop = 0;
 volatile sig_atomic_t g_toggle_silence = 0;
 volatile sig_atomic_t g_unplug = 0;
@@ -405,10 +407,11 @@ int main(int argc, char** argv) {
         if (!sink.silent) board.receive(buf, kept, now);
       }
     }
-    // The simulated servos count wall time: a host too busy to run this loop for 200 ms trips
-    // their Bus Watchdog as a stalled board would. Say so, so that a test failure can be told
-    // from a firmware fault.
-    if (now - last_loop_ms > 150) {
+    // A host too busy to run this loop is not a stalled board: the real board would have kept
+    // feeding the servos meanwhile, so their Bus Watchdogs do not count such a gap (a stall
+    // asked for with --stall-after does count). Said on stderr, so a failure can be told apart.
+    const bool host_gap = now - last_loop_ms > kHostGapMs;
+    if (host_gap) {
       std::fprintf(stderr, "virtual_opencr: the host did not run this loop for %u ms\n",
                    now - last_loop_ms);
     }
@@ -418,7 +421,11 @@ int main(int argc, char** argv) {
       Options::ServoEvent& e = faults_left.servo_events[k];
       if (e.done || since_s < e.at_s) continue;
       e.done = true;
-      bus.advance_to(now);
+      if (host_gap) {
+        bus.advance_to_fed(now);
+      } else {
+        bus.advance_to(now);
+      }
       if (e.dead) {
         bus.set_responding(e.wheel, false);
       } else {
@@ -436,7 +443,11 @@ int main(int argc, char** argv) {
       last_loop_ms = now_ms();  // asked for: not the host's doing
       continue;
     }
-    bus.advance_to(now);
+    if (host_gap) {
+      bus.advance_to_fed(now);
+    } else {
+      bus.advance_to(now);
+    }
     sensors.imu_calibrating = (now - start) < opt.start_up_ms;
     sensors.battery_mv = static_cast<uint16_t>(
         std::fmax(0.0, opt.battery_mv - opt.battery_drain_mv_s * (now - start) * 1e-3));

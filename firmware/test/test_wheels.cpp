@@ -129,3 +129,25 @@ TEST_F(WheelsTest, BusWatchdogStopsAServoWhoseMasterHung) {
 
 }  // namespace
 }  // namespace mecanum_fw
+
+namespace mecanum_fw {
+namespace {
+
+TEST(SimXl430, AFedGapDoesNotFireTheWatchdogButStillMovesTheWheel) {
+  static constexpr uint8_t kIds[4] = {1, 2, 3, 4};
+  sim::SimXl430Bus bus;
+  Wheels wheels{bus, kIds};
+  ASSERT_TRUE(wheels.configure());
+  ASSERT_TRUE(wheels.set_torque(true));
+  bus.advance_to(0);
+  const int32_t goal[4] = {100, 100, 100, 100};
+  ASSERT_TRUE(wheels.write_goal_units(goal));
+  bus.advance_to_fed(500);  // the host, not the board, stopped for 500 ms
+  EXPECT_EQ(bus.reg8(0, xl430::kBusWatchdog), 10);
+  EXPECT_GT(bus.position_ticks(0), 500.0);
+  bus.advance_to(800);  // a real silence of 300 ms does fire it
+  EXPECT_EQ(bus.reg8(0, xl430::kBusWatchdog), 0xFF);
+}
+
+}  // namespace
+}  // namespace mecanum_fw

@@ -229,7 +229,7 @@ def test_goals_turn_the_simulated_wheels_and_the_time_out_stops_them(board: Boar
     assert state["status"] & STATUS_TIMEOUT == 0
     assert state["heartbeat_echo"] > 10
     for wheel, (want, got) in enumerate(zip(goals, state["velocity"], strict=True)):
-        assert got == pytest.approx(want, abs=60), f"wheel {wheel}"
+        assert got == pytest.approx(want, abs=60), f"wheel {wheel}: {state}"
     before = state["position"]
     time.sleep(0.2)  # still inside the 500 ms time-out: the wheels keep turning
     moving = board.poll()
