@@ -177,7 +177,10 @@ class OpenCR:
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
-            self._send(packet)
+            if not self._send(packet):
+                self.stats.timeouts += 1
+                last_problem = "the device did not take the request within the write time-out"
+                continue
             status = self._receive(data_size)
             if status is None:
                 self.stats.timeouts += 1
@@ -202,15 +205,21 @@ class OpenCR:
         )
         raise LinkError(msg)
 
-    def _send(self, packet: bytes) -> None:
+    def _send(self, packet: bytes) -> bool:
+        """Send; False when the device did not take the bytes within the write time-out."""
         self._parser.reset()
+        self.stats.requests += 1
         try:
             self.port.reset_input_buffer()  # a late answer to an earlier attempt must not count
             self.port.write(packet)
+        except serial.SerialTimeoutException:
+            # The port is there but the device is not reading (a busy board, a loaded host):
+            # a failed attempt like a missing answer, not a lost port.
+            return False
         except _PORT_ERRORS as err:
             raise PortLostError(f"serial port failed while writing: {err}") from err
-        self.stats.requests += 1
         self.stats.bytes_sent += len(packet)
+        return True
 
     def _receive(self, data_size: int | None) -> Status | None:
         deadline = self._clock() + self.response_timeout_s

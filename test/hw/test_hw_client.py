@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+import serial
 from hw_fake_opencr import FakeOpenCR
 
 from mecanum_hw import control_table as ct
@@ -118,6 +119,32 @@ class ScriptedPort:
 
     def close(self) -> None:
         pass
+
+
+class StalledWritePort(ScriptedPort):
+    """A port whose first ``stalls`` writes time out (the device does not read)."""
+
+    def __init__(self, answer: bytes, *, stalls: int) -> None:
+        super().__init__(answer, chunk=200)
+        self.stalls = stalls
+
+    def write(self, data: bytes) -> int:
+        if self.stalls > 0:
+            self.stalls -= 1
+            raise serial.SerialTimeoutException("Write timeout")
+        return super().write(data)
+
+
+def test_a_write_time_out_is_a_failed_attempt_not_a_lost_port() -> None:
+    port = StalledWritePort(status_packet(200, 0, bytes([0x43, 0x4D, 2])), stalls=1)
+    client = OpenCR(port, retries=1)
+    assert client.ping().model_number == 0x4D43  # retried, then answered
+    assert client.stats.timeouts == 1 and client.stats.retries == 1
+    port = StalledWritePort(b"", stalls=10)
+    client = OpenCR(port, retries=2)
+    with pytest.raises(LinkError, match="write time-out") as info:
+        client.ping()
+    assert not isinstance(info.value, PortLostError)
 
 
 def test_reads_ask_for_the_bytes_still_missing_not_byte_by_byte() -> None:
