@@ -27,6 +27,7 @@ from mecanum_bringup.run_plan import (
 from mecanum_bringup.runner import RunResult, run_hw, run_sim
 from mecanum_bringup.sweep.spec import subcommand_parser
 from mecanum_description.errors import MecanumError
+from mecanum_description.interfaces import GROUND_TRUTH_ODOM
 
 
 def _print_result(result: RunResult, out: TextIO) -> None:
@@ -83,6 +84,31 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
     parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
     parser.add_argument(
+        "--realism",
+        choices=("ideal", "realistic"),
+        default="ideal",
+        help="ideal sensors and link, or the robot YAML's realism section (ideal)",
+    )
+    if benchmark:
+        parser.add_argument(
+            "--seeds",
+            type=int,
+            default=0,
+            metavar="K",
+            help="realistic: also run K robots as built (seeds 0..K-1): mean and worst",
+        )
+    else:
+        parser.add_argument(
+            "--seed",
+            type=int,
+            help="realistic: draw the robot as built with this seed (default: nominal robot)",
+        )
+    parser.add_argument(
+        "--plant",
+        type=Path,
+        help="robot YAML the simulator runs (default: --config, what the controllers believe)",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -124,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--trajectory",
         default="lemniscate",
-        help="lemniscate | circle | square | PATH.csv | PATH.yaml (lemniscate)",
+        help="lemniscate | circle | square | excitation | PATH.csv | PATH.yaml (lemniscate)",
     )
     _add_sim_options(sim)
     bench = sub.add_parser(
@@ -170,6 +196,22 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--speed", type=float, default=0.15, help="m/s forward and sideways (0.15)")
     cal.add_argument("--yaw-rate", type=float, default=0.5, help="rad/s on the spot (0.5)")
     cal.add_argument("--seconds", type=float, default=5.0, help="measured s per motion (5)")
+    ident = sub.add_parser(
+        "identify",
+        help="fit the robot as built (wheel radii, lx + ly, odometry, gyro, servo, latency)",
+        description="Read a recorded run (best: --trajectory excitation), fit the parameters "
+        "that decide odometry and tracking, each with its uncertainty; print a table and write "
+        "DIR/identified.json; --write stores them in a robot YAML.",
+    )
+    ident.add_argument("bag", type=Path, help="the run's bag folder (or file)")
+    ident.add_argument(
+        "--reference-topic",
+        default=GROUND_TRUTH_ODOM.absolute,
+        help="external pose (nav_msgs/Odometry) to fit against (/ground_truth/odom)",
+    )
+    ident.add_argument("--config", type=Path, help="the believed robot YAML (default: --write's)")
+    ident.add_argument("--write", type=Path, metavar="CONFIG", help="store the result here")
+    ident.add_argument("-o", "--out", type=Path, help="output folder (default: the bag's run)")
     return parser
 
 
@@ -188,6 +230,9 @@ def _options_from_args(
         config_path=args.config,
         storage=args.storage,
         namespace=getattr(args, "namespace", ""),
+        realism=getattr(args, "realism", "ideal"),
+        seed=getattr(args, "seed", None),
+        plant_path=getattr(args, "plant", None),
     )
 
 
@@ -231,6 +276,32 @@ def _hw(args: argparse.Namespace, out: TextIO) -> int:
     return 0 if result.interrupted is None and result.state == "done" else 1
 
 
+def _offline(args: argparse.Namespace, out: TextIO) -> None:
+    """``identify`` (a bag) and ``calibrate`` (MuJoCo alone): no ROS graph."""
+    if args.command == "identify":
+        from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
+
+        run_identify(
+            args.bag,
+            reference_topic=args.reference_topic,
+            config_path=args.config,
+            write=args.write,
+            out_dir=args.out,
+            out=out,
+        )
+        return
+    from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
+
+    run_calibrate(
+        args.config,
+        write=args.write,
+        speed_m_s=args.speed,
+        yaw_rate_rad_s=args.yaw_rate,
+        seconds=args.seconds,
+        out=out,
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mecanum-bringup``."""
     args = build_parser().parse_args(argv)
@@ -261,17 +332,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
 
             return sweep_command(args, out, options_of=sim_run_options)
-        if args.command == "calibrate":
-            from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
-
-            run_calibrate(
-                args.config,
-                write=args.write,
-                speed_m_s=args.speed,
-                yaw_rate_rad_s=args.yaw_rate,
-                seconds=args.seconds,
-                out=out,
-            )
+        if args.command in ("identify", "calibrate"):
+            _offline(args, out)
             return 0
         return _benchmark(args, out)
 
@@ -294,11 +356,52 @@ def _benchmark(args: argparse.Namespace, out: TextIO) -> int:
         (str(r["trajectory"]), str(r["heading"]), str(r["odom"]),
          float(r["mean_error_m"]), float(r["max_error_m"]))
         for r in outcome.rows
-        if r["status"] == "ok"
+        if r["status"] == "ok" and r.get("realism") in (None, "", "ideal")
     ]  # fmt: skip
-    print(thesis_table(entries), file=out)
+    if args.realism == "realistic":
+        real = [
+            (str(r["trajectory"]), str(r["heading"]), str(r["odom"]),
+             float(r["mean_error_m"]), float(r["max_error_m"]))
+            for r in outcome.rows
+            if r["status"] == "ok" and r.get("realism") == "realistic"
+        ]  # fmt: skip
+        print(realistic_table(entries, real, seeds=max(1, args.seeds)), file=out)
+    else:
+        print(thesis_table(entries), file=out)
     print_outcome(outcome, out, summary=False)
     return exit_code(outcome)
+
+
+def realistic_table(
+    ideal: Sequence[tuple[str, str, str, float, float]],
+    realistic: Sequence[tuple[str, str, str, float, float]],
+    *,
+    seeds: int,
+) -> str:
+    """The thesis table: the ideal run, and over the realistic robots the mean and worst, mm.
+
+    Both take (trajectory, heading, odometry, mean error m, max error m); the realistic entries
+    of one row (one per seed) are grouped by the first three.
+    """
+    head = (
+        f"{'trajectory':<11}{'heading':<9}{'feedback':<14}{'ideal mean':>11}{'ideal max':>10}"
+        f"{'real mean':>10}{'worst mean':>11}{'worst max':>10}"
+        f"{'thesis mean':>13}{'thesis max':>12}"
+    )
+    lines = [head + f"   [mm], realistic over {seeds} robot(s)", "-" * len(head)]
+    for trajectory, heading, odom, mean_m, max_m in ideal:
+        runs = [e for e in realistic if e[:3] == (trajectory, heading, odom)]
+        if not runs:
+            continue
+        means = [e[3] * 1e3 for e in runs]
+        maxes = [e[4] * 1e3 for e in runs]
+        thesis_mean_cm, thesis_max_cm = THESIS_ERRORS_CM[trajectory]
+        lines.append(
+            f"{trajectory:<11}{heading:<9}{odom:<14}{mean_m * 1e3:>11.3f}{max_m * 1e3:>10.3f}"
+            f"{sum(means) / len(means):>10.3f}{max(means):>11.3f}{max(maxes):>10.3f}"
+            f"{thesis_mean_cm * 10:>13.2f}{thesis_max_cm * 10:>12.2f}"
+        )
+    return "\n".join(lines)
 
 
 def comparison_table(rows: Sequence[tuple[SimRunOptions, BagAnalysis]]) -> str:
