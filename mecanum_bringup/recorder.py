@@ -183,10 +183,16 @@ class BagSink:
             self.flush()
 
     def flush(self) -> None:
-        """Put every message written so far on disk (called by the flush thread)."""
+        """Put every message written so far on disk (called by the flush thread).
+
+        The ``fsync`` runs outside the lock, so that writes (the subscription callbacks) never
+        wait for the disk.
+        """
         with self._lock:
-            if not self._closed:
-                self._writer.flush()
+            if self._closed:
+                return
+            self._writer.flush()
+        self._writer.sync()
 
     @staticmethod
     def knows_type(msgtype: str) -> bool:
@@ -285,7 +291,10 @@ class StorageWriter(Protocol):
         """Buffer or insert one serialized message."""
 
     def flush(self) -> None:
-        """Put everything written so far on disk."""
+        """Hand everything written so far to the operating system."""
+
+    def sync(self) -> None:
+        """Make what :meth:`flush` handed over durable (called without the sink's lock)."""
 
     def close(self, metadata: BagMetadata | None = None) -> None:
         """Finish the file (summary, footer, metadata) and close it."""

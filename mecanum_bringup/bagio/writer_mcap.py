@@ -207,8 +207,14 @@ class McapWriter:
             return
         self._write_chunk()
         self._file.flush()
-        if self._fsync:
-            os.fsync(self._file.fileno())
+
+    def sync(self) -> None:
+        """``fsync`` what :meth:`flush` handed over (safe beside writes: no lock needed)."""
+        if self._fsync and not self._closed:
+            try:
+                os.fsync(self._file.fileno())
+            except (OSError, ValueError):  # closed meanwhile
+                return
 
     def close(self, metadata: BagMetadata | None = None) -> None:
         """Write the last chunk, the ``rosbag2`` metadata record, the summary and the footer."""

@@ -91,6 +91,9 @@ class Sqlite3Writer:
         if not self._closed:
             self._db.commit()
 
+    def sync(self) -> None:
+        """Nothing more to do: a WAL commit survives the process."""
+
     def close(self, metadata: BagMetadata | None = None) -> None:
         """Store the bag metadata, commit, fold the WAL into the file and close."""
         if self._closed:
