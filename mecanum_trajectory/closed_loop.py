@@ -22,6 +22,7 @@ from mecanum_kinematics.drive import DriveConfig, DriveCore
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D, WheelOdometry, arc_displacement
 from mecanum_trajectory.controller import ControllerConfig, TrackingController
+from mecanum_trajectory.laws import ControlLaw
 from mecanum_trajectory.metrics import TrackingErrors, tracking_errors
 from mecanum_trajectory.trajectories import Trajectory
 
@@ -153,6 +154,7 @@ def run_closed_loop(
     settle_s: float = 0.0,
     odometry_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     estimator: PoseEstimator | None = None,
+    law: ControlLaw | None = None,
 ) -> ClosedLoopRun:
     """Run the controller against a plant until the trajectory ends (+ ``settle_s``).
 
@@ -169,6 +171,8 @@ def run_closed_loop(
             ``(dx, dy, dyaw)`` increments (applied by mapping the wheel angles through
             ``J diag(scale) J_pinv``, so the odometry itself is unchanged).
         estimator: Another pose source to feed back instead (overrides ``feedback``).
+        law: The control law (e.g. :class:`~mecanum_trajectory.laws.MpcTracker`); None: the
+            feedback law with ``config``.
 
     Returns:
         The record; errors are against the true pose.
@@ -176,7 +180,9 @@ def run_closed_loop(
     dt = config.period_s
     geometry = plant.geometry
     core = DriveCore(drive if drive is not None else DriveConfig(geometry=geometry))
-    controller = TrackingController(trajectory, config)
+    controller: ControlLaw | TrackingController = (
+        law if law is not None else TrackingController(trajectory, config)
+    )
     start = start_pose if start_pose is not None else trajectory.start_pose()
     plant.reset(start)
     odometry = WheelOdometry(geometry, max_wheel_speed=core.config.max_wheel_speed_rad_s)

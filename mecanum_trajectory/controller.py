@@ -230,6 +230,15 @@ class TrackingController:
         heading_error = float(wrap_angle(pose.yaw - now_ref.pose[2]))
         return ControlOutput(limited_twist, now_ref, position_error, heading_error, limited)
 
+    def record(self, t_s: float, twist: FloatArray) -> None:
+        """Note a command another law sent at trajectory time ``t_s`` (a fallback stays current).
+
+        It joins the commands in flight (for the latency prediction) and is the base of the
+        next acceleration limit.
+        """
+        self._last = np.asarray(twist, dtype=np.float64).copy()
+        self._history.append((t_s + self.config.latency_s, self._last.copy()))
+
     def stop(self, t_s: float) -> FloatArray:
         """Record a zero command (the robot is being stopped) and return it."""
         self._last = np.zeros(3)

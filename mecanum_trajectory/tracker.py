@@ -20,7 +20,9 @@ from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import NodeParams, ParamSpec, param
-from mecanum_trajectory.controller import ControllerConfig, TrackingController
+from mecanum_trajectory.controller import ControllerConfig
+from mecanum_trajectory.laws import ControlLaw, ControllerKind, make_law
+from mecanum_trajectory.mpc import SERVO_TIME_CONSTANT_S, MpcConfig
 from mecanum_trajectory.trajectories import (
     TRAJECTORY_NAMES,
     Trajectory,
@@ -124,6 +126,33 @@ class TrackerParams(NodeParams):
     wheel_radius_m: float = param(0.04, "wheel rolling radius, m", 1e-3, 1.0, name="wheel_radius")
     lx_m: float = param(0.10, "half wheelbase, m", 0.0, 5.0, name="lx")
     ly_m: float = param(0.12, "half track, m", 0.0, 5.0, name="ly")
+    controller: str = param(
+        "feedback",
+        "control law: feedback (feedforward + P) or mpc (constrained model-predictive)",
+        choices=tuple(kind.value for kind in ControllerKind),
+    )
+    mpc_horizon: int = param(25, "MPC horizon, control periods", 2, 200)
+    servo_time_constant_s: float = param(
+        SERVO_TIME_CONSTANT_S,
+        "first-order lag of a wheel behind its command, modelled by the MPC, s",
+        0.0,
+        1.0,
+        name="servo_time_constant",
+    )
+    max_wheel_accel_rad_s2: float = param(
+        _LIMITS.max_wheel_acceleration_rad_s2,
+        "largest wheel acceleration the MPC commands, rad/s^2",
+        1e-3,
+        1e4,
+        name="max_wheel_accel",
+    )
+    mpc_time_limit_s: float = param(
+        0.015,
+        "wall-clock limit of one MPC solve, s (0: none, as lockstep runs need to be deterministic)",
+        0.0,
+        1.0,
+        name="mpc_time_limit",
+    )
     odom_topic: str = param("odom", "odometry to follow (ground_truth/odom in simulation)")
     start_delay_s: float = param(
         1.0, "wait after the first odometry before starting, s", 0.0, 3600.0, name="start_delay"
@@ -175,6 +204,30 @@ class TrackerParams(NodeParams):
             max_angular_accel_rad_s2=self.max_angular_accel_rad_s2,
             latency_s=self.latency_s,
             control_rate_hz=self.control_rate_hz,
+        )
+
+    @property
+    def controller_kind(self) -> ControllerKind:
+        """The control law."""
+        return ControllerKind(self.controller)
+
+    def mpc_config(self) -> MpcConfig:
+        """The MPC's model, horizon and limits (used with ``controller: mpc``).
+
+        Raises:
+            GeometryError, ControllerError: Bad geometry or MPC values.
+        """
+        return MpcConfig(
+            geometry=MecanumGeometry(self.wheel_radius_m, self.lx_m, self.ly_m),
+            control_rate_hz=self.control_rate_hz,
+            horizon_steps=self.mpc_horizon,
+            latency_s=self.latency_s,
+            servo_time_constant_s=self.servo_time_constant_s,
+            max_wheel_speed_rad_s=self.max_wheel_speed_rad_s,
+            max_wheel_accel_rad_s2=self.max_wheel_accel_rad_s2,
+            max_linear_speed_m_s=self.max_linear_speed_m_s,
+            max_angular_speed_rad_s=self.max_angular_speed_rad_s,
+            time_limit_s=self.mpc_time_limit_s,
         )
 
     def reference(self) -> Trajectory:
@@ -280,11 +333,15 @@ class TrackerCore:
     ) -> None:
         self.params = params
         self._controller_config = params.controller_config()
+        self._mpc_config = (
+            params.mpc_config() if params.controller_kind is ControllerKind.MPC else None
+        )
         self._reference = trajectory if trajectory is not None else params.reference()
         self.trajectory = self._reference
         self.state = TrackerState.WAITING
         self._created_s = now_s
-        self._controller: TrackingController | None = None
+        self._controller: ControlLaw | None = None
+        self._fallbacks_logged = 0
         self._start_s: float | None = None  # clock time of trajectory time 0
         self._pose: Pose2D | None = None
         self._pose_stamp_s = 0.0
@@ -345,6 +402,20 @@ class TrackerCore:
             "heading": self.params.heading,
             "mean_error_m": self.mean_error_m,
             "max_error_m": self._errors_max,
+            **self.controller_figures(),
+        }
+
+    def controller_figures(self) -> dict[str, object]:
+        """The control law and its per-step figures (status and ``summary.json`` keys)."""
+        stats = self._controller.stats if self._controller is not None else None
+        return {
+            "controller": self.params.controller,
+            "controller_solve_p50_s": stats.percentile_s(50.0) if stats else None,
+            "controller_solve_p99_s": stats.percentile_s(99.0) if stats else None,
+            "controller_fallbacks": stats.fallbacks if stats else 0,
+            "controller_steps": len(stats.solve_times_s) if stats else 0,
+            "controller_wheel_speed_excess": stats.wheel_speed_excess if stats else 0,
+            "controller_wheel_accel_excess": stats.wheel_accel_excess if stats else 0,
         }
 
     def status_json(self) -> str:
@@ -363,7 +434,12 @@ class TrackerCore:
             self._start_s = stamp_s + self.params.start_delay_s
             if self.params.relative_to_start_pose:
                 self.trajectory = Transformed.starting_at(self._reference, pose)
-            self._controller = TrackingController(self.trajectory, self._controller_config)
+            self._controller = make_law(
+                self.params.controller_kind,
+                self.trajectory,
+                self._controller_config,
+                self._mpc_config,
+            )
         if self._stalled_since_s is not None and self.state is TrackerState.RUNNING:
             gap = now_s - self._stalled_since_s
             if self.params.on_resume is ResumePolicy.ABORT:
@@ -460,8 +536,23 @@ class TrackerCore:
             self._errors_sum += out.position_error_m
             self._errors_n += 1
             self._errors_max = max(self._errors_max, out.position_error_m)
+        warnings: tuple[str, ...] = ()
+        stats = self._controller.stats
+        if stats.fallbacks > self._fallbacks_logged:
+            # Every fallback is counted; the log says the first and then every 50th.
+            if self._fallbacks_logged == 0 or stats.fallbacks % 50 == 0:
+                warnings = (
+                    f"{stats.last_fallback}: the feedback law answered "
+                    f"({stats.fallbacks} fallback(s) so far)",
+                )
+            self._fallbacks_logged = stats.fallbacks
         return TrackerStep(
-            out.twist, now_s, out.reference, messages=messages, status_changed=bool(messages)
+            out.twist,
+            now_s,
+            out.reference,
+            messages=messages,
+            warnings=warnings,
+            status_changed=bool(messages),
         )
 
     def _final(self, now_s: float) -> TrackerStep:

@@ -1,0 +1,478 @@
+"""A constraint-aware model-predictive tracker: a linear time-varying QP solved with OSQP (pure).
+
+At each control step the controller chooses the body-twist commands ``c_0 .. c_{N-1}`` of the
+next ``N`` periods (``N = horizon_steps``) that minimise
+
+    sum_j |p_{j+1} - p_ref,j+1|^2_Q  +  |J (c_j - c_ref,j)|^2 r  +  |J (c_j - c_{j-1})|^2 s
+
+(terminal pose weight ``terminal_factor`` Q), subject to hard limits on every wheel speed
+``|J c_j| <= w_max``, every wheel acceleration ``|J (c_j - c_{j-1})| <= a_max dt`` (``c_{-1}`` is
+the last command sent), the yaw rate ``|wz| <= W_max`` and the linear speed ``|(vx, vy)| <= V_max``
+(an inscribed 16-gon). ``J`` is the wheel Jacobian (wheel speeds from twist), so ``r`` and ``s``
+weigh rad/s of wheel speed. The model, per period ``dt``:
+
+* the servo's first-order lag ``tau``: the body twist ``v`` the wheels deliver follows the command,
+  ``v_{j+1} = a v_j + (1 - a) c_j`` with ``a = exp(-dt / tau)``; over the period the mean twist is
+  ``beta v_j + (1 - beta) c_j`` with ``beta = tau (1 - a) / dt``;
+* the body-frame kinematics, exact for a constant twist: the pose moves along its arc,
+  ``p_{j+1} = p_j + dt sinc(dyaw / 2) R(yaw_j + dyaw / 2) v_mean``, ``yaw_{j+1} = yaw_j + dt wz``,
+  linearised in the yaw about the reference (hence time-varying);
+* the link latency ``L``: the commands already sent and not yet in effect (``round(L / dt)`` of
+  them) move the measured pose forward before the first decision takes effect.
+
+The dense (condensed) QP has ``3 N`` variables and a constant constraint matrix; only the cost and
+the bounds change between steps, so OSQP keeps its factorisation pattern and is warm-started with
+the previous solution shifted by one step. A solve that fails or runs out of time is reported
+(``solved`` False) and the caller falls back to the feedback law. Deterministic: the same inputs
+give the same commands (OSQP's adaptive step is set to a fixed interval, not a time-based one, and
+``time_limit_s = 0`` disables the only wall-clock dependence).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
+
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.odometry import Pose2D, arc_displacement
+from mecanum_trajectory.errors import ControllerError
+from mecanum_trajectory.trajectories import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+_SERVO = DEFAULT_ROBOT.servo
+SERVO_TIME_CONSTANT_S = (
+    _SERVO.reflected_inertia_kg_m2 * _SERVO.no_load_speed_rad_s / _SERVO.stall_torque_nm
+)
+"""The servo's mechanical time constant from robot.yaml (inertia * no-load speed / stall torque)."""
+
+_POLYGON_SIDES = 16
+_SOLVED = (osqp.constant("OSQP_SOLVED"),)
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Model, horizon, weights and limits of the model-predictive tracker.
+
+    Attributes:
+        geometry: Robot geometry (the wheel Jacobian).
+        control_rate_hz: Commands per second; the model's step is its period.
+        horizon_steps: Control periods predicted, N.
+        latency_s: Pose measurement to command effect, s (whole periods are modelled).
+        servo_time_constant_s: First-order lag of the wheel speed behind its command, s (0: none).
+        max_wheel_speed_rad_s: Hard limit on every wheel speed command.
+        max_wheel_accel_rad_s2: Hard limit on every wheel's command change per second.
+        max_linear_speed_m_s: Hard limit on |(vx, vy)|.
+        max_angular_speed_rad_s: Hard limit on |wz|.
+        position_weight_1_m2: Q of the position error, 1/m^2.
+        yaw_weight_1_rad2: Q of the heading error, 1/rad^2.
+        input_weight: r, on the wheel-speed deviation from the reference's, 1/(rad/s)^2.
+        rate_weight: s, on the wheel-speed change per period, 1/(rad/s)^2.
+        terminal_factor: Weight of the last predicted pose relative to Q.
+        time_limit_s: OSQP's wall-clock limit per solve, s (0: none; lockstep stays
+            deterministic only without one).
+        max_iterations: OSQP's iteration limit per solve.
+    """
+
+    geometry: MecanumGeometry = field(
+        default_factory=lambda: MecanumGeometry(
+            DEFAULT_ROBOT.wheel.radius_m, DEFAULT_ROBOT.chassis.lx_m, DEFAULT_ROBOT.chassis.ly_m
+        )
+    )
+    control_rate_hz: float = 50.0
+    horizon_steps: int = 25
+    latency_s: float = 0.0
+    servo_time_constant_s: float = SERVO_TIME_CONSTANT_S
+    max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
+    max_wheel_accel_rad_s2: float = DEFAULT_ROBOT.limits.max_wheel_acceleration_rad_s2
+    max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
+    max_angular_speed_rad_s: float = DEFAULT_ROBOT.limits.max_angular_speed_rad_s
+    position_weight_1_m2: float = 1e6
+    yaw_weight_1_rad2: float = 1e5
+    input_weight: float = 1e-2
+    rate_weight: float = 1e-2
+    terminal_factor: float = 1.0
+    time_limit_s: float = 0.0
+    max_iterations: int = 4000
+
+    def __post_init__(self) -> None:
+        positive = (
+            "control_rate_hz", "max_wheel_speed_rad_s", "max_wheel_accel_rad_s2",
+            "max_linear_speed_m_s", "max_angular_speed_rad_s", "position_weight_1_m2",
+            "terminal_factor",
+        )  # fmt: skip
+        nonnegative = (
+            "latency_s", "servo_time_constant_s", "yaw_weight_1_rad2", "input_weight",
+            "rate_weight", "time_limit_s",
+        )  # fmt: skip
+        for name in (*positive, *nonnegative):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            ok = (
+                ok
+                and math.isfinite(value)
+                and (value > 0.0 or (name in nonnegative and value == 0))
+            )
+            if not ok:
+                bound = ">= 0" if name in nonnegative else "> 0"
+                msg = f"MpcConfig.{name} must be a finite number {bound}, got {value!r}"
+                raise ControllerError(msg)
+        for name in ("horizon_steps", "max_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                msg = f"MpcConfig.{name} must be an integer >= 1, got {value!r}"
+                raise ControllerError(msg)
+
+    @property
+    def period_s(self) -> float:
+        """Control period, s."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def latency_steps(self) -> int:
+        """Whole control periods of latency modelled."""
+        return round(self.latency_s * self.control_rate_hz)
+
+
+@dataclass(frozen=True)
+class MpcStep:
+    """One solve.
+
+    Attributes:
+        twist: The first command ``(vx, vy, wz)`` (zeros when not solved).
+        solved: OSQP found the optimum; False: the caller must fall back.
+        status: OSQP's status text.
+        iterations: OSQP's iterations.
+        predicted: Predicted poses ``(x, y, yaw)`` after each period, shape (N, 3).
+        reference: Reference poses at the same times, shape (N, 3).
+    """
+
+    twist: FloatArray
+    solved: bool
+    status: str
+    iterations: int
+    predicted: FloatArray
+    reference: FloatArray
+
+
+class QpModel:
+    """The condensed LTV QP of one step, built from the reference and the start state (pure).
+
+    Kept apart from the solver so that tests can inspect the QP's matrices.
+
+    Args:
+        config: Model, horizon, weights, limits.
+    """
+
+    def __init__(self, config: MpcConfig) -> None:
+        self.config = config
+        dt, n = config.period_s, config.horizon_steps
+        tau = config.servo_time_constant_s
+        self.lag = math.exp(-dt / tau) if tau > 0.0 else 0.0
+        self.mean_share = tau * (1.0 - self.lag) / dt if tau > 0.0 else 0.0
+        self.jacobian = config.geometry.jacobian
+        jac = self.jacobian
+        # Constraint rows per step: 4 wheel speeds, 4 wheel changes, 1 yaw rate, 16 polygon sides.
+        angles = 2.0 * np.pi * np.arange(_POLYGON_SIDES) / _POLYGON_SIDES
+        polygon = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(_POLYGON_SIDES)])
+        eye_n = sp.identity(n, format="csc")
+        diff = sp.identity(n, format="csc") - sp.eye(n, k=-1, format="csc")
+        blocks = [
+            sp.kron(eye_n, sp.csc_matrix(jac)),
+            sp.kron(diff, sp.csc_matrix(jac)),
+            sp.kron(eye_n, sp.csc_matrix(np.array([[0.0, 0.0, 1.0]]))),
+            sp.kron(eye_n, sp.csc_matrix(polygon)),
+        ]
+        self.constraints = sp.vstack(blocks, format="csc")
+        w_max = config.max_wheel_speed_rad_s
+        dw_max = config.max_wheel_accel_rad_s2 * dt
+        v_max = config.max_linear_speed_m_s * math.cos(math.pi / _POLYGON_SIDES)
+        self._upper = np.concatenate(
+            [
+                np.full(4 * n, w_max),
+                np.full(4 * n, dw_max),
+                np.full(n, config.max_angular_speed_rad_s),
+                np.full(_POLYGON_SIDES * n, v_max),
+            ]
+        )
+        self._lower = np.concatenate([-self._upper[: 9 * n], np.full(_POLYGON_SIDES * n, -np.inf)])
+        # The wheel-change rows of the first step hold J c_0 - J c_{-1}: shift by the last one.
+        self._first_change = slice(4 * n, 4 * n + 4)
+        jtj = jac.T @ jac
+        dense_diff = np.eye(n) - np.eye(n, k=-1)
+        self._jtj = jtj
+        self._input_block = np.kron(np.eye(n), jtj)
+        self._input_hessian = (
+            config.input_weight * self._input_block
+            + config.rate_weight * np.kron(dense_diff.T @ dense_diff, jtj)
+        )
+        # The LTI parts of the prediction, per axis: the delivered twist v_j = a^j v0 +
+        # sum_{i<j} a^(j-1-i) (1 - a) c_i, its mean over period j, the yaw at its start and end.
+        a, beta = self.lag, self.mean_share
+        j, i = np.indices((n, n))
+        lagged = np.where(i < j, (1.0 - a) * np.power(a, np.maximum(j - 1 - i, 0)), 0.0)
+        self._mean = beta * lagged + (1.0 - beta) * np.eye(n)
+        self._mean_decay = beta * np.power(a, np.arange(n))
+        self._yaw_end = dt * np.cumsum(self._mean, axis=0)
+        self._yaw_start = np.vstack([np.zeros((1, n)), self._yaw_end[:-1]])
+        weights = [config.position_weight_1_m2, config.position_weight_1_m2]
+        self._weights = np.tile([*weights, config.yaw_weight_1_rad2], n)
+        self._weights[-3:] *= config.terminal_factor
+        # Upper triangle of the dense cost, column by column (OSQP's CSC order).
+        cols, rows = np.tril_indices(3 * n)
+        self._triu_rows, self._triu_cols = rows, cols
+        self.pattern = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(3 * n, 3 * n))
+
+    def bounds(self, last_command: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper bounds of the constraint rows given the last command sent."""
+        lower, upper = self._lower.copy(), self._upper.copy()
+        shift = self.jacobian @ last_command
+        lower[self._first_change] += shift
+        upper[self._first_change] += shift
+        return lower, upper
+
+    def cost(
+        self,
+        start: FloatArray,
+        reference: FloatArray,
+        reference_twist: FloatArray,
+        last_command: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The QP's cost ``1/2 c' P c + q' c`` and the affine prediction of the poses.
+
+        Args:
+            start: State when the first decision takes effect ``(x, y, yaw, vx, vy, wz)``.
+            reference: Reference poses at the end of each period, shape (N + 1, 3) with row 0
+                the reference at the start (yaw unwrapped, near ``start``'s).
+            reference_twist: The body twist that moves the reference along its arc over each
+                period, shape (N, 3).
+            last_command: The command in effect before the first decision.
+
+        Returns:
+            ``P`` (dense, symmetric), ``q``, and ``Gamma``, ``offset`` with the predicted poses
+            ``(N * 3,) = Gamma c + offset``.
+        """
+        c = self.config
+        dt, n = c.period_s, c.horizon_steps
+        x0 = np.asarray(start, dtype=np.float64)
+        v0 = x0[3:]
+        # Mean twist over period j: M c (per axis) + decay_j v0; yaw at the start of period j:
+        # yaw0 + (yaw_start c_z) + yaw_start_offset_j. Both are LTI and precomputed.
+        mean_offset = np.outer(self._mean_decay, v0)  # (N, 3)
+        yaw_start_offset = x0[2] + dt * np.concatenate([[0.0], np.cumsum(mean_offset[:-1, 2])])
+        yaw_nom = reference[:-1, 2]
+        half = 0.5 * np.diff(reference[:, 2])
+        small = np.abs(half) < 1e-9
+        sinc = np.where(small, 1.0 - half * half / 6.0, np.sin(half) / np.where(small, 1.0, half))
+        mid = yaw_nom + half
+        cm, sm = np.cos(mid) * sinc * dt, np.sin(mid) * sinc * dt
+        rot = np.stack([np.stack([cm, -sm], axis=-1), np.stack([sm, cm], axis=-1)], axis=1)
+        # d(rot)/d(yaw) applied to the nominal twist: the yaw sensitivity of the displacement.
+        v_nom = reference_twist[:, :2]
+        tilt = np.column_stack(
+            [-sm * v_nom[:, 0] - cm * v_nom[:, 1], cm * v_nom[:, 0] - sm * v_nom[:, 1]]
+        )
+        # Displacement of period i as a function of c: (N, 2, N, 3).
+        step = np.zeros((n, 2, n, 3))
+        step[:, :, :, :2] = np.einsum("iab,il->ialb", rot, self._mean)
+        step[:, :, :, 2] = np.einsum("ia,il->ial", tilt, self._yaw_start)
+        step_offset = np.einsum("iab,ib->ia", rot, mean_offset[:, :2])
+        step_offset += tilt * (yaw_start_offset - yaw_nom)[:, None]
+        gamma = np.zeros((n, 3, n, 3))
+        gamma[:, :2] = np.cumsum(step, axis=0)
+        gamma[:, 2, :, 2] = self._yaw_end
+        offset = np.empty((n, 3))
+        offset[:, :2] = x0[:2] + np.cumsum(step_offset, axis=0)
+        offset[:, 2] = yaw_start_offset + dt * mean_offset[:, 2]
+        pose_gamma = gamma.reshape(3 * n, 3 * n)
+        pose_offset = offset.reshape(3 * n)
+        weighted = pose_gamma.T * self._weights
+        hessian = weighted @ pose_gamma + self._input_hessian
+        gradient = weighted @ (pose_offset - reference[1:].reshape(-1))
+        # Input terms in wheel space: r |J (c_j - c_ref)|^2 + s |J (c_j - c_{j-1})|^2.
+        gradient -= c.input_weight * (self._input_block @ reference_twist.reshape(-1))
+        gradient[:3] -= c.rate_weight * (self._jtj @ last_command)
+        return 2.0 * hessian, 2.0 * gradient, pose_gamma, pose_offset
+
+    def upper_values(self, hessian: FloatArray) -> FloatArray:
+        """The upper triangle of a dense cost matrix in the order of :attr:`pattern`."""
+        return hessian[self._triu_rows, self._triu_cols]
+
+
+def reference_window(
+    trajectory: Trajectory, start_s: float, config: MpcConfig, near_yaw_rad: float
+) -> tuple[FloatArray, FloatArray]:
+    """Reference poses over the horizon and the body twists that follow them exactly.
+
+    Args:
+        trajectory: The reference.
+        start_s: Trajectory time when the first decision takes effect, s.
+        config: The horizon and period.
+        near_yaw_rad: The yaw the window's yaws are unwrapped near (the robot's), rad.
+
+    Returns:
+        Poses at ``start_s + j dt`` for j = 0..N, shape (N + 1, 3), yaw unwrapped; and the body
+        twist held over each period that moves the reference along its arc, shape (N, 3).
+    """
+    dt, n = config.period_s, config.horizon_steps
+    poses = trajectory.sample(start_s + dt * np.arange(n + 1)).pose.copy()
+    yaw = np.unwrap(poses[:, 2])
+    yaw += 2.0 * np.pi * np.round((near_yaw_rad - yaw[0]) / (2.0 * np.pi))
+    poses[:, 2] = yaw
+    delta = np.diff(poses, axis=0)
+    half = 0.5 * delta[:, 2]
+    small = np.abs(half) < 1e-9
+    sinc = np.where(small, 1.0 - half * half / 6.0, np.sin(half) / np.where(small, 1.0, half))
+    mid = poses[:-1, 2] + half
+    cm, sm = np.cos(mid), np.sin(mid)
+    # Inverse of p += dt sinc R(mid) v: v = R(mid)^T dp / (dt sinc).
+    vx = (cm * delta[:, 0] + sm * delta[:, 1]) / (dt * sinc)
+    vy = (-sm * delta[:, 0] + cm * delta[:, 1]) / (dt * sinc)
+    return poses, np.column_stack([vx, vy, delta[:, 2] / dt])
+
+
+class MpcController:
+    """The model-predictive tracker: call :meth:`solve` once per control period.
+
+    Args:
+        trajectory: The reference; time 0 is its start.
+        config: Model, horizon, weights, limits.
+    """
+
+    def __init__(self, trajectory: Trajectory, config: MpcConfig | None = None) -> None:
+        self.trajectory = trajectory
+        self.config = config if config is not None else MpcConfig()
+        # The QP's dense products are small: BLAS threads would only contend for the core (on a
+        # loaded 2-core machine they made a 50-step horizon 8x slower). Process-wide, once.
+        threadpool_limits(limits=1, user_api="blas")
+        self.model = QpModel(self.config)
+        c = self.config
+        n = 3 * c.horizon_steps
+        self._solver = osqp.OSQP()
+        lower, upper = self.model.bounds(np.zeros(3))
+        settings: dict[str, object] = {
+            "verbose": False,
+            "warm_starting": True,
+            "polishing": False,
+            "eps_abs": 1e-5,
+            "eps_rel": 1e-5,
+            "max_iter": c.max_iterations,
+            # A fixed interval: the default (0) times the set-up, which is not deterministic.
+            "adaptive_rho_interval": 25,
+            "check_termination": 5,
+        }
+        if c.time_limit_s > 0.0:
+            settings["time_limit"] = c.time_limit_s
+        self._solver.setup(
+            self.model.pattern, np.zeros(n), self.model.constraints, lower, upper, **settings
+        )
+        self._last = np.zeros(3)
+        self._velocity = np.zeros(3)  # the model's estimate of the twist the wheels deliver
+        self._in_flight: deque[FloatArray] = deque(maxlen=max(1, c.latency_steps))
+        self._previous: FloatArray | None = None
+
+    def reset(self) -> None:
+        """Forget the commands in flight and the warm start (the robot is taken to be at rest)."""
+        self._last = np.zeros(3)
+        self._velocity = np.zeros(3)
+        self._in_flight.clear()
+        self._previous = None
+
+    @property
+    def last_twist(self) -> FloatArray:
+        """The last command, ``(vx, vy, wz)``."""
+        return self._last.copy()
+
+    def start_state(self, pose: Pose2D) -> FloatArray:
+        """The state when the next decision takes effect: the pose moved by the commands in flight.
+
+        The commands sent in the last ``latency_steps`` periods act before the new one does.
+        """
+        dt = self.config.period_s
+        a, beta = self.model.lag, self.model.mean_share
+        x = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
+        v = self._velocity.copy()
+        for command in self._in_flight:  # empty without latency
+            mean = beta * v + (1.0 - beta) * command
+            x = x + arc_displacement(mean * dt, float(x[2]))
+            v = a * v + (1.0 - a) * command
+        return np.concatenate([x, v])
+
+    def solve(self, t_s: float, pose: Pose2D) -> MpcStep:
+        """The command for the period starting at trajectory time ``t_s``, from ``pose``.
+
+        Args:
+            t_s: Trajectory time of the pose (and of this command), s.
+            pose: Measured pose in the trajectory's frame.
+
+        Returns:
+            The solve; when ``solved`` is False nothing is recorded (call :meth:`record` with
+            the command actually sent).
+        """
+        c = self.config
+        n = c.horizon_steps
+        start = self.start_state(pose)
+        effect_s = t_s + c.latency_steps * c.period_s
+        reference, reference_twist = reference_window(self.trajectory, effect_s, c, start[2])
+        before = self._last  # the command sent before this one: rate cost, wheel-change limits
+        hessian, gradient, gamma, offset = self.model.cost(
+            start, reference, reference_twist, before
+        )
+        lower, upper = self.model.bounds(before)
+        self._solver.update(Px=self.model.upper_values(hessian), q=gradient, l=lower, u=upper)
+        if self._previous is not None:
+            shifted = np.concatenate([self._previous[3:], self._previous[-3:]])
+            self._solver.warm_start(x=shifted)
+        result = self._solver.solve(raise_error=False)
+        status_val = int(result.info.status_val)
+        solved = status_val in _SOLVED and result.x is not None and np.all(np.isfinite(result.x))
+        x = np.asarray(result.x, dtype=np.float64) if solved else np.zeros(3 * n)
+        if solved:
+            # Polishing solves the active set exactly; clip the round-off at the bounds.
+            x = self._within_limits(x, before)
+            self._previous = x
+        else:
+            self._previous = None
+        predicted = (gamma @ x + offset).reshape(n, 3)
+        return MpcStep(
+            x[:3].copy(), bool(solved), str(result.info.status), int(result.info.iter),
+            predicted, reference[1:],
+        )  # fmt: skip
+
+    def record(self, twist: FloatArray) -> None:
+        """Note the command actually sent this period (the solve's, or a fallback's)."""
+        command = np.asarray(twist, dtype=np.float64).copy()
+        a = self.model.lag
+        if self.config.latency_steps:
+            if len(self._in_flight) == self._in_flight.maxlen:
+                self._velocity = a * self._velocity + (1.0 - a) * self._in_flight[0]
+            self._in_flight.append(command)
+        else:
+            self._velocity = a * self._velocity + (1.0 - a) * command
+        self._last = command
+
+    def _within_limits(self, x: FloatArray, before: FloatArray) -> FloatArray:
+        """Scale the first command back into the wheel limits (OSQP's round-off at a bound only).
+
+        Only the first command is sent; the rest of the plan is the next warm start.
+        """
+        c = self.config
+        jac = self.model.jacobian
+        out = x.copy()
+        first = out[:3]
+        peak = float(np.max(np.abs(jac @ first)))
+        if peak > c.max_wheel_speed_rad_s:
+            first *= c.max_wheel_speed_rad_s / peak
+        change = float(np.max(np.abs(jac @ (first - before))))
+        limit = c.max_wheel_accel_rad_s2 * c.period_s
+        if change > limit:
+            first[:] = before + (first - before) * (limit / change)
+        return out
