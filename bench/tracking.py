@@ -116,7 +116,8 @@ def graph_targets() -> int:
     from pathlib import Path  # noqa: PLC0415
 
     from mecanum_bringup.run_plan import THESIS_TRAJECTORIES, OdomSource, SimRunOptions  # noqa: PLC0415
-    from mecanum_bringup.runner import comparison_table, run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner import run_sim  # noqa: PLC0415
+    from mecanum_bringup.runner_cli import comparison_table  # noqa: PLC0415
 
     rows = []
     verdicts = []
@@ -191,7 +192,7 @@ def pure_main(argv: list[str] | None = None) -> int:
         control_rate_hz=args.rate,
         latency_s=args.latency_steps / args.rate,
     )
-    drive = DriveConfig(geometry=geometry)
+    drive = DriveConfig.for_geometry(geometry)
     limits = reference_limits(config)
     drift = odometry_scale_errors(sim)
     scale = tuple(1.0 / (1.0 + value / 100.0) for _, value in drift)

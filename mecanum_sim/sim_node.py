@@ -30,6 +30,7 @@ from mecanum_description.interfaces import (
     WHEEL_COMMANDS,
 )
 from mecanum_kinematics.ros_convert import (
+    fill_imu,
     fill_odometry,
     qos_profile,
     seconds_to_stamp,
@@ -81,7 +82,7 @@ class MecanumSimNode(Node):
         self._joint_msg = JointState(name=list(c.joint_names))
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = c.imu_frame_id
+        self._imu_msg.header.frame_id = c.frame(c.imu_frame_id)
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
@@ -160,18 +161,19 @@ class MecanumSimNode(Node):
         odom = fill_odometry(
             self._odom_msg,
             stamp=stamp,
-            frame_id=self._config.odom_frame_id,
-            child_frame_id=self._config.base_frame_id,
+            frame_id=self._config.frame(self._config.odom_frame_id),
+            child_frame_id=self._config.frame(self._config.base_frame_id),
             pose_xyyaw=s.pose,
             twist_body=s.body_twist,
         )
         self._odom_pub.publish(odom)
-        imu = self._imu_msg
-        imu.header.stamp = stamp
-        o, g, a = s.imu.orientation, s.imu.gyro, s.imu.accel
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = o.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        imu = fill_imu(
+            self._imu_msg,
+            stamp=stamp,
+            orientation_xyzw=s.imu.orientation,
+            gyro_rad_s=s.imu.gyro,
+            accel_m_s2=s.imu.accel,
+        )
         self._imu_pub.publish(imu)
         self._published_wall = time.monotonic()
         if self._recorder is not None:

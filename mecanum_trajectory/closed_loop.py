@@ -179,7 +179,7 @@ def run_closed_loop(
     """
     dt = config.period_s
     geometry = plant.geometry
-    core = DriveCore(drive if drive is not None else DriveConfig(geometry=geometry))
+    core = DriveCore(drive if drive is not None else DriveConfig.for_geometry(geometry))
     controller: ControlLaw | TrackingController = (
         law if law is not None else TrackingController(trajectory, config)
     )
