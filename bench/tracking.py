@@ -9,6 +9,8 @@ Error = distance between the simulator's true position and the desired position 
 time, as in the thesis. Nothing here is hard-coded but the thesis's published numbers.
 
 Usage: python bench/tracking.py            # the targets, measured on the real ROS graph
+       python bench/tracking.py --mpc [--quick] [--only ideal,fast,horizon,realistic]
+                                       # the MPC beside the feedback law (bench/mpc_compare.py)
        python bench/tracking.py --pure [--quick] [--rate HZ] [--kp K] [--latency-steps N]
                                        [--calibrated] [--gyro]
 
@@ -150,6 +152,10 @@ def graph_targets() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else argv
+    if "--mpc" in args_in:
+        import mpc_compare  # noqa: PLC0415 (beside this script)
+
+        return mpc_compare.main([a for a in args_in if a != "--mpc"])
     if "--pure" not in args_in:
         if args_in and args_in != ["--help"] and args_in != ["-h"]:
             print("options other than --pure need --pure (see --help)", file=sys.stderr)

@@ -15,7 +15,7 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -87,6 +87,7 @@ class GraphOutcome:
         sim_duration_s: Trajectory time reached, s.
         recorded: Messages recorded per topic.
         bag: The bag directory.
+        tracker_status: The tracker's last status (``trajectory/status``'s JSON object).
     """
 
     state: str
@@ -95,6 +96,7 @@ class GraphOutcome:
     sim_duration_s: float
     recorded: dict[str, int]
     bag: Path
+    tracker_status: dict[str, object] = field(default_factory=dict)
 
 
 def _overrides(values: dict[str, ParamValue], *, sim_time: bool) -> list[Parameter]:
@@ -219,6 +221,7 @@ def run_graph(
             sim_duration_s=outcome[2],
             recorded=recorded,
             bag=spec.bag,
+            tracker_status=tracker.core.status(),
         )
     finally:
         executor.shutdown()

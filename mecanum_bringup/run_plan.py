@@ -83,6 +83,7 @@ class SimRunOptions:
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
         namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
             robots share one ROS domain; their topics and bags stay apart.
+        controller: The tracker's control law, ``feedback`` or ``mpc``.
     """
 
     trajectory: str = "lemniscate"
@@ -97,9 +98,13 @@ class SimRunOptions:
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
     namespace: str = ""
+    controller: str = "feedback"
 
     def __post_init__(self) -> None:
         check_namespace(self.namespace)
+        if self.controller not in ("feedback", "mpc"):
+            msg = f"controller must be feedback or mpc, got {self.controller!r}"
+            raise RunOptionsError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise RunOptionsError(msg)
@@ -114,7 +119,8 @@ class SimRunOptions:
     def label(self) -> str:
         """Short name of the run, used for its output folder."""
         name = Path(self.trajectory).stem if _is_file(self.trajectory) else self.trajectory
-        return f"{name}-{self.heading}-{self.odom.value}"
+        label = f"{name}-{self.heading}-{self.odom.value}"
+        return label if self.controller == "feedback" else f"{label}-{self.controller}"
 
 
 def _is_file(trajectory: str) -> bool:
@@ -217,6 +223,9 @@ def sim_node_parameters(
         # Lockstep applies the command for state t_k from t_k on: no latency to compensate.
         # Paced, the command arrives about one control period after the state it answers.
         "latency": 0.0 if lockstep else 1.0 / options.rate_hz,
+        "controller": options.controller,
+        # A wall-clock limit on a solve would make lockstep runs depend on the machine's load.
+        "mpc_time_limit": 0.0 if lockstep else 0.75 / options.rate_hz,
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),

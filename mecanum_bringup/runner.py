@@ -55,6 +55,23 @@ def _wall_timeout_s(duration_s: float, start_delay_s: float, *, pace: float) -> 
     return 60.0 + 3.0 * (duration_s + start_delay_s) * pace
 
 
+CONTROLLER_KEYS = (
+    "controller",
+    "controller_solve_p50_s",
+    "controller_solve_p99_s",
+    "controller_fallbacks",
+    "controller_steps",
+    "controller_wheel_speed_excess",
+    "controller_wheel_accel_excess",
+)
+"""The tracker's control-law figures copied from its status into ``summary.json``."""
+
+
+def controller_summary(status: dict[str, object]) -> dict[str, object]:
+    """The control law and its solve-time, fallback and limit figures from a tracker status."""
+    return {key: status.get(key) for key in CONTROLLER_KEYS}
+
+
 def _fresh_bag(out_dir: Path) -> Path:
     bag = out_dir / "bag"
     if bag.exists():
@@ -103,6 +120,7 @@ def _run_and_analyse(
                 if outcome.wall_duration_s > 0
                 else None,
                 "tracker_state": outcome.state,
+                **controller_summary(outcome.tracker_status),
                 "interrupted": outcome.interrupted,
                 "recorded_messages": outcome.recorded,
                 "bag": str(spec.bag),

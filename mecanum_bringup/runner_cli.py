@@ -80,6 +80,12 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     )
     parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
     parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
+    parser.add_argument(
+        "--controller",
+        choices=("feedback", "mpc"),
+        default="feedback",
+        help="the tracker's control law: feedforward + feedback, or the constrained MPC (feedback)",
+    )
     parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<time>-<run>)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag format")
@@ -175,6 +181,7 @@ def _options_from_args(
         config_path=args.config,
         storage=args.storage,
         namespace=getattr(args, "namespace", ""),
+        controller=args.controller,
     )
 
 

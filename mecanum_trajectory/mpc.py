@@ -48,11 +48,12 @@ from mecanum_trajectory.trajectories import Trajectory
 
 FloatArray = NDArray[np.float64]
 
-_SERVO = DEFAULT_ROBOT.servo
-SERVO_TIME_CONSTANT_S = (
-    _SERVO.reflected_inertia_kg_m2 * _SERVO.no_load_speed_rad_s / _SERVO.stall_torque_nm
-)
-"""The servo's mechanical time constant from robot.yaml (inertia * no-load speed / stall torque)."""
+SERVO_TIME_CONSTANT_S = 0.0
+"""The default modelled servo lag, s. The simulated XL430 (robot.yaml: 1.4 N.m on 0.001 kg m^2
+of reflected inertia) reaches a 3 rad/s step within 6 ms, torque-limited rather than first-order;
+modelling it as a 4 ms first-order lag made the MPC's error on the ideal robot twice as large as
+without (bench/tracking.py --mpc), so the default models none. Set ``servo_time_constant`` to
+the identified value for a slower servo (a real one under load, the realistic profile)."""
 
 _POLYGON_SIDES = 16
 _SOLVED = (osqp.constant("OSQP_SOLVED"),)
@@ -77,6 +78,9 @@ class MpcConfig:
         input_weight: r, on the wheel-speed deviation from the reference's, 1/(rad/s)^2.
         rate_weight: s, on the wheel-speed change per period, 1/(rad/s)^2.
         terminal_factor: Weight of the last predicted pose relative to Q.
+        disturbance_gain: Share of each period's prediction error added to the estimate of the
+            velocity the model misses (slip, a servo slower than modelled), which the
+            prediction then includes: integral action without a windup (0: off).
         time_limit_s: OSQP's wall-clock limit per solve, s (0: none; lockstep stays
             deterministic only without one).
         max_iterations: OSQP's iteration limit per solve.
@@ -100,6 +104,7 @@ class MpcConfig:
     input_weight: float = 1e-2
     rate_weight: float = 1e-2
     terminal_factor: float = 1.0
+    disturbance_gain: float = 0.1
     time_limit_s: float = 0.0
     max_iterations: int = 4000
 
@@ -111,7 +116,7 @@ class MpcConfig:
         )  # fmt: skip
         nonnegative = (
             "latency_s", "servo_time_constant_s", "yaw_weight_1_rad2", "input_weight",
-            "rate_weight", "time_limit_s",
+            "rate_weight", "time_limit_s", "disturbance_gain",
         )  # fmt: skip
         for name in (*positive, *nonnegative):
             value = getattr(self, name)
@@ -245,6 +250,7 @@ class QpModel:
         reference: FloatArray,
         reference_twist: FloatArray,
         last_command: FloatArray,
+        disturbance: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """The QP's cost ``1/2 c' P c + q' c`` and the affine prediction of the poses.
 
@@ -255,6 +261,8 @@ class QpModel:
             reference_twist: The body twist that moves the reference along its arc over each
                 period, shape (N, 3).
             last_command: The command in effect before the first decision.
+            disturbance: Estimated world-frame velocity the model misses ``(x, y, yaw)`` per
+                second, taken as constant over the horizon (None: none).
 
         Returns:
             ``P`` (dense, symmetric), ``q``, and ``Gamma``, ``offset`` with the predicted poses
@@ -292,6 +300,8 @@ class QpModel:
         offset = np.empty((n, 3))
         offset[:, :2] = x0[:2] + np.cumsum(step_offset, axis=0)
         offset[:, 2] = yaw_start_offset + dt * mean_offset[:, 2]
+        if disturbance is not None:
+            offset += dt * np.arange(1.0, n + 1.0)[:, None] * disturbance
         pose_gamma = gamma.reshape(3 * n, 3 * n)
         pose_offset = offset.reshape(3 * n)
         weighted = pose_gamma.T * self._weights
@@ -378,6 +388,9 @@ class MpcController:
         self._velocity = np.zeros(3)  # the model's estimate of the twist the wheels deliver
         self._in_flight: deque[FloatArray] = deque(maxlen=max(1, c.latency_steps))
         self._previous: FloatArray | None = None
+        self._disturbance = np.zeros(3)
+        self._measured: FloatArray | None = None  # the pose of the last solve
+        self._expected: FloatArray | None = None  # the pose expected at the next solve
 
     def reset(self) -> None:
         """Forget the commands in flight and the warm start (the robot is taken to be at rest)."""
@@ -385,6 +398,24 @@ class MpcController:
         self._velocity = np.zeros(3)
         self._in_flight.clear()
         self._previous = None
+        self._disturbance = np.zeros(3)
+        self._measured = None
+        self._expected = None
+
+    @property
+    def disturbance(self) -> FloatArray:
+        """The estimated world-frame velocity the model misses, ``(x, y, yaw)`` per second."""
+        return self._disturbance.copy()
+
+    def _learn(self, pose: Pose2D) -> None:
+        """Update the disturbance estimate from the error of the last one-period prediction."""
+        measured = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
+        if self._expected is not None and self.config.disturbance_gain > 0.0:
+            error = measured - self._expected
+            error[2] = math.remainder(float(error[2]), 2.0 * math.pi)
+            self._disturbance += self.config.disturbance_gain * error / self.config.period_s
+        self._measured = measured
+        self._expected = None
 
     @property
     def last_twist(self) -> FloatArray:
@@ -423,8 +454,9 @@ class MpcController:
         effect_s = t_s + c.latency_steps * c.period_s
         reference, reference_twist = reference_window(self.trajectory, effect_s, c, start[2])
         before = self._last  # the command sent before this one: rate cost, wheel-change limits
+        self._learn(pose)
         hessian, gradient, gamma, offset = self.model.cost(
-            start, reference, reference_twist, before
+            start, reference, reference_twist, before, self._disturbance
         )
         lower, upper = self.model.bounds(before)
         self._solver.update(Px=self.model.upper_values(hessian), q=gradient, l=lower, u=upper)
@@ -450,7 +482,17 @@ class MpcController:
     def record(self, twist: FloatArray) -> None:
         """Note the command actually sent this period (the solve's, or a fallback's)."""
         command = np.asarray(twist, dtype=np.float64).copy()
-        a = self.model.lag
+        a, beta, dt = self.model.lag, self.model.mean_share, self.config.period_s
+        if self._measured is not None:
+            # The pose expected at the next solve: moved by the command acting this period.
+            acting = command
+            if self.config.latency_steps:  # the oldest command in flight acts now (or rest)
+                full = len(self._in_flight) == self.config.latency_steps
+                acting = self._in_flight[0] if full else np.zeros(3)
+            mean = beta * self._velocity + (1.0 - beta) * acting
+            moved = self._measured + arc_displacement(mean * dt, float(self._measured[2]))
+            self._expected = moved + dt * self._disturbance
+            self._measured = None
         if self.config.latency_steps:
             if len(self._in_flight) == self._in_flight.maxlen:
                 self._velocity = a * self._velocity + (1.0 - a) * self._in_flight[0]
