@@ -56,7 +56,9 @@ without (bench/tracking.py --mpc), so the default models none. Set ``servo_time_
 the identified value for a slower servo (a real one under load, the realistic profile)."""
 
 _POLYGON_SIDES = 16
-_SOLVED = (osqp.constant("OSQP_SOLVED"),)
+# "Solved inaccurate" is within ten times the tolerances: a usable plan, whose first command is
+# clipped into the limits like any other (see MpcController._within_limits).
+_SOLVED = (int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE))
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,7 @@ class MpcStep:
         iterations: OSQP's iterations.
         predicted: Predicted poses ``(x, y, yaw)`` after each period, shape (N, 3).
         reference: Reference poses at the same times, shape (N, 3).
+        plan: All N commands of the solution, shape (3 N,) (zeros when not solved).
     """
 
     twist: FloatArray
@@ -166,6 +169,7 @@ class MpcStep:
     iterations: int
     predicted: FloatArray
     reference: FloatArray
+    plan: FloatArray
 
 
 class QpModel:
@@ -476,7 +480,7 @@ class MpcController:
         predicted = (gamma @ x + offset).reshape(n, 3)
         return MpcStep(
             x[:3].copy(), bool(solved), str(result.info.status), int(result.info.iter),
-            predicted, reference[1:],
+            predicted, reference[1:], x,
         )  # fmt: skip
 
     def record(self, twist: FloatArray) -> None:

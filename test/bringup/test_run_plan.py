@@ -97,3 +97,18 @@ def test_progress_on_a_pipe_prints_every_ten_percent() -> None:
     assert len(lines) == 11
     assert "100.0 %" in lines[-1]
     assert "10.0x real time" in lines[-1]
+
+
+def test_the_controller_reaches_the_tracker_and_lockstep_solves_have_no_time_limit() -> None:
+    lockstep = sim_node_parameters(
+        SimRunOptions(controller="mpc"), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+    )
+    assert lockstep["trajectory_tracker"]["controller"] == "mpc"
+    assert lockstep["trajectory_tracker"]["mpc_time_limit"] == 0.0  # deterministic
+    paced = SimRunOptions(controller="mpc", lockstep=False)
+    params = sim_node_parameters(paced, G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
+    assert 0.0 < params["trajectory_tracker"]["mpc_time_limit"] < 1.0 / 50.0
+    assert SimRunOptions(controller="mpc").label == "lemniscate-fixed-ground-truth-mpc"
+    assert SimRunOptions().label == "lemniscate-fixed-ground-truth"
+    with pytest.raises(RunOptionsError, match="controller"):
+        SimRunOptions(controller="pid")

@@ -36,10 +36,13 @@ SUMMARY_KEYS = {
 }
 
 
-def short_run(tmp_path: Path, name: str, odom: OdomSource = OdomSource.GROUND_TRUTH) -> dict:
+def short_run(
+    tmp_path: Path, name: str, odom: OdomSource = OdomSource.GROUND_TRUTH, controller="feedback"
+) -> dict:
     options = SimRunOptions(
-        trajectory="circle", odom=odom, tracker_overrides=SHORT, start_delay_s=0.2
-    )
+        trajectory="circle", odom=odom, tracker_overrides=SHORT, start_delay_s=0.2,
+        controller=controller,
+    )  # fmt: skip
     result = run_sim(options, tmp_path / name, show_progress=False, figures=False)
     assert result.state == "done"
     assert result.summary_path is not None
@@ -60,6 +63,18 @@ def test_lockstep_run_writes_bag_summary_and_is_deterministic(tmp_path: Path) ->
         assert topics.get(topic, 0) > 10, topic
     second = short_run(tmp_path, "b")
     for key in ("mean_error_m", "max_error_m", "rmse_m", "cross_track_mean_m", "sim_duration_s"):
+        assert second[key] == first[key], key
+
+
+def test_mpc_run_reports_its_solve_times_and_is_deterministic(tmp_path: Path) -> None:
+    first = short_run(tmp_path, "a", controller="mpc")
+    assert first["controller"] == "mpc"
+    assert 0 < first["controller_solve_p50_s"] <= first["controller_solve_p99_s"]
+    assert first["controller_fallbacks"] == 0
+    assert first["controller_wheel_speed_excess"] == first["controller_wheel_accel_excess"] == 0
+    assert 0 < first["mean_error_m"] < 0.002
+    second = short_run(tmp_path, "b", controller="mpc")
+    for key in ("mean_error_m", "max_error_m", "rmse_m", "controller_steps"):
         assert second[key] == first[key], key
 
 

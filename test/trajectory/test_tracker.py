@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mecanum_kinematics import Pose2D
+from mecanum_kinematics import ParameterError, Pose2D
 from mecanum_trajectory.errors import TrajectoryError
 from mecanum_trajectory.tracker import ResumePolicy, TrackerCore, TrackerParams, TrackerState
 
@@ -101,3 +101,26 @@ def test_display_path_is_bounded_for_many_laps():
     assert len(path.t_s) <= 20_001
     lap = core.trajectory.duration_s / 500
     assert path.t_s[-1] >= lap  # at least one whole lap is shown
+
+
+@pytest.mark.parametrize("controller", ["feedback", "mpc"])
+def test_status_reports_the_control_law_and_its_figures(controller):
+    # No wall-clock limit on a solve: this machine's load must not decide the test.
+    values = {"start_delay": 0.0, "controller": controller, "mpc_time_limit": 0.0}
+    core = TrackerCore(settings(**values), now_s=0.0)
+    assert core.status()["controller"] == controller
+    assert core.status()["controller_solve_p99_s"] is None  # nothing solved yet
+    for k in range(30):
+        core.on_odometry(Pose2D(0, 0, 0), stamp_s=k * 0.02, now_s=k * 0.02)
+        step = core.step(k * 0.02, fresh_odometry=True)
+        assert step.twist is not None
+    status = core.status()
+    assert status["controller_steps"] == 30
+    assert 0.0 < status["controller_solve_p50_s"] <= status["controller_solve_p99_s"]
+    assert status["controller_fallbacks"] == 0
+    assert json.loads(core.status_json())["controller"] == controller
+
+
+def test_an_unknown_controller_is_refused():
+    with pytest.raises(ParameterError, match="controller"):
+        settings(controller="pid")

@@ -1,0 +1,137 @@
+"""The MPC tracker's QP: exact tracking of a followable reference, active limits where a reference
+asks too much, the constrained optimum (checked against an independent solver), determinism, and
+the fallback to the feedback law."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import LinearConstraint, minimize
+
+from mecanum_kinematics import MecanumGeometry
+from mecanum_kinematics.odometry import Pose2D
+from mecanum_trajectory.closed_loop import KinematicPlant, run_closed_loop
+from mecanum_trajectory.controller import ControllerConfig
+from mecanum_trajectory.errors import ControllerError
+from mecanum_trajectory.laws import ControllerKind, make_law
+from mecanum_trajectory.mpc import MpcConfig, MpcController, QpModel, reference_window
+from mecanum_trajectory.tracker import reference_limits
+from mecanum_trajectory.trajectories import Circle, Transformed, make_trajectory
+
+GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)
+CONFIG = MpcConfig(geometry=GEOMETRY)
+FEEDBACK = ControllerConfig(geometry=GEOMETRY, latency_s=0.0)
+LIMITS = reference_limits(FEEDBACK)
+
+
+def closed_loop(trajectory, config=CONFIG, latency_steps=0):
+    law = make_law(ControllerKind.MPC, trajectory, FEEDBACK, config)
+    run = run_closed_loop(KinematicPlant(GEOMETRY), trajectory, FEEDBACK, law=law,
+                          latency_steps=latency_steps)  # fmt: skip
+    return run, law.stats
+
+
+@pytest.mark.parametrize(("name", "heading"), [("circle", "fixed"), ("square", "tangent")])
+def test_a_followable_reference_is_followed_exactly(name, heading):
+    trajectory = make_trajectory(name, heading=heading, limits=LIMITS, fit_to_limits=True)
+    run, stats = closed_loop(trajectory)
+    assert run.errors.max_m < 2e-5  # OSQP's tolerance, not a tracking lag
+    assert run.errors.heading_max_rad < 1e-4
+    assert stats.fallbacks == 0
+    assert stats.wheel_speed_excess == 0 and stats.wheel_accel_excess == 0
+
+
+def test_latency_is_predicted_through_the_commands_in_flight():
+    trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True)
+    config = MpcConfig(geometry=GEOMETRY, latency_s=0.04)  # two periods at 50 Hz
+    run, _ = closed_loop(trajectory, config, latency_steps=2)
+    blind, _ = closed_loop(trajectory, MpcConfig(geometry=GEOMETRY), latency_steps=2)
+    assert run.errors.max_m < 1e-4
+    assert blind.errors.mean_m > 10 * run.errors.mean_m
+
+
+def test_too_fast_a_reference_drives_the_wheels_at_their_limit_and_no_further():
+    # Twice the speed the wheels can give: the constrained optimum runs them at the limit.
+    trajectory = Circle(0.5, peak_speed_m_s=0.5)
+    controller = MpcController(trajectory, CONFIG)
+    wheel_peaks, changes = [], []
+    pose = trajectory.start_pose()
+    plant = KinematicPlant(GEOMETRY)
+    plant.reset(pose)
+    last = np.zeros(4)
+    for k in range(150):
+        step = controller.solve(k * CONFIG.period_s, plant.pose)
+        assert step.solved
+        controller.record(step.twist)
+        wheels = GEOMETRY.wheel_speeds_from_twist(step.twist)
+        wheel_peaks.append(np.max(np.abs(wheels)))
+        changes.append(np.max(np.abs(wheels - last)) / CONFIG.period_s)
+        last = wheels
+        plant.step(wheels, CONFIG.period_s)
+    wheel_peaks, changes = np.array(wheel_peaks), np.array(changes)
+    limit = CONFIG.max_wheel_speed_rad_s
+    # The start from rest is the wheel-acceleration limit at work ...
+    assert changes[0] == pytest.approx(CONFIG.max_wheel_accel_rad_s2, rel=1e-3)
+    assert np.all(changes <= CONFIG.max_wheel_accel_rad_s2 * (1 + 1e-6))
+    # ... then the wheel-speed limit is active and never exceeded.
+    assert np.all(wheel_peaks <= limit * (1 + 1e-6))
+    assert np.mean(wheel_peaks[50:] > 0.99 * limit) > 0.9
+
+
+def test_a_pose_far_off_the_reference_gives_the_constrained_optimum():
+    horizon = 6
+    config = MpcConfig(geometry=GEOMETRY, horizon_steps=horizon, disturbance_gain=0.0)
+    trajectory = make_trajectory("circle", limits=LIMITS, fit_to_limits=True)
+    controller = MpcController(trajectory, config)
+    pose = Pose2D(0.5, -0.3, 0.4)  # half a metre off: no plan within the limits reaches it
+    step = controller.solve(3.0, pose)
+    assert step.solved
+    # The same QP, solved by SLSQP from scipy, independently of OSQP.
+    model = QpModel(config)
+    start = np.array([pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0])
+    reference, twist = reference_window(trajectory, 3.0, config, pose.yaw)
+    hessian, gradient, _, _ = model.cost(start, reference, twist, np.zeros(3))
+    lower, upper = model.bounds(np.zeros(3))
+    scale = 1.0 / np.max(np.abs(np.diag(hessian)))  # a cost of order one for the check
+    best = minimize(
+        lambda c: scale * (0.5 * c @ hessian @ c + gradient @ c),
+        np.zeros(3 * horizon),
+        jac=lambda c: scale * (hessian @ c + gradient),
+        hess=lambda c: scale * hessian,
+        constraints=[LinearConstraint(model.constraints.toarray(), lower, upper)],
+        method="trust-constr",
+        options={"maxiter": 5000, "gtol": 1e-12, "xtol": 1e-12},
+    )
+    assert best.constr_violation < 1e-9
+    osqp_plan = step.plan
+    objective = 0.5 * osqp_plan @ hessian @ osqp_plan + gradient @ osqp_plan
+    assert scale * objective == pytest.approx(best.fun, rel=1e-3)
+    assert np.allclose(step.twist, best.x[:3], atol=2e-3)
+    wheels = GEOMETRY.wheel_speeds_from_twist(step.twist)
+    assert np.max(np.abs(wheels)) <= CONFIG.max_wheel_accel_rad_s2 * CONFIG.period_s * (1 + 1e-6)
+
+
+def test_the_same_inputs_give_the_same_commands():
+    trajectory = make_trajectory("circle", heading="tangent", limits=LIMITS, fit_to_limits=True)
+    first, _ = closed_loop(trajectory)
+    again, _ = closed_loop(trajectory)
+    assert np.array_equal(first.commands, again.commands)
+
+
+def test_a_failed_solve_falls_back_to_the_feedback_law_and_is_counted():
+    trajectory = Transformed.starting_at(make_trajectory("circle"), Pose2D(0, 0, 0))
+    config = MpcConfig(geometry=GEOMETRY, max_iterations=1)  # never converges
+    law = make_law(ControllerKind.MPC, trajectory, FEEDBACK, config)
+    feedback = make_law(ControllerKind.FEEDBACK, trajectory, FEEDBACK)
+    out = law.command(1.0, Pose2D(0.01, 0.0, 0.0))
+    expected = feedback.command(1.0, Pose2D(0.01, 0.0, 0.0))
+    assert law.stats.fallbacks == 1
+    assert "maximum iterations" in law.stats.last_fallback
+    assert np.allclose(out.twist, expected.twist)
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ControllerError, match="horizon_steps"):
+        MpcConfig(geometry=GEOMETRY, horizon_steps=0)
+    with pytest.raises(ControllerError, match="max_wheel_accel_rad_s2"):
+        MpcConfig(geometry=GEOMETRY, max_wheel_accel_rad_s2=-1.0)
