@@ -121,6 +121,8 @@ def _run_and_analyse(
                 else None,
                 "tracker_state": outcome.state,
                 **controller_summary(outcome.tracker_status),
+                "tracker_stalls": outcome.stalls,
+                "tracker_stalled_s": outcome.stalled_s,
                 "interrupted": outcome.interrupted,
                 "recorded_messages": outcome.recorded,
                 "bag": str(spec.bag),
