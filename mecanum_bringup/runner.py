@@ -200,6 +200,7 @@ def run_sim(
             "odom_source": options.odom.value,
             "lockstep": options.lockstep,
             "real_time_factor_requested": None if options.lockstep else options.real_time_factor,
+            **_realism_summary(options),
         },
         stream=stream,
         show_progress=show_progress,
@@ -212,6 +213,23 @@ def run_sim(
         video = render_bag(result.bag, options.config_path, out_dir / "run.mp4", stream=stream)
         result = replace(result, video=video)
     return result
+
+
+def _realism_summary(options: SimRunOptions) -> dict[str, object]:
+    """``realism``, ``seed``, the plant's file and, when realistic, its drawn parameters."""
+    from mecanum_description.realism import draw_plant, load_realism_profile  # noqa: PLC0415
+
+    plant_file = options.plant_path or options.config_path
+    out: dict[str, object] = {
+        "realism": options.realism,
+        "seed": options.seed,
+        "config": None if options.config_path is None else str(options.config_path),
+        "plant": None if plant_file is None else str(plant_file),
+    }
+    if options.realism != "ideal":
+        draw = draw_plant(load_realism_profile(plant_file), options.seed)
+        out["plant_parameters"] = draw.to_dict()
+    return out
 
 
 def run_hw(
