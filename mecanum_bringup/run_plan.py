@@ -153,6 +153,15 @@ def _is_file(trajectory: str) -> bool:
     return trajectory.endswith((".csv", ".yaml", ".yml"))
 
 
+def _servo_model(options: SimRunOptions) -> dict[str, ParamValue]:
+    """The servo lag the MPC models: the believed robot's realistic servo, else none (ideal)."""
+    if options.realism == "ideal" or options.controller != "mpc":
+        return {}
+    from mecanum_description.realism import load_realism_profile  # noqa: PLC0415
+
+    return {"servo_time_constant": load_realism_profile(options.config_path).servo.time_constant_s}
+
+
 def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | None = None) -> Path:
     """``runs/<UTC time>-<label>``: a new folder per run, so nothing is overwritten."""
     stamp = (now or datetime.now(timezone.utc)).strftime("%Y%m%d-%H%M%S")
@@ -256,6 +265,7 @@ def sim_node_parameters(
         "controller": options.controller,
         # A wall-clock limit on a solve would make lockstep runs depend on the machine's load.
         "mpc_time_limit": 0.0 if lockstep else 0.75 / options.rate_hz,
+        **_servo_model(options),
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),

@@ -23,6 +23,10 @@ SIM_SPECS = (
     ParamSpec("initial_yaw", 0.0, "", -10.0, 10.0),
 )
 G = MecanumGeometry(0.05, 0.11, 0.13)
+REALISM_SPECS = (
+    ParamSpec("realism", "ideal", "", choices=("ideal", "realistic")),
+    ParamSpec("seed", -1, "", -1, 2**31 - 1),
+)
 
 
 def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> None:
@@ -110,6 +114,12 @@ def test_the_controller_reaches_the_tracker_and_lockstep_solves_have_no_time_lim
     assert 0.0 < params["trajectory_tracker"]["mpc_time_limit"] < 1.0 / 50.0
     assert SimRunOptions(controller="mpc").label == "lemniscate-fixed-ground-truth-mpc"
     assert SimRunOptions().label == "lemniscate-fixed-ground-truth"
+    assert "servo_time_constant" not in lockstep["trajectory_tracker"]  # ideal: none modelled
+    realistic = SimRunOptions(controller="mpc", realism="realistic", seed=1)
+    params = sim_node_parameters(
+        realistic, G, max_wheel_speed_rad_s=6.0, sim_specs=(*SIM_SPECS, *REALISM_SPECS)
+    )
+    assert params["trajectory_tracker"]["servo_time_constant"] == 0.02  # robot.yaml's realism
     with pytest.raises(RunOptionsError, match="controller"):
         SimRunOptions(controller="pid")
 
