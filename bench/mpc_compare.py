@@ -157,7 +157,12 @@ def ideal_rows(root: Path, *, quick: bool) -> tuple[list[tuple[Row, Row]], int]:
                 pairs.append((fb, mpc))
                 ok = mpc.mean_m <= fb.mean_m and mpc.max_m <= fb.max_m
                 missed += not ok
-                print(f"  {fb.label}: MPC no worse than feedback: {'met' if ok else 'MISSED'}")
+                print(
+                    f"  {fb.label}: mean {1e3 * fb.mean_m:.3f} / {1e3 * mpc.mean_m:.3f} mm, max "
+                    f"{1e3 * fb.max_m:.3f} / {1e3 * mpc.max_m:.3f} mm (feedback / MPC): MPC no "
+                    f"worse: {'met' if ok else 'MISSED'}",
+                    flush=True,
+                )
     return pairs, missed
 
 
@@ -175,7 +180,7 @@ def fast_rows(
             options = SimRunOptions(
                 trajectory=name, heading=heading, tracker_overrides=overrides, **(extra or {})
             )
-            fb, mpc = _pair(options, root)
+            fb, mpc = _pair(options, root / "fast")  # same labels as the thesis rows
             pairs.append((fb, mpc))
             ok = (
                 mpc.mean_m <= 0.5 * fb.mean_m
@@ -185,13 +190,17 @@ def fast_rows(
             )
             missed += not ok
             print(
-                f"  {fb.label} (peak wheel speed {100 * share:.1f} % of the limit): MPC mean "
-                f"<= half, no excess, no fallback: {'met' if ok else 'MISSED'}"
+                f"  {fb.label} (peak wheel speed {100 * share:.1f} % of the limit): mean "
+                f"{1e3 * fb.mean_m:.3f} / {1e3 * mpc.mean_m:.3f} mm, excess speed/accel "
+                f"{fb.speed_excess}/{fb.accel_excess} vs {mpc.speed_excess}/{mpc.accel_excess}, "
+                f"fallbacks {mpc.fallbacks}: MPC mean <= half, no excess, no fallback: "
+                f"{'met' if ok else 'MISSED'}",
+                flush=True,
             )
     return pairs, missed
 
 
-def horizon_study(horizons: tuple[int, ...] = (10, 15, 20, 25, 35, 50)) -> str:
+def horizon_study(horizons: tuple[int, ...] = (5, 8, 10, 15, 20, 25, 35, 50)) -> str:
     """Solve time of the MPC alone per horizon, on the fast lemniscate against an ideal robot."""
     params = TrackerParams.from_values(
         {"trajectory": "lemniscate", **fast_overrides("lemniscate", "fixed")}
@@ -251,14 +260,11 @@ def main(argv: list[str]) -> int:
             missed += m
             print(_table(pairs, title="ideal robot, 95 % variants"), flush=True)
         if "realistic" in only:
-            if "realism" not in SimRunOptions.__dataclass_fields__:
-                print("realistic rows: this simulator has no realism profile yet (issue 14)")
-            else:
-                for seed in range(seeds or 1):
-                    extra = {"realism": "realistic", "seed": seed}
-                    pairs, m = fast_rows(root, quick=quick, extra=extra)
-                    missed += m
-                    print(_table(pairs, title=f"realistic robot seed {seed}, 95 % variants"))
+            for seed in range(seeds or 1):
+                extra = {"realism": "realistic", "seed": seed}
+                pairs, m = fast_rows(root, quick=quick, extra=extra)
+                missed += m
+                print(_table(pairs, title=f"realistic robot seed {seed}, 95 % variants"))
     if "horizon" in only:
         print(horizon_study(), flush=True)
     print(f"{missed} MPC target(s) missed; {time.perf_counter() - started:.0f} s wall")
