@@ -60,4 +60,8 @@ def test_lockstep_circle_on_the_mujoco_sim_node_is_exact_and_reproducible():
     assert first["max_error_m"] < 1e-3
     assert first["mean_error_m"] < 0.3e-3
     second = run_lockstep_circle()
-    assert second == first  # same inputs, same run
+    # Same inputs, same run; only the wall-clock solve times differ.
+    timing = {"controller_solve_p50_s", "controller_solve_p99_s"}
+    assert {k: v for k, v in second.items() if k not in timing} == {
+        k: v for k, v in first.items() if k not in timing
+    }
