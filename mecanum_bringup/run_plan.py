@@ -157,7 +157,7 @@ def _servo_model(options: SimRunOptions) -> dict[str, ParamValue]:
     """The servo lag the MPC models: the believed robot's realistic servo, else none (ideal)."""
     if options.realism == "ideal" or options.controller != "mpc":
         return {}
-    from mecanum_description.realism import load_realism_profile  # noqa: PLC0415
+    from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
 
     return {"servo_time_constant": load_realism_profile(options.config_path).servo.time_constant_s}
 
