@@ -42,7 +42,8 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- yourdfpy has no rosdep key: pip install yourdfpy (see docs/ros.md). -->
+  <!-- yourdfpy has no rosdep key: pip install yourdfpy (see docs/ros.md). The sweep's ray and
+       pyarrow are optional (pip install '.[sweep]'). -->
 
   <!-- `colcon test`: pytest with its plugins (timeouts, reruns of the network tests), property
        tests, the render check, DynamixelSDK as an independent Protocol 2.0 peer. evo (the

@@ -171,7 +171,7 @@ def test_every_python_package_has_its_manifest(prefix):
 
 
 # Import name -> rosdep key (None: no key, see the comments in package.xml; lz4 and zstandard
-# come with rosbags, setuptools with colcon).
+# come with rosbags, setuptools with colcon; pyarrow and ray are the optional sweep extra).
 ROSDEP_KEYS = {
     "numpy": "python3-numpy", "yaml": "python3-yaml", "serial": "python3-serial",
     "matplotlib": "python3-matplotlib", "mujoco": "python3-mujoco-pip",
@@ -183,10 +183,10 @@ ROSDEP_KEYS = {
     "ament_index_python": "ament_index_python", "launch": "launch", "launch_ros": "launch_ros",
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
-    "PIL": "python3-pil", "lz4": None, "zstandard": None,
+    "PIL": "python3-pil", "lz4": None, "zstandard": None, "pyarrow": None, "ray": None,
 }  # fmt: skip
-OWN = {*PYTHON_PACKAGES, "ros_helpers", "ros_tools", "hw_virtual_opencr", "hw_fake_opencr",
-       "fw_build", "netns_helpers", "rel_figures", "bringup_bags", "conftest"}  # fmt: skip
+# The suite's packages and the tests' own helper modules (they import one another).
+OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}
 
 
 def _third_party_imports(paths: list[Path]) -> set[str]:

@@ -141,7 +141,23 @@ def _launch(ros_tools, ws: Path, tmp_path: Path, file: str, *args: str, timeout:
     return done, bag
 
 
-_DONE = re.compile(r"done '(\w+)' after [\d.]+ s: position error mean ([\d.]+) mm, max ([\d.]+) mm")
+def _stamps(bag: Path, topic: str) -> set[int]:
+    """The header stamps (ns) of a topic's messages in a bag."""
+    from rosbags.highlevel import AnyReader  # noqa: PLC0415
+
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        return {
+            (m := reader.deserialize(raw, c.msgtype)).header.stamp.sec * 10**9
+            + m.header.stamp.nanosec
+            for c, _, raw in reader.messages(connections=connections)
+        }
+
+
+_DONE = re.compile(
+    r"done '(\w+)' after [\d.]+ s: position error mean ([\d.]+) mm, max ([\d.]+) mm"
+    r" over (\d+) odometry samples"
+)
 
 
 @pytest.mark.parametrize(
@@ -170,10 +186,17 @@ def test_ros2_launch_sim_ends_by_itself_with_a_closed_bag(
     result = analyze_bag(bag)
     assert result.errors.mean_m < 0.01
     if odom == "ground-truth":
-        # The tracker's own error and the bag's analysis are the same figure: the reference is
-        # stamped with the time of the pose it was compared with (paced runs included).
+        # One reference per odometry sample the tracker judged, stamped with that sample's stamp
+        # (paced runs included), so the bag's analysis and the tracker's own figure judge the
+        # same samples. Stamped with the command's time (one per timer tick, up to a period after
+        # its pose), a paced run's bag held more references than samples and showed 3.5 times
+        # the tracker's error.
+        samples = int(finished.group(4))
+        references = _stamps(bag, "/trajectory/reference")
+        assert 0.9 * samples <= len(references) <= samples
         tracker_mean_m = float(finished.group(2)) * 1e-3
-        assert result.errors.mean_m == pytest.approx(tracker_mean_m, rel=0.05, abs=2e-6)
+        # Not exact: the recorder may join a little late and miss the first samples.
+        assert result.errors.mean_m == pytest.approx(tracker_mean_m, rel=0.25, abs=2e-6)
     else:
         assert result.actual_topic == "/ground_truth/odom"
 
@@ -183,7 +206,7 @@ def test_ros2_launch_aborted_run_ends_with_a_non_zero_status(ros_tools, colcon_w
     never.write_text("odom_topic: /no_odometry_here\nfirst_odom_timeout: 1.0\n")
     done = ros_tools.run(
         [
-            "ros2", "launch", "mecanum_bringup", "sim.launch.py", "lockstep:=true",
+            "ros2", "launch", "mecanum_bringup", "sim.launch.py", "lockstep:=false",
             f"tracker_params:={never}", "record:=false",
         ],
         cwd=tmp_path,
