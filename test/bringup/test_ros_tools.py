@@ -238,5 +238,5 @@ def test_ros2_launch_robot_on_the_virtual_opencr(ros_tools, colcon_workspace, tm
     result = analyze_bag(bag)
     assert result.actual_topic == "/odom"  # the real robot has no ground truth
     # Real time over a real serial link: on a loaded 2-core machine the wheel-odometry error of
-    # this small circle was 11 mm once (about 5 mm when idle); accuracy is bench/'s business.
+    # this small circle was 10.9 mm once (load average 16); accuracy is for bench/, not this test.
     assert result.errors.mean_m < 0.02
