@@ -113,8 +113,7 @@ class TrajectoryTrackerNode(Node):
         if step.reference is not None and step.reference_stamp_s is not None:
             self._ref_pub.publish(rc.fill_odometry(
                 Odometry(), stamp=rc.seconds_to_stamp(step.reference_stamp_s),
-                frame_id=self.params.frame,
-                child_frame_id=self.params.reference_child_frame,
+                frame_id=self.params.frame, child_frame_id=self.params.reference_child_frame,
                 pose_xyyaw=step.reference.pose, twist_body=step.reference.body_twist,
             ))  # fmt: skip
         if step.status_changed:

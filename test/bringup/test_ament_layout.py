@@ -184,6 +184,7 @@ ROSDEP_KEYS = {
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
     "PIL": "python3-pil", "lz4": None, "zstandard": None, "pyarrow": None, "ray": None,
+    "scipy": "python3-scipy",
 }  # fmt: skip
 # The suite's packages and the tests' own helper modules (they import one another).
 OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}

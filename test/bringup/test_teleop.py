@@ -161,6 +161,9 @@ def test_a_person_strafes_the_robot_left_then_stops_it(robot_in_sim, tmp_path):
     from geometry_msgs.msg import Twist  # noqa: PLC0415
     from nav_msgs.msg import Odometry  # noqa: PLC0415
 
+    from mecanum_description.interfaces import CMD_VEL, GROUND_TRUTH_ODOM  # noqa: PLC0415
+    from mecanum_kinematics.ros_convert import qos_profile  # noqa: PLC0415
+
     socket = f"mecanum-teleop-{os.getpid()}"
     command = f"{BIN / 'mecanum_teleop'} --ros-args -p key_timeout:=5.0; sleep 30"
     _tmux(socket, "new-session", "-d", "-s", "teleop", "-x", "110", "-y", "30", command)
@@ -171,14 +174,17 @@ def test_a_person_strafes_the_robot_left_then_stops_it(robot_in_sim, tmp_path):
             node = ros.node("teleop_watcher")
             node.create_subscription(
                 Odometry,
-                "/ground_truth/odom",
+                GROUND_TRUTH_ODOM.absolute,
                 lambda m: poses.append(
                     (m.pose.pose.position.x, m.pose.pose.position.y, m.twist.twist.linear.y)
                 ),
-                10,
+                qos_profile(GROUND_TRUTH_ODOM.qos),  # the contract's (best effort)
             )
             node.create_subscription(
-                Twist, "/cmd_vel", lambda m: commands.append((time.monotonic(), m.linear.y)), 10
+                Twist,
+                CMD_VEL.absolute,
+                lambda m: commands.append((time.monotonic(), m.linear.y)),
+                qos_profile(CMD_VEL.qos),
             )
             assert ros.spin_until(lambda: len(poses) > 10, 60.0), "no simulated robot"
             assert ros.spin_until(lambda: _status(socket).startswith("stopped"), 30), _status(
