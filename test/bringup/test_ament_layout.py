@@ -183,8 +183,8 @@ ROSDEP_KEYS = {
     "ament_index_python": "ament_index_python", "launch": "launch", "launch_ros": "launch_ros",
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
-    "PIL": "python3-pil", "lz4": None, "zstandard": None, "pyarrow": None, "ray": None,
-    "scipy": "python3-scipy",
+    "PIL": "python3-pil", "lz4": None, "zstandard": None, "scipy": "python3-scipy",
+    "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None,  # pip: the test and sweep extras
 }  # fmt: skip
 # The suite's packages and the tests' own helper modules (they import one another).
 OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}
