@@ -45,6 +45,7 @@ pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or "")
 
 HERE = Path(__file__).resolve().parent
 CMD_TIMEOUT_S = 0.5  # mecanum_drive's and the sim's default
+ODOM_TIMEOUT_S = 0.5  # the tracker's default
 CIRCLE = {
     "trajectory": "circle",
     "circle_radius": 0.2,
@@ -448,8 +449,11 @@ def test_a_2_s_outage_stops_the_robot_and_the_run_continues(link: TwoHosts, tmp_
     assert "done 'circle'" in run.tracker_log, run.tracker_log
     figures = link_figures(run, "link outage 2 s (continue)")
     assert figures["stalls"] == 1
-    # The reference held while the robot stood: the stall cost the outage's time.
-    assert OUTAGE_S - 0.5 <= figures["stalled_s"] <= OUTAGE_S + 1.0  # type: ignore[operator]
+    # The reference held while the robot stood: the stall (from odom_timeout after the last
+    # odometry to its return) cost the outage's time less that time-out.
+    stalled_s = figures["stalled_s"]
+    assert isinstance(stalled_s, float)
+    assert OUTAGE_S - ODOM_TIMEOUT_S - 0.2 <= stalled_s <= OUTAGE_S + 1.0
     result = analyze_bag(run.pc_bag)
     report(
         "link outage 2 s (continue), run finished, mean error",
