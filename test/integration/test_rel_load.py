@@ -300,16 +300,24 @@ def test_ten_minute_recorded_run_holds_every_published_message(tmp_path: Path) -
         }
     assert in_bag == recorded, "the recorder's counts differ from the bag's"
 
-    # What was published, from the lockstep protocol: one state per step from t = 0.
+    # What was published, from the lockstep protocol: one state per step from t = 0, and the
+    # same state once more where its command did not come within lockstep_timeout (a stalled
+    # process here; the sim says so). Such a state is answered again down the chain.
     states = stamps["/joint_states"]
     published_states = np.arange(0, int(states.max()) + 1, dt_ns, dtype=np.int64)
+    values, counts = np.unique(states, return_counts=True)
+    again = values[counts > 1]
+    if again.size:
+        assert "publishing that state again" in done.stderr, done.stderr[-3000:]
     lost: dict[str, int] = {}
     problems: list[str] = []
 
     def compare(topic: str, expected: np.ndarray) -> None:
         got = stamps[topic]
         missing = np.setdiff1d(expected, got).size
-        extra = np.setdiff1d(got, expected).size + (got.size - np.unique(got).size)
+        # Less one per re-published state: answered again by the drive and the tracker.
+        duplicates = got.size - np.unique(got).size - np.intersect1d(got, again).size
+        extra = np.setdiff1d(got, expected).size + max(0, duplicates)
         lost[topic] = missing
         if missing or extra:
             problems.append(f"{topic}: {missing} published but not recorded, {extra} unexpected")
@@ -331,5 +339,6 @@ def test_ten_minute_recorded_run_holds_every_published_message(tmp_path: Path) -
         f"{SOAK_RATE_HZ} Hz ({laps} circle laps, {wall_s:.0f} s wall, lockstep)",
     )
     report("soak recorded per topic", ", ".join(f"{t} {n}" for t, n in sorted(recorded.items())))
+    report("soak states published again after a lockstep time-out", f"{again.size}")
     assert not problems, "\n".join(problems)
     assert sim_s >= 0.99 * SOAK_SIM_SECONDS
