@@ -28,6 +28,7 @@ from ament_index_python.packages import (
 
 from mecanum_bringup.ament_layout import PYTHON_PACKAGES, console_scripts, script_package
 from mecanum_bringup.recorder import RECORDER_PARAMS
+from mecanum_description.dds import PROFILE_FILE
 from mecanum_hw.driver import HW_PARAMS
 from mecanum_kinematics.drive import DRIVE_PARAMS
 from mecanum_kinematics.params import validate_value
@@ -98,7 +99,11 @@ class _LaunchConfiguration:
 def _stub_launch_api(monkeypatch: pytest.MonkeyPatch) -> None:
     modules = {
         "launch": {"LaunchDescription": _Recorded},
-        "launch.actions": {"DeclareLaunchArgument": _Recorded, "OpaqueFunction": _Recorded},
+        "launch.actions": {
+            "DeclareLaunchArgument": _Recorded,
+            "OpaqueFunction": _Recorded,
+            "SetEnvironmentVariable": _Recorded,
+        },
         "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
         "launch_ros": {},
         "launch_ros.actions": {"Node": _Recorded},
@@ -260,3 +265,20 @@ def test_the_sim_launcher_imports_the_sim_node(prefix):
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
     )
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("name", ["sim.launch.py", "robot.launch.py"])
+def test_launch_files_load_the_fast_dds_profile_unless_the_user_chose_one(monkeypatch, name):
+
+    def profile_actions() -> list[tuple[object, ...]]:
+        _stub_launch_api(monkeypatch)
+        (actions,) = runpy.run_path(str(BRINGUP / "launch" / name))[
+            "generate_launch_description"
+        ]().args
+        return [a.args for a in actions if a.args and a.args[0] == "FASTRTPS_DEFAULT_PROFILES_FILE"]
+
+    for variable in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        monkeypatch.delenv(variable, raising=False)
+    assert profile_actions() == [("FASTRTPS_DEFAULT_PROFILES_FILE", str(PROFILE_FILE))]
+    monkeypatch.setenv("FASTDDS_DEFAULT_PROFILES_FILE", "/etc/mine.xml")
+    assert profile_actions() == []
