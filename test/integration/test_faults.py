@@ -144,8 +144,8 @@ def test_restarting_the_drive_stops_the_robot_and_the_run_resumes(
     assert status == 0, tracker.log()
     assert "done 'circle'" in tracker.log(), tracker.log()
     # The sim says what it waits for, and when it has it again.
-    assert "no /wheel_commands for 0.5 s: wheels stopped, waiting for commands" in sim_log, sim_log
-    assert "/wheel_commands again: driving" in sim_log, sim_log
+    assert "no wheel_commands for 0.5 s: wheels stopped, waiting for commands" in sim_log, sim_log
+    assert "wheel_commands again: driving" in sim_log, sim_log
     t, odoms = bag_series(tmp_path / "bag", "/ground_truth/odom")
     speed = _speed(odoms)
     gap = (t > killed_at) & (t < restarted_at)
