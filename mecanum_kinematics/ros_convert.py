@@ -332,17 +332,34 @@ def contract_subscription(
     )
 
 
-def commands_heard(publisher: Publisher, probe: Any) -> bool:
-    """True once a subscriber acknowledged a command of ``publisher``; else publish ``probe``.
+class CommandHandshake:
+    """Whether the subscribers of a reliable command publisher hear it: one acknowledged probe.
 
     Seeing a subscriber means this end matched it; over a lossy link the subscriber may not
     have matched this publisher yet (its discovery data lost, resent about a second later) and
-    drops every command meanwhile. A reliable subscriber acknowledges only a publisher it has
-    matched, so an acknowledged ``probe`` (a zero command) proves commands get through.
+    drops every command meanwhile. :meth:`check` publishes one zero command (the probe) once a
+    subscriber is seen, then is true once it is acknowledged: a reliable subscriber
+    acknowledges only a publisher it has matched, and the probe is resent until it does.
+
+    Args:
+        publisher: The command publisher (reliable).
+        probe: The probe, a zero command of the publisher's type.
+        done: Start as heard (no probe), e.g. in lockstep where each command answers a state.
     """
-    if publisher.get_subscription_count() == 0:
-        return False
-    if publisher.wait_for_all_acked(Duration(seconds=0)):
-        return True
-    publisher.publish(probe)
-    return False
+
+    def __init__(self, publisher: Publisher, probe: Any, *, done: bool = False) -> None:
+        self._publisher = publisher
+        self._probe = probe
+        self._sent = False
+        self.heard = done
+
+    def check(self) -> bool:
+        """True once a subscriber acknowledged the probe (call as often as needed)."""
+        if self.heard or self._publisher.get_subscription_count() == 0:
+            return self.heard
+        if not self._sent:
+            self._publisher.publish(self._probe)
+            self._sent = True
+            return False
+        self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
+        return self.heard

@@ -48,7 +48,8 @@ class TrajectoryTrackerNode(Node):
         # In lockstep mode the timer only watches for an odometry stall.
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)
         self.create_timer(0.5, self._publish_status)
-        self._heard = p.command_on_odometry  # lockstep: each command answers a state, no probe
+        # Lockstep: each command answers a state, no probe.
+        self._handshake = rc.CommandHandshake(self._cmd_pub, cmd_type(), done=p.command_on_odometry)
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -79,9 +80,7 @@ class TrajectoryTrackerNode(Node):
         stamp = rc.stamp_to_seconds(msg.header.stamp)
         self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
-        probe = self._cmd_pub.msg_type()  # a zero command, until one is acknowledged
-        self._heard = self._heard or not first or rc.commands_heard(self._cmd_pub, probe)
-        if first and not self._heard:  # starting now would leave the robot behind
+        if first and not self._handshake.check():  # starting now would leave the robot behind
             waiting = "odometry arrives but no /cmd_vel subscriber acknowledged a command: waiting"
             self.get_logger().info(waiting, throttle_duration_sec=2.0)
             return
