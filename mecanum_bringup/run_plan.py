@@ -33,6 +33,10 @@ THESIS_TRAJECTORIES: tuple[str, ...] = ("lemniscate", "square", "circle")
 """The thesis's benchmark set, in the order of its Tables II-IV."""
 
 
+SIM_NODES: tuple[str, ...] = ("mecanum_sim", "mecanum_drive", "trajectory_tracker")
+"""The nodes of a simulated run whose parameters a run may override (the recorder has none)."""
+
+
 class OdomSource(enum.Enum):
     """Which odometry the tracker follows."""
 
@@ -81,8 +85,15 @@ class SimRunOptions:
         start_delay_s: Time between the first odometry and the start of the trajectory, s.
         storage: Bag storage, ``mcap`` or ``sqlite3``.
         tracker_overrides: Extra ``trajectory_tracker`` parameters (gains, trajectory sizes).
+        realism: ``ideal`` or ``realistic`` (the robot YAML's ``realism:`` section).
+        seed: Realistic: the robot as built is drawn with this seed (None: the nominal robot).
+        plant_path: Robot YAML the simulator is built from (None: ``config_path``, what the
+            drive and the tracker believe).
         namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
             robots share one ROS domain; their topics and bags stay apart.
+        controller: The tracker's control law, ``feedback`` or ``mpc``.
+        node_overrides: Node name (``mecanum_sim``, ``mecanum_drive``, ``trajectory_tracker``)
+            -> parameters set last, over what the run derives (``mecanum-bringup sim --set``).
     """
 
     trajectory: str = "lemniscate"
@@ -96,10 +107,28 @@ class SimRunOptions:
     start_delay_s: float = 0.5
     storage: str = "mcap"
     tracker_overrides: Mapping[str, ParamValue] = field(default_factory=dict)
+    realism: str = "ideal"
+    seed: int | None = None
+    plant_path: Path | None = None
     namespace: str = ""
+    controller: str = "feedback"
+    node_overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_namespace(self.namespace)
+        if self.controller not in ("feedback", "mpc"):
+            msg = f"controller must be feedback or mpc, got {self.controller!r}"
+            raise RunOptionsError(msg)
+        if self.realism not in ("ideal", "realistic"):
+            msg = f"realism must be ideal or realistic, got {self.realism!r}"
+            raise RunOptionsError(msg)
+        if self.seed is not None and self.seed < 0:
+            msg = f"seed must be >= 0, got {self.seed!r}"
+            raise RunOptionsError(msg)
+        unknown = sorted(set(self.node_overrides) - set(SIM_NODES))
+        if unknown:
+            msg = f"no node {', '.join(unknown)} in a simulated run: one of {', '.join(SIM_NODES)}"
+            raise RunOptionsError(msg)
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             msg = f"real-time factor must be > 0, got {self.real_time_factor!r}"
             raise RunOptionsError(msg)
@@ -114,11 +143,23 @@ class SimRunOptions:
     def label(self) -> str:
         """Short name of the run, used for its output folder."""
         name = Path(self.trajectory).stem if _is_file(self.trajectory) else self.trajectory
-        return f"{name}-{self.heading}-{self.odom.value}"
+        label = f"{name}-{self.heading}-{self.odom.value}"
+        if self.realism != "ideal":
+            label += "-realistic" + ("" if self.seed is None else f"-seed{self.seed}")
+        return label if self.controller == "feedback" else f"{label}-{self.controller}"
 
 
 def _is_file(trajectory: str) -> bool:
     return trajectory.endswith((".csv", ".yaml", ".yml"))
+
+
+def _servo_model(options: SimRunOptions) -> dict[str, ParamValue]:
+    """The servo lag the MPC models: the believed robot's realistic servo, else none (ideal)."""
+    if options.realism == "ideal" or options.controller != "mpc":
+        return {}
+    from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
+
+    return {"servo_time_constant": load_realism_profile(options.config_path).servo.time_constant_s}
 
 
 def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | None = None) -> Path:
@@ -195,8 +236,12 @@ def sim_node_parameters(
         "lockstep": lockstep,
         "real_time_factor": options.real_time_factor,
     }
-    if options.config_path is not None:
-        sim["config_file"] = str(options.config_path)
+    plant = options.plant_path if options.plant_path is not None else options.config_path
+    if plant is not None:
+        sim["config_file"] = str(plant)
+    if options.realism != "ideal":
+        sim["realism"] = options.realism
+        sim["seed"] = -1 if options.seed is None else options.seed
     drive: dict[str, ParamValue] = {
         **geometry_params,
         "max_wheel_speed": max_wheel_speed_rad_s,
@@ -217,9 +262,14 @@ def sim_node_parameters(
         # Lockstep applies the command for state t_k from t_k on: no latency to compensate.
         # Paced, the command arrives about one control period after the state it answers.
         "latency": 0.0 if lockstep else 1.0 / options.rate_hz,
+        "controller": options.controller,
+        # A wall-clock limit on a solve would make lockstep runs depend on the machine's load.
+        "mpc_time_limit": 0.0 if lockstep else 0.75 / options.rate_hz,
+        **_servo_model(options),
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),
+        **dict(options.node_overrides.get("trajectory_tracker", {})),
     }
     # The robot starts where the reference starts, facing its way (as a robot put down at the
     # start of a course would): a tangent-heading lemniscate starts 45 degrees off the x axis.
@@ -227,6 +277,9 @@ def sim_node_parameters(
     start = _start_pose(tracker)
     sim.update(start)
     drive.update(start)
+    # Explicit overrides win over everything derived (a start pose set by hand included).
+    sim.update(options.node_overrides.get("mecanum_sim", {}))
+    drive.update(options.node_overrides.get("mecanum_drive", {}))
     return {
         "mecanum_sim": _check(sim_specs, sim),
         "mecanum_drive": _check(DRIVE_PARAMS, drive),

@@ -55,6 +55,23 @@ def _wall_timeout_s(duration_s: float, start_delay_s: float, *, pace: float) -> 
     return 60.0 + 3.0 * (duration_s + start_delay_s) * pace
 
 
+CONTROLLER_KEYS = (
+    "controller",
+    "controller_solve_p50_s",
+    "controller_solve_p99_s",
+    "controller_fallbacks",
+    "controller_steps",
+    "controller_wheel_speed_excess",
+    "controller_wheel_accel_excess",
+)
+"""The tracker's control-law figures copied from its status into ``summary.json``."""
+
+
+def controller_summary(status: dict[str, object]) -> dict[str, object]:
+    """The control law and its solve-time, fallback and limit figures from a tracker status."""
+    return {key: status.get(key) for key in CONTROLLER_KEYS}
+
+
 def _fresh_bag(out_dir: Path) -> Path:
     bag = out_dir / "bag"
     if bag.exists():
@@ -103,6 +120,7 @@ def _run_and_analyse(
                 if outcome.wall_duration_s > 0
                 else None,
                 "tracker_state": outcome.state,
+                **controller_summary(outcome.tracker_status),
                 "tracker_stalls": outcome.stalls,
                 "tracker_stalled_s": outcome.stalled_s,
                 "interrupted": outcome.interrupted,
@@ -182,6 +200,7 @@ def run_sim(
             "odom_source": options.odom.value,
             "lockstep": options.lockstep,
             "real_time_factor_requested": None if options.lockstep else options.real_time_factor,
+            **_realism_summary(options),
         },
         stream=stream,
         show_progress=show_progress,
@@ -194,6 +213,24 @@ def run_sim(
         video = render_bag(result.bag, options.config_path, out_dir / "run.mp4", stream=stream)
         result = replace(result, video=video)
     return result
+
+
+def _realism_summary(options: SimRunOptions) -> dict[str, object]:
+    """``realism``, ``seed``, the plant's file and, when realistic, its drawn parameters."""
+    from mecanum_description.realism import draw_plant  # noqa: PLC0415
+    from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
+
+    plant_file = options.plant_path or options.config_path
+    out: dict[str, object] = {
+        "realism": options.realism,
+        "seed": options.seed,
+        "config": None if options.config_path is None else str(options.config_path),
+        "plant": None if plant_file is None else str(plant_file),
+    }
+    if options.realism != "ideal":
+        draw = draw_plant(load_realism_profile(plant_file), options.seed)
+        out["plant_parameters"] = draw.to_dict()
+    return out
 
 
 def run_hw(

@@ -33,6 +33,8 @@ using mecanum_fw::ByteSink;
 using mecanum_fw::Sensors;
 using mecanum_fw::sim::SimXl430Bus;
 
+constexpr uint32_t kHostGapMs = 50;  // a loop pass this late: the host, not the board, stalled
+
 volatile sig_atomic_t g_stop = 0;
 volatile sig_atomic_t g_toggle_silence = 0;
 volatile sig_atomic_t g_unplug = 0;
@@ -364,6 +366,7 @@ int main(int argc, char** argv) {
   bus.advance_to(start);
   board.begin(start);
   Options faults_left = opt;
+  uint32_t last_loop_ms = start;
   bool toggled = false;
   bool unplugged = false;
   uint32_t replug_at = 0;
@@ -404,12 +407,25 @@ int main(int argc, char** argv) {
         if (!sink.silent) board.receive(buf, kept, now);
       }
     }
+    // A host too busy to run this loop is not a stalled board: the real board would have kept
+    // feeding the servos meanwhile, so their Bus Watchdogs do not count such a gap (a stall
+    // asked for with --stall-after does count). Said on stderr, so a failure can be told apart.
+    const bool host_gap = now - last_loop_ms > kHostGapMs;
+    if (host_gap) {
+      std::fprintf(stderr, "virtual_opencr: the host did not run this loop for %u ms\n",
+                   now - last_loop_ms);
+    }
+    last_loop_ms = now;
     const double since_s = (now - start) * 1e-3;
     for (int k = 0; k < faults_left.servo_event_count; ++k) {
       Options::ServoEvent& e = faults_left.servo_events[k];
       if (e.done || since_s < e.at_s) continue;
       e.done = true;
-      bus.advance_to(now);
+      if (host_gap) {
+        bus.advance_to_fed(now);
+      } else {
+        bus.advance_to(now);
+      }
       if (e.dead) {
         bus.set_responding(e.wheel, false);
       } else {
@@ -424,9 +440,14 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "virtual_opencr: loop stalled for %.0f ms\n", faults_left.stall_ms);
       const uint32_t until = now + static_cast<uint32_t>(faults_left.stall_ms);
       while (static_cast<int32_t>(now_ms() - until) < 0) ::poll(nullptr, 0, 1);
+      last_loop_ms = now_ms();  // asked for: not the host's doing
       continue;
     }
-    bus.advance_to(now);
+    if (host_gap) {
+      bus.advance_to_fed(now);
+    } else {
+      bus.advance_to(now);
+    }
     sensors.imu_calibrating = (now - start) < opt.start_up_ms;
     sensors.battery_mv = static_cast<uint16_t>(
         std::fmax(0.0, opt.battery_mv - opt.battery_drain_mv_s * (now - start) * 1e-3));
