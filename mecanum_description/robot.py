@@ -116,6 +116,41 @@ class OdometryConfig:
 
 
 @dataclass(frozen=True)
+class EstimationConfig:
+    """Noise model of the odometry and the wheel + IMU filter (optional ``estimation:`` section).
+
+    The defaults are the packaged robot.yaml's numbers; the YAML gives each one's source.
+
+    Attributes:
+        encoder_ticks_per_rev: Resolution of a wheel's present position.
+        slip_fraction: Std of the roller slip velocity per unit of wheel surface speed.
+        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, s.
+        slip_correlation_s: How long a slip persists (its errors do not average out faster), s.
+        scale_std: Std of the per-axis odometry scale errors of a robot as built (x, y, yaw).
+        accel_std_m_s2: Std of the robot's linear acceleration (how fast vx, vy change), m/s^2.
+        angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
+        standstill_std: Std of ``(vx, vy, wz)`` while no encoder moves (m/s, m/s, rad/s).
+        gyro_noise_density_rad_s_sqrt_hz: Gyro white noise density, rad/s/sqrt(Hz).
+        gyro_quantization_rad_s: Gyro output step (range / 2^15), rad/s.
+        gyro_bias_std_rad_s: Std of the gyro bias left after the start-up calibration, rad/s.
+        gyro_bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
+    """
+
+    encoder_ticks_per_rev: int = 4096
+    slip_fraction: float = 0.01
+    slip_per_accel_s: float = 0.01
+    slip_correlation_s: float = 0.5
+    scale_std: tuple[float, float, float] = (0.003, 0.006, 0.008)
+    accel_std_m_s2: float = 1.0
+    angular_accel_std_rad_s2: float = 4.5
+    standstill_std: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
+    gyro_noise_density_rad_s_sqrt_hz: float = 1.745e-4
+    gyro_quantization_rad_s: float = 1.065e-3
+    gyro_bias_std_rad_s: float = 1.75e-3
+    gyro_bias_walk_rad_s_sqrt_s: float = 2e-5
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """The whole robot YAML.
 
@@ -130,6 +165,7 @@ class RobotConfig:
         simulation: MuJoCo settings.
         path: The file this was read from.
         odometry: Wheel odometry calibration (1.0 each without the section).
+        estimation: Noise model of the odometry and the fusion filter.
     """
 
     name: str
@@ -142,6 +178,7 @@ class RobotConfig:
     simulation: SimulationConfig
     path: Path
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    estimation: EstimationConfig = field(default_factory=EstimationConfig)
 
 
 class _Reader:
@@ -294,6 +331,30 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             scale_y=o.number("scale_y", 0.5, 1.5),
             scale_yaw=o.number("scale_yaw", 0.5, 1.5),
         )
+    estimation = EstimationConfig()
+    if "estimation" in root.data:
+        e = root.section_reader("estimation")
+        scale = e.vector3("scale_std", 0.5)
+        standstill = e.vector3("standstill_std", 1.0)
+        for key, values in (("scale_std", scale), ("standstill_std", standstill)):
+            if min(values) <= 0.0:
+                raise e.error(f"estimation.{key}", f"must be > 0, got {list(values)}")
+        estimation = EstimationConfig(
+            encoder_ticks_per_rev=e.integer("encoder_ticks_per_rev", 4, 1 << 24),
+            slip_fraction=e.number("slip_fraction", 0.0, 1.0),
+            slip_per_accel_s=e.number("slip_per_accel_s", 0.0, 10.0),
+            slip_correlation_s=e.number("slip_correlation_s", 1e-3, 100.0),
+            scale_std=scale,
+            accel_std_m_s2=e.number("accel_std_m_s2", 1e-3, 100.0),
+            angular_accel_std_rad_s2=e.number("angular_accel_std_rad_s2", 1e-3, 1000.0),
+            standstill_std=standstill,
+            gyro_noise_density_rad_s_sqrt_hz=e.number(
+                "gyro_noise_density_rad_s_sqrt_hz", 1e-7, 1.0
+            ),
+            gyro_quantization_rad_s=e.number("gyro_quantization_rad_s", 0.0, 1.0),
+            gyro_bias_std_rad_s=e.number("gyro_bias_std_rad_s", 1e-7, 1.0),
+            gyro_bias_walk_rad_s_sqrt_s=e.number("gyro_bias_walk_rad_s_sqrt_s", 0.0, 1.0),
+        )
     return RobotConfig(
         name=root.text("name"),
         chassis=chassis,
@@ -305,6 +366,7 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         simulation=simulation,
         path=file,
         odometry=odometry,
+        estimation=estimation,
     )
 
 

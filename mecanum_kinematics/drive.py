@@ -22,8 +22,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description import DEFAULT_ROBOT
 from mecanum_kinematics.estimator import OdometryEstimator
+from mecanum_kinematics.fusion import FusedOdometry
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.noise import EstimationNoise
 from mecanum_kinematics.params import NodeParams, ParamSpec, param
 from mecanum_kinematics.pose import Pose2D
 from mecanum_kinematics.wheel_odometry import OdometryCalibration, WheelOdometry
@@ -41,6 +43,15 @@ class ImuHeading(enum.Enum):
     """``angular_velocity.z`` integrated by stamps (trapezoid between messages)."""
     ORIENTATION = "orientation"
     """Change of the yaw of ``orientation``, which the IMU integrated on board at its own rate."""
+
+
+class OdomSource(enum.Enum):
+    """What ``/odom`` is (``odom_source``)."""
+
+    WHEELS = "wheels"
+    """Wheel odometry (its heading from the IMU with ``use_imu_heading``)."""
+    FUSED = "fused"
+    """The wheel + IMU Kalman filter (:mod:`mecanum_kinematics.fusion`)."""
 
 
 class CommandVerdict(enum.Enum):
@@ -148,6 +159,12 @@ class DriveConfig(NodeParams):
         10.0,
         name="imu_timeout",
     )
+    odom_source: str = param(
+        OdomSource.WHEELS.value,
+        "what /odom is: wheel odometry, or the wheel + IMU Kalman filter (imu_topic, imu_heading, "
+        "imu_timeout; noise from robot.yaml's estimation: section)",
+        choices=tuple(o.value for o in OdomSource),
+    )
     max_abs_component: float = 1e3
     """A command component above this (in SI units) is refused as absurd (not a parameter)."""
 
@@ -186,6 +203,11 @@ class DriveConfig(NodeParams):
         """Which part of the IMU's message gives the heading."""
         return ImuHeading(self.imu_heading)
 
+    @property
+    def odom_source_mode(self) -> OdomSource:
+        """What ``/odom`` is."""
+        return OdomSource(self.odom_source)
+
 
 DRIVE_PARAMS: tuple[ParamSpec, ...] = DriveConfig.specs()
 """The ``mecanum_drive`` node's parameters (derived from :class:`DriveConfig`)."""
@@ -197,6 +219,18 @@ def build_odometry(config: DriveConfig) -> OdometryEstimator:
     Raises:
         GeometryError: The geometry values do not describe a robot.
     """
+    orientation = config.imu_heading_mode is ImuHeading.ORIENTATION
+    if config.odom_source_mode is OdomSource.FUSED:
+        fused = FusedOdometry(
+            config.geometry,
+            imu_timeout_s=config.imu_timeout_s,
+            noise=EstimationNoise.from_config(DEFAULT_ROBOT.estimation),
+            calibration=config.odometry_calibration,
+            max_wheel_speed=config.max_wheel_speed_rad_s,
+            use_orientation=orientation,
+        )
+        fused.reset(config.initial_pose)
+        return fused
     wheels = WheelOdometry(
         config.geometry,
         max_wheel_speed=config.max_wheel_speed_rad_s,
@@ -204,7 +238,6 @@ def build_odometry(config: DriveConfig) -> OdometryEstimator:
     )
     odometry: OdometryEstimator = wheels
     if config.use_imu_heading:
-        orientation = config.imu_heading_mode is ImuHeading.ORIENTATION
         track = ImuYawTrack() if orientation else GyroIntegrator()
         odometry = GyroWheelOdometry(wheels, gyro_timeout_s=config.imu_timeout_s, track=track)
     odometry.reset(config.initial_pose)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,9 +22,51 @@ from mecanum_kinematics.estimator import (
     OdometryUpdate,
 )
 from mecanum_kinematics.pose import Pose2D
-from mecanum_kinematics.wheel_odometry import WheelOdometry
 
 FloatArray = NDArray[np.float64]
+
+
+class SteppedOdometry(Protocol):
+    """An odometry advanced one wheel sample at a time, optionally with the IMU's heading change.
+
+    Met by :class:`~mecanum_kinematics.wheel_odometry.WheelOdometry` and
+    :class:`~mecanum_kinematics.fusion.FusionFilter`; :class:`GyroWheelOdometry` drives either.
+    """
+
+    @property
+    def last_stamp_s(self) -> float | None:
+        """Stamp of the last accepted wheel sample, s."""
+        ...
+
+    @property
+    def pose(self) -> Pose2D:
+        """Current pose."""
+        ...
+
+    @property
+    def pose_covariance(self) -> FloatArray:
+        """Covariance of ``(x, y, yaw)``, shape (3, 3)."""
+        ...
+
+    def update(
+        self,
+        wheel_positions_rad: ArrayLike,
+        stamp_s: float,
+        *,
+        yaw_increment_rad: float | None = None,
+    ) -> OdometryUpdate:
+        """Advance with a wheel sample and the heading change over it (None: not known)."""
+        ...
+
+    def sample(
+        self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
+    ) -> OdometrySample:
+        """The current state as a sample to publish."""
+        ...
+
+    def reset(self, pose: Pose2D | None = None) -> None:
+        """Restart at ``pose``."""
+        ...
 
 
 class _StampedTrack:
@@ -167,7 +209,8 @@ class GyroWheelOdometry:
     values, not on arrival times (a lockstep simulation stays deterministic).
 
     Args:
-        odometry: The wheel odometry to drive (its calibration applies to the translation).
+        odometry: The odometry to drive: :class:`~mecanum_kinematics.wheel_odometry.WheelOdometry`
+            (its calibration applies to the translation) or a fusion filter.
         track: Where heading changes come from: :class:`GyroIntegrator` (default; feed it with
             :meth:`on_gyro`) or :class:`ImuYawTrack` (feed it with :meth:`on_orientation`).
         gyro_timeout_s: Longest wait for the gyro, in the caller's clock of arrival (use a wall
@@ -178,7 +221,7 @@ class GyroWheelOdometry:
 
     def __init__(
         self,
-        odometry: WheelOdometry,
+        odometry: SteppedOdometry,
         *,
         gyro_timeout_s: float,
         track: GyroIntegrator | ImuYawTrack | None = None,

@@ -22,13 +22,15 @@ from mecanum_kinematics.estimator import (
     OdometryUpdate,
 )
 from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.noise import ImuNoise, OdometryNoise
 from mecanum_kinematics.pose import Pose2D, arc_displacement
-from mecanum_kinematics.wheel_odometry import OdometryCalibration, OdometryNoise, WheelOdometry
+from mecanum_kinematics.wheel_odometry import OdometryCalibration, WheelOdometry
 
 __all__ = [
     "GyroIntegrator",
     "GyroWheelOdometry",
     "HeadingSource",
+    "ImuNoise",
     "ImuSample",
     "ImuYawTrack",
     "OdometryCalibration",

@@ -27,34 +27,10 @@ from mecanum_kinematics.estimator import (
 )
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.noise import OdometryNoise
 from mecanum_kinematics.pose import Pose2D, arc_displacement
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class OdometryNoise:
-    """Growth of the odometry's uncertainty with travelled distance (a random-walk model).
-
-    Attributes:
-        translation_var_per_m: Variance of the along- and cross-track displacement error added
-            per metre travelled, m^2/m.
-        yaw_var_per_rad: Variance of the heading error added per radian turned, rad^2/rad.
-        yaw_var_per_m: Variance of the heading error added per metre travelled, rad^2/m
-            (wheel slip while translating also turns the robot).
-        twist_var: Variance of each twist component (vx, vy, wz), (m/s)^2 and (rad/s)^2.
-        gyro_yaw_var_per_s: Variance of the heading error added per second when the heading
-            comes from a gyro, rad^2/s (angle random walk plus bias drift: an MEMS gyro of
-            ~0.01 deg/s/sqrt(Hz) gives 3e-8; the default leaves room for an uncalibrated bias).
-        gyro_wz_var: Variance of wz when it comes from a gyro, (rad/s)^2.
-    """
-
-    translation_var_per_m: float = 1e-4
-    yaw_var_per_rad: float = 1e-3
-    yaw_var_per_m: float = 1e-4
-    twist_var: float = 1e-4
-    gyro_yaw_var_per_s: float = 1e-6
-    gyro_wz_var: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -104,10 +80,11 @@ class WheelOdometry:
     calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
     _pose: FloatArray = field(init=False, repr=False)
     _cov: FloatArray = field(init=False, repr=False)
+    _twist_cov: FloatArray = field(init=False, repr=False)
+    _twist_seen: bool = field(init=False, default=False, repr=False)
     _twist: FloatArray = field(init=False, repr=False)
     _last_positions: FloatArray | None = field(init=False, default=None, repr=False)
     _last_stamp_s: float | None = field(init=False, default=None, repr=False)
-    _gyro_heading: bool = field(init=False, default=False, repr=False)
     distance_m: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
@@ -120,11 +97,15 @@ class WheelOdometry:
         """Set the pose (default: origin), zero the covariance and forget the wheel baseline."""
         start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
         self._pose = np.array([start.x, start.y, float(wrap_angle(start.yaw))])
-        self._cov = np.zeros((3, 3))
+        # Covariance of (x, y, yaw) and the robot's per-axis scale errors, which are constant:
+        # their share of the position error grows with the distance, as it does on a real robot.
+        self._cov = np.zeros((6, 6))
+        self._cov[3:, 3:] = self.noise.scale_covariance()
         self._twist = np.zeros(3)
+        self._twist_seen = False
+        self._twist_cov = np.diag(np.full(3, 1e-6))  # at rest, before any interval
         self._last_positions = None
         self._last_stamp_s = None
-        self._gyro_heading = False
         self.distance_m = 0.0
 
     @property
@@ -145,14 +126,12 @@ class WheelOdometry:
     @property
     def pose_covariance(self) -> FloatArray:
         """Covariance of ``(x, y, yaw)``, shape (3, 3)."""
-        return self._cov.copy()
+        return self._cov[:3, :3].copy()
 
     @property
     def twist_covariance(self) -> FloatArray:
         """Covariance of ``(vx, vy, wz)``, shape (3, 3) (wz tighter after a gyro heading)."""
-        n = self.noise
-        wz_var = n.gyro_wz_var if self._gyro_heading else n.twist_var
-        return np.diag([n.twist_var, n.twist_var, wz_var])
+        return self._twist_cov.copy()
 
     def sample(
         self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
@@ -203,12 +182,12 @@ class WheelOdometry:
         if np.max(np.abs(dq)) > 1.5 * self.max_wheel_speed * dt + 0.05:
             self._rebase(q, stamp_s)
             self._twist = np.zeros(3)
+            self._twist_seen = False
             return OdometryUpdate.SKIPPED_POSITION_JUMP
         delta_body = self.geometry.twist_from_wheel_speeds(dq) * self.calibration.as_array()
         gyro = yaw_increment_rad is not None and math.isfinite(yaw_increment_rad)
         if yaw_increment_rad is not None and gyro:
             delta_body[2] = yaw_increment_rad
-        self._gyro_heading = gyro
         self._propagate_covariance(delta_body, dt_s=dt, gyro_heading=gyro)
         step = arc_displacement(delta_body, float(self._pose[2]))
         self._pose = self._pose + step
@@ -253,19 +232,35 @@ class WheelOdometry:
     def _propagate_covariance(
         self, delta_body: FloatArray, *, dt_s: float, gyro_heading: bool
     ) -> None:
-        dx, dy, dyaw = delta_body
+        dx, dy, _ = delta_body
         yaw = self._pose[2]
         c, s = math.cos(yaw), math.sin(yaw)
-        # Jacobian of the pose update with respect to the pose (first order in the step).
-        f = np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
-        # Jacobian with respect to the body-frame increment.
-        g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        dist = math.hypot(dx, dy)
         n = self.noise
+        twist = delta_body / dt_s
+        accel = math.hypot(twist[0] - self._twist[0], twist[1] - self._twist[1]) / dt_s
+        if not self._twist_seen:
+            accel = 0.0  # the first interval: no previous velocity to compare with
+        rate_cov = n.velocity_covariance(
+            self.geometry, self.calibration.as_array(), twist, accel_m_s2=accel, dt_s=dt_s
+        )
+        step_cov = rate_cov * dt_s**2
+        scaled = np.array(delta_body)
         if gyro_heading:
             # The gyro does not see wheel slip: its heading error grows with time only.
-            yaw_var = n.gyro_yaw_var_per_s * dt_s
-        else:
-            yaw_var = n.yaw_var_per_rad * abs(dyaw) + n.yaw_var_per_m * dist
-        q = np.diag([n.translation_var_per_m * dist, n.translation_var_per_m * dist, yaw_var])
-        self._cov = f @ self._cov @ f.T + g @ q @ g.T
+            step_cov[2, :] = step_cov[:, 2] = 0.0
+            step_cov[2, 2] = n.gyro_yaw_var_per_s * dt_s
+            scaled[2] = 0.0  # nor the wheels' yaw scale error
+            rate_cov[2, :] = rate_cov[:, 2] = 0.0
+            rate_cov[2, 2] = n.gyro_wz_var
+        # State (x, y, yaw, ex, ey, eyaw): pose and the constant per-axis scale errors e, which
+        # enter the body increment as diag(increment) @ e.
+        g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        a = np.eye(6)
+        a[0, 2] = -s * dx - c * dy
+        a[1, 2] = c * dx - s * dy
+        a[:3, 3:] = g @ np.diag(scaled)
+        self._cov = a @ self._cov @ a.T
+        self._cov[:3, :3] += g @ step_cov @ g.T
+        scale_part = np.diag(scaled / dt_s) @ self._cov[3:, 3:] @ np.diag(scaled / dt_s)
+        self._twist_cov = rate_cov + scale_part
+        self._twist_seen = True

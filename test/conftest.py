@@ -9,7 +9,14 @@ from __future__ import annotations
 import os
 import random
 
+from hypothesis import settings
+
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+# Property tests check behaviour, not speed: on a shared, loaded machine one example may take
+# longer than Hypothesis's 200 ms deadline, which would fail a correct test.
+settings.register_profile("shared_machine", deadline=None)
+settings.load_profile("shared_machine")

@@ -105,3 +105,37 @@ odometry:
   scale_x: 1.00444    # forward
   scale_y: 0.98629    # sideways
   scale_yaw: 0.99638  # turning (wheel heading only)
+
+# Noise model of the wheel odometry and of the wheel + IMU filter (mecanum_kinematics.noise,
+# .fusion; docs/odometry.md). What /odom's covariance claims comes from these numbers, and the
+# NEES of bench/estimation.py checks the claim against the true pose.
+estimation:
+  # XL430 Present Position (register 132): 4096 ticks per revolution.
+  encoder_ticks_per_rev: 4096
+  # Roller slip: the plain kinematics of the MuJoCo robot miscount by 0.4 % (forward) to 1.4 %
+  # (sideways) of the motion (docs/odometry.md); after calibration what is left varies with the
+  # floor and the load, taken as 1 % of the wheel surface speed, persisting for about 0.5 s.
+  slip_fraction: 0.01
+  # Speed steps slip more: 1 cm/s of slip velocity per m/s^2 (the drive limits 1 m/s^2).
+  slip_per_accel_s: 0.01
+  slip_correlation_s: 0.5
+  # The robot as built: each wheel radius +-1 % (uniform, std 0.58 %; the mean of four: 0.29 %),
+  # lx and ly +-2 mm each (std of lx + ly: 1.6 mm of 220 mm, 0.74 %), plus what a calibration made
+  # on another robot leaves sideways (0.5 %). Std of the scale errors of x, y and yaw.
+  scale_std: [0.003, 0.006, 0.008]
+  # How fast the body velocity may change between two samples: the drive's wheel acceleration
+  # limit (25 rad/s^2 = 1 m/s^2; 25 x 0.04 / 0.22 = 4.5 rad/s^2 in rotation).
+  accel_std_m_s2: 1.0
+  angular_accel_std_rad_s2: 4.5
+  # A robot whose four encoders all stand still (no tick in a sample) is held by the servos'
+  # position hold: it creeps at most ~0.3 mm/s without the hold (servo: section above) and far
+  # less with it; 1e-4 m/s and 1e-4 rad/s (0.006 deg/s) leave a margin. This is what lets the
+  # filter learn the gyro bias while the robot stands.
+  standstill_std: [1.0e-4, 1.0e-4, 1.0e-4]
+  # The OpenCR's MPU9250 gyro: noise density 0.01 deg/s/sqrt(Hz) (data sheet), 16-bit output at
+  # +-2000 deg/s (0.061 deg/s per step), bias after the firmware's start-up calibration within
+  # about 0.1 deg/s, bias instability of MEMS gyros of this class ~ 1e-3 deg/s/sqrt(s).
+  gyro_noise_density_rad_s_sqrt_hz: 1.745e-4
+  gyro_quantization_rad_s: 1.065e-3
+  gyro_bias_std_rad_s: 1.75e-3
+  gyro_bias_walk_rad_s_sqrt_s: 2.0e-5

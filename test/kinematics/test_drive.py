@@ -18,7 +18,8 @@ from mecanum_kinematics.drive import (
     DriveCore,
     build_odometry,
 )
-from mecanum_kinematics.heading import GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.fusion import FusedOdometry
+from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
 from mecanum_kinematics.odometry import Pose2D, WheelOdometry
 from mecanum_kinematics.params import validate_all
 
@@ -134,7 +135,7 @@ def test_the_parameter_table_keeps_every_name_and_default() -> None:
         "cmd_timeout", "command_rate", "use_stamped_cmd_vel", "publish_tf", "initial_x",
         "initial_y", "initial_yaw", "odom_frame_id", "base_frame_id", "wheel_joint_names",
         "odom_scale_x", "odom_scale_y", "odom_scale_yaw", "use_imu_heading", "imu_topic",
-        "imu_heading", "imu_timeout",
+        "imu_heading", "imu_timeout", "odom_source",
     ]  # fmt: skip
     defaults = {s.name: s.default for s in DRIVE_PARAMS}
     assert (defaults["wheel_radius"], defaults["lx"], defaults["ly"]) == (0.04, 0.10, 0.12)
@@ -165,6 +166,9 @@ def test_the_parameters_select_the_odometry() -> None:
     )
     assert isinstance(gyro, GyroWheelOdometry) and isinstance(gyro.gyro, ImuYawTrack)
     assert gyro.imu_timeout_s == 0.2
+    fused = build_odometry(DriveConfig.from_values({"odom_source": "fused", "initial_y": 2.0}))
+    assert isinstance(fused, FusedOdometry) and isinstance(fused.gyro, GyroIntegrator)
+    assert fused.filter.pose == Pose2D(0.0, 2.0, 0.0)
 
 
 def test_a_twist_of_the_wrong_length_is_refused() -> None:

@@ -122,3 +122,25 @@ def test_heading_can_come_from_the_imu_orientation() -> None:
             assert h.spin_until(lambda k=k: len(probe.odom) == k + 1)
         assert yaw_of(probe.odom[-1]) == pytest.approx(0.5, abs=1e-9)
         assert probe.odom[-1].twist.twist.angular.z == pytest.approx(2.5, abs=1e-9)
+
+
+def test_fused_odometry_on_odom_learns_the_gyro_bias_at_rest_and_publishes_its_covariance() -> None:
+    with ros_harness() as h:
+        node(h, use_imu_heading=False, odom_source="fused", imu_timeout=0.2)
+        probe = Probe(h)
+        bias = 0.01  # rad/s: the gyro says the standing robot turns
+        for k in range(101):
+            t = 3.0 + 0.02 * k
+            probe.gyro(t, bias)
+            probe.wheels(t, np.zeros(4))
+            assert h.spin_until(lambda k=k: len(probe.odom) == k + 1)
+        last = probe.odom[-1]
+        # The wheels hold still, so the filter puts the gyro's rate down to its bias.
+        assert abs(yaw_of(last)) < 0.1 * bias * 2.0
+        pose_cov = np.array(last.pose.covariance).reshape(6, 6)
+        twist_cov = np.array(last.twist.covariance).reshape(6, 6)
+        assert pose_cov[5, 5] > 0.0 and twist_cov[0, 0] > 0.0 and twist_cov[5, 5] > 0.0
+        assert np.allclose(pose_cov, pose_cov.T) and np.allclose(twist_cov, twist_cov.T)
+        # The IMU stops: /odom goes on from the wheels after the time-out.
+        probe.wheels(5.1, np.zeros(4))
+        assert h.spin_until(lambda: len(probe.odom) == 102, timeout_s=2.0)

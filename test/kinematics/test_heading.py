@@ -76,8 +76,14 @@ def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
         with_gyro.update(q, t, yaw_increment_rad=None if k == 0 else 1.0 / RATE_HZ)
     yaw_var_wheels = wheels_only.pose_covariance[2, 2]
     yaw_var_gyro = with_gyro.pose_covariance[2, 2]
-    # 5 rad turned at 1e-3 rad^2/rad plus 1 m at 1e-4 rad^2/m, against 5 s at 1e-6 rad^2/s.
-    assert yaw_var_wheels == pytest.approx(5e-3 + 1e-4, rel=1e-9)
+    # The wheels: the yaw scale error times the 5 rad turned, plus 250 samples of slip at
+    # 1 % of the surface speed (0.2 + L * 1.0 m/s), correlated over 0.5 s. The gyro: 5 s at
+    # 1e-6 rad^2/s.
+    n = wheels_only.noise
+    lever = G.lx + G.ly
+    slip_rate_var = 2.0 * (n.slip_fraction * (0.2 + lever)) ** 2 * n.slip_correlation_s * RATE_HZ
+    slip_var = 250 * slip_rate_var / lever**2 / RATE_HZ**2
+    assert yaw_var_wheels == pytest.approx((n.scale_std[2] * 5.0) ** 2 + slip_var, rel=2e-3)
     assert yaw_var_gyro == pytest.approx(5e-6, rel=1e-9)
     assert with_gyro.twist_covariance[2, 2] < wheels_only.twist_covariance[2, 2]
     assert with_gyro.pose_covariance[0, 0] < wheels_only.pose_covariance[0, 0]

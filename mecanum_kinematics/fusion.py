@@ -1,0 +1,321 @@
+"""Wheel + IMU fusion: an extended Kalman filter with an honest covariance. Pure numpy.
+
+State (10): planar pose ``(x, y, yaw)``, body velocity ``(vx, vy, wz)``, the z gyro's bias
+``b`` and the robot's per-axis odometry scale errors ``e = (ex, ey, eyaw)``.
+
+Per wheel sample over ``dt`` (the encoders' increments ``dq``):
+
+- **Predict**: the velocity is a random walk driven by the acceleration the drive allows
+  (``accel_std``); the pose moves along the exact arc of that velocity
+  (:func:`~mecanum_kinematics.pose.arc_displacement`); the bias walks; ``e`` is constant.
+- **Update, wheels**: the body velocity of the increments through the kinematics,
+  ``C J+ dq / dt = v * (1 + e) + n``, with ``n`` the encoders' quantisation mapped through the
+  kinematic pseudo-inverse ``J+`` plus a slip term growing with the surface speed and the
+  acceleration (:meth:`~mecanum_kinematics.noise.OdometryNoise.velocity_covariance`).
+- **Update, gyro**: the heading change the IMU measured over the same interval (the integral of
+  its rate, or the change of its own orientation), ``dyaw / dt = wz + b + n_g``.
+
+At rest the wheels say ``wz = 0`` and the gyro says ``b``: the bias is learnt while standing, so
+the heading does not drift. Turning, the gyro's ``wz`` against the wheels' learns ``eyaw``. The
+unobservable ``ex``, ``ey`` stay at their prior (the robot-as-built tolerance), so the position
+covariance grows with the distance as the real error does. Without the IMU the filter runs on the
+wheels alone and its heading covariance grows accordingly.
+
+:class:`FusedOdometry` pairs the wheel samples with the IMU samples covering them
+(:class:`~mecanum_kinematics.heading.GyroWheelOdometry`) and drives :class:`FusionFilter`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mecanum_kinematics.estimator import HeadingSource, OdometrySample, OdometryUpdate
+from mecanum_kinematics.frames import wrap_angle
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.noise import EstimationNoise
+from mecanum_kinematics.pose import Pose2D, arc_displacement
+from mecanum_kinematics.wheel_odometry import OdometryCalibration
+
+FloatArray = NDArray[np.float64]
+
+STATE_SIZE = 10
+_POSE = slice(0, 3)
+_VEL = slice(3, 6)
+_BIAS = 6
+_SCALE = slice(7, 10)
+
+
+class FusionFilter:
+    """The wheel + gyro EKF (see the module docstring); one call of :meth:`update` per sample.
+
+    Args:
+        geometry: The kinematics the controller believes.
+        noise: Noise of the wheels and the gyro (default: the packaged robot's).
+        calibration: Per-axis factors applied to the wheels' body increment.
+        max_wheel_speed: Speed above which a wheel's increment is an encoder jump, rad/s.
+    """
+
+    def __init__(
+        self,
+        geometry: MecanumGeometry,
+        *,
+        noise: EstimationNoise | None = None,
+        calibration: OdometryCalibration | None = None,
+        max_wheel_speed: float = 20.0,
+    ) -> None:
+        if not (math.isfinite(max_wheel_speed) and max_wheel_speed > 0.0):
+            msg = f"max_wheel_speed must be > 0 rad/s, got {max_wheel_speed!r}"
+            raise ValueError(msg)
+        self.geometry = geometry
+        self.noise = noise if noise is not None else EstimationNoise()
+        self.calibration = calibration if calibration is not None else OdometryCalibration()
+        self.max_wheel_speed = max_wheel_speed
+        self._scale = self.calibration.as_array()
+        self._jp = self._scale[:, None] * geometry.inverse_jacobian
+        self.x = np.zeros(STATE_SIZE)
+        self.P = np.zeros((STATE_SIZE, STATE_SIZE))
+        self._last_positions: FloatArray | None = None
+        self._last_stamp_s: float | None = None
+        self._wheel_velocity = np.zeros(3)
+        self.gyro_updates = 0
+        """Samples updated with a gyro heading change."""
+        # The robot's own unknowns start at their prior; a reset keeps what was learnt of them.
+        self.P[_BIAS, _BIAS] = self.noise.imu.bias_std_rad_s**2
+        self.P[_SCALE, _SCALE] = self.noise.wheels.scale_covariance()
+        self.reset()
+
+    # -- the interface GyroWheelOdometry drives -------------------------------------------
+
+    def reset(self, pose: Pose2D | None = None) -> None:
+        """Start at ``pose`` (default: origin), at rest, with no uncertainty of the pose.
+
+        The learnt gyro bias and scale errors (and their covariance) are kept: they belong to
+        the robot, not to where it was put down.
+        """
+        start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        robot_x = self.x[_BIAS:].copy()
+        robot_p = self.P[_BIAS:, _BIAS:].copy()
+        self.x = np.zeros(STATE_SIZE)
+        self.x[_POSE] = (start.x, start.y, float(wrap_angle(start.yaw)))
+        self.x[_BIAS:] = robot_x
+        self.P = np.zeros((STATE_SIZE, STATE_SIZE))
+        self.P[_VEL, _VEL] = np.diag([1e-6, 1e-6, 1e-6])  # put down at rest
+        self.P[_BIAS:, _BIAS:] = robot_p
+        self._last_positions = None
+        self._last_stamp_s = None
+        self._wheel_velocity = np.zeros(3)
+
+    @property
+    def last_stamp_s(self) -> float | None:
+        """Stamp of the last wheel sample taken, s; None before the first."""
+        return self._last_stamp_s
+
+    @property
+    def pose(self) -> Pose2D:
+        """Estimated pose."""
+        return Pose2D(float(self.x[0]), float(self.x[1]), float(self.x[2]))
+
+    @property
+    def twist(self) -> FloatArray:
+        """Estimated body velocity ``(vx, vy, wz)``, m/s and rad/s."""
+        return np.array(self.x[_VEL])
+
+    @property
+    def gyro_bias_rad_s(self) -> float:
+        """Estimated gyro bias, rad/s."""
+        return float(self.x[_BIAS])
+
+    @property
+    def pose_covariance(self) -> FloatArray:
+        """Covariance of ``(x, y, yaw)``, shape (3, 3)."""
+        return np.array(self.P[_POSE, _POSE])
+
+    @property
+    def twist_covariance(self) -> FloatArray:
+        """Covariance of ``(vx, vy, wz)``, shape (3, 3)."""
+        return np.array(self.P[_VEL, _VEL])
+
+    def sample(
+        self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
+    ) -> OdometrySample:
+        """The current estimate as an :class:`OdometrySample`."""
+        return OdometrySample(
+            stamp_s=stamp_s,
+            result=result,
+            heading=heading if heading is not None else HeadingSource.WHEELS,
+            pose=self.pose,
+            twist=self.twist,
+            pose_covariance=self.pose_covariance,
+            twist_covariance=self.twist_covariance,
+        )
+
+    def update(
+        self,
+        wheel_positions_rad: ArrayLike,
+        stamp_s: float,
+        *,
+        yaw_increment_rad: float | None = None,
+    ) -> OdometryUpdate:
+        """Predict to ``stamp_s`` and update with the wheels and (if given) the gyro.
+
+        Args:
+            wheel_positions_rad: Continuous wheel angles, rad, FL FR RL RR.
+            stamp_s: Time of the measurement, s.
+            yaw_increment_rad: Heading change the IMU measured since the previous sample, rad;
+                None (or not finite): the wheels alone.
+
+        Returns:
+            What was done. After an encoder jump (a servo reboot) the interval is predicted at
+            the last velocity, corrected by the gyro, and the sample becomes the new baseline:
+            the pose keeps going, its covariance grows, and no jump enters the pose.
+        """
+        q = np.asarray(wheel_positions_rad, dtype=np.float64).reshape(4)
+        if not (np.all(np.isfinite(q)) and math.isfinite(stamp_s)):
+            return OdometryUpdate.SKIPPED_NON_FINITE
+        if self._last_positions is None or self._last_stamp_s is None:
+            self._rebase(q, stamp_s)
+            return OdometryUpdate.INITIALIZED
+        dt = stamp_s - self._last_stamp_s
+        if dt <= 0.0:
+            self._rebase(q, stamp_s)
+            return OdometryUpdate.SKIPPED_TIME_NOT_INCREASING
+        dq = q - self._last_positions
+        gyro = yaw_increment_rad is not None and math.isfinite(yaw_increment_rad)
+        gyro_rate = yaw_increment_rad / dt if yaw_increment_rad is not None and gyro else None
+        self._predict(dt)
+        jump = bool(np.max(np.abs(dq)) > 1.5 * self.max_wheel_speed * dt + 0.05)
+        wheels = None if jump else (self._jp @ dq) / dt
+        self._correct(wheels, gyro_rate, dt)
+        if gyro_rate is not None:
+            self.gyro_updates += 1
+        self._rebase(q, stamp_s)
+        return OdometryUpdate.SKIPPED_POSITION_JUMP if jump else OdometryUpdate.UPDATED
+
+    # -- the filter ---------------------------------------------------------------------------
+
+    def _rebase(self, q: FloatArray, stamp_s: float) -> None:
+        self._last_positions = q
+        self._last_stamp_s = stamp_s
+
+    def _predict(self, dt: float) -> None:
+        x = self.x
+        yaw = float(x[2])
+        v = x[_VEL]
+        delta = v * dt
+        c, s = math.cos(yaw), math.sin(yaw)
+        step = arc_displacement(delta, yaw)
+        # d(world step)/d(body increment), first order in the turn of the step.
+        dx, dy, dth = delta
+        local = np.array([[1.0, -dth / 2.0, -dy / 2.0], [dth / 2.0, 1.0, dx / 2.0]])
+        rot = np.array([[c, -s], [s, c]])
+        g = np.zeros((3, 3))
+        g[:2, :] = rot @ local
+        g[2, 2] = 1.0
+        f = np.eye(STATE_SIZE)
+        f[0, 2] = -step[1]
+        f[1, 2] = step[0]
+        f[_POSE, _VEL] = g * dt
+        n = self.noise
+        accel_var = np.array(
+            [n.wheels.accel_std_m_s2, n.wheels.accel_std_m_s2, n.wheels.angular_accel_std_rad_s2]
+        )
+        qv = np.diag(np.square(accel_var * dt))
+        # The velocity noise w enters the velocity and, through this step, the pose.
+        lw = np.zeros((STATE_SIZE, 3))
+        lw[_POSE, :] = g * dt
+        lw[_VEL, :] = np.eye(3)
+        self.P = f @ self.P @ f.T + lw @ qv @ lw.T
+        self.P[_BIAS, _BIAS] += n.imu.bias_walk_rad_s_sqrt_s**2 * dt
+        x[_POSE] = x[_POSE] + step
+        x[2] = float(wrap_angle(x[2]))
+
+    def _correct(self, wheels: FloatArray | None, gyro_rate: float | None, dt: float) -> None:
+        rows: list[FloatArray] = []
+        residuals: list[float] = []
+        blocks: list[FloatArray] = []
+        x = self.x
+        v, e = x[_VEL], x[_SCALE]
+        if wheels is not None:
+            accel = float(np.hypot(*(wheels[:2] - self._wheel_velocity[:2]))) / dt
+            self._wheel_velocity = wheels
+            r_w = self.noise.wheels.velocity_covariance(
+                self.geometry, self._scale, wheels, accel_m_s2=accel, dt_s=dt
+            )
+            if not np.any(wheels):
+                # No encoder moved by a tick: the servos hold the robot still. Quantisation then
+                # does not average out over samples (the wheels stay within one tick), so the
+                # standstill is a measurement of its own: the rate of a held robot.
+                r_w = np.diag(np.square(self.noise.wheels.standstill_std))
+            h = np.zeros((3, STATE_SIZE))
+            h[:, _VEL] = np.diag(1.0 + e)
+            h[:, _SCALE] = np.diag(v)
+            rows.extend(h)
+            residuals.extend(wheels - v * (1.0 + e))
+            blocks.append(r_w)
+        if gyro_rate is not None:
+            h_g = np.zeros(STATE_SIZE)
+            h_g[5] = 1.0
+            h_g[_BIAS] = 1.0
+            rows.append(h_g)
+            residuals.append(gyro_rate - (x[5] + x[_BIAS]))
+            blocks.append(np.array([[self.noise.imu.mean_rate_var(dt)]]))
+        if not rows:
+            return
+        h_all = np.vstack(rows)
+        r_all = _block_diag(blocks)
+        s = h_all @ self.P @ h_all.T + r_all
+        k = np.linalg.solve(s, h_all @ self.P).T
+        self.x = x + k @ np.asarray(residuals)
+        self.x[2] = float(wrap_angle(self.x[2]))
+        i_kh = np.eye(STATE_SIZE) - k @ h_all
+        p = i_kh @ self.P @ i_kh.T + k @ r_all @ k.T  # Joseph form: stays symmetric, >= 0
+        self.P = 0.5 * (p + p.T)
+
+
+def _block_diag(blocks: list[FloatArray]) -> FloatArray:
+    size = sum(b.shape[0] for b in blocks)
+    out = np.zeros((size, size))
+    i = 0
+    for b in blocks:
+        n = b.shape[0]
+        out[i : i + n, i : i + n] = b
+        i += n
+    return out
+
+
+class FusedOdometry(GyroWheelOdometry):
+    """The wheel + IMU filter as an :class:`~mecanum_kinematics.estimator.OdometryEstimator`.
+
+    Each wheel sample waits for the IMU data covering it (at most ``imu_timeout_s`` on the
+    wall clock), exactly as the gyro heading does; then :class:`FusionFilter` takes both. An IMU
+    that stops or sends NaN: after the time-out the filter runs on the wheels alone (the node
+    warns once) and its heading covariance grows until the IMU is back.
+
+    Args:
+        geometry: The kinematics.
+        imu_timeout_s: Longest wall-clock wait for the IMU, s.
+        noise: Sensor noise (default: the packaged robot's ``estimation:`` section).
+        calibration: Per-axis factors of the wheel increments.
+        max_wheel_speed: Encoder-jump threshold speed, rad/s.
+        use_orientation: Take the IMU's heading changes from its orientation, not its rate.
+    """
+
+    def __init__(
+        self,
+        geometry: MecanumGeometry,
+        *,
+        imu_timeout_s: float,
+        noise: EstimationNoise | None = None,
+        calibration: OdometryCalibration | None = None,
+        max_wheel_speed: float = 20.0,
+        use_orientation: bool = False,
+    ) -> None:
+        self.filter = FusionFilter(
+            geometry, noise=noise, calibration=calibration, max_wheel_speed=max_wheel_speed
+        )
+        track = ImuYawTrack() if use_orientation else GyroIntegrator()
+        super().__init__(self.filter, gyro_timeout_s=imu_timeout_s, track=track)

@@ -1,0 +1,153 @@
+"""Noise models of the wheel odometry and the IMU, from the robot's ``estimation:`` section.
+
+What ``/odom`` claims as its covariance is built from these, so they must describe the robot:
+
+- the encoders' quantisation (4096 ticks per revolution);
+- roller slip, a velocity error that grows with the wheel surface speed and the acceleration and
+  persists for ``slip_correlation_s`` (so its effect does not shrink with a higher sample rate);
+- the robot as built: per-axis scale errors of the kinematics (wheel radii, lx + ly), constant
+  for one robot, so their position error grows with the distance itself, not its square root;
+- the gyro: white noise, quantisation, a bias left after calibration and its random walk.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.robot import EstimationConfig
+from mecanum_kinematics.geometry import MecanumGeometry
+
+FloatArray = NDArray[np.float64]
+
+_E = DEFAULT_ROBOT.estimation
+
+
+@dataclass(frozen=True)
+class OdometryNoise:
+    """Noise of the wheel odometry (defaults: the packaged robot's ``estimation:`` section).
+
+    Attributes:
+        encoder_resolution_rad: One encoder tick, rad.
+        slip_fraction: Std of the slip velocity per unit of wheel surface speed.
+        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, s.
+        slip_correlation_s: Persistence of a slip, s.
+        scale_std: Std of the per-axis scale errors (x, y, yaw) of the robot as built.
+        accel_std_m_s2: Std of the linear acceleration (for the filter's velocity), m/s^2.
+        angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
+        standstill_std: Std of ``(vx, vy, wz)`` of a robot whose encoders all stand still,
+            m/s and rad/s (creep under the servos' hold).
+        gyro_yaw_var_per_s: Heading variance added per second when the heading comes from the
+            gyro (``use_imu_heading``), rad^2/s.
+        gyro_wz_var: Variance of wz when it comes from the gyro, (rad/s)^2.
+    """
+
+    encoder_resolution_rad: float = 2.0 * math.pi / _E.encoder_ticks_per_rev
+    slip_fraction: float = _E.slip_fraction
+    slip_per_accel_s: float = _E.slip_per_accel_s
+    slip_correlation_s: float = _E.slip_correlation_s
+    scale_std: tuple[float, float, float] = _E.scale_std
+    accel_std_m_s2: float = _E.accel_std_m_s2
+    angular_accel_std_rad_s2: float = _E.angular_accel_std_rad_s2
+    standstill_std: tuple[float, float, float] = _E.standstill_std
+    gyro_yaw_var_per_s: float = 1e-6
+    gyro_wz_var: float = 1e-6
+
+    @classmethod
+    def from_config(cls, config: EstimationConfig) -> OdometryNoise:
+        """The wheel noise of a robot YAML's ``estimation:`` section."""
+        return cls(
+            encoder_resolution_rad=2.0 * math.pi / config.encoder_ticks_per_rev,
+            slip_fraction=config.slip_fraction,
+            slip_per_accel_s=config.slip_per_accel_s,
+            slip_correlation_s=config.slip_correlation_s,
+            scale_std=config.scale_std,
+            accel_std_m_s2=config.accel_std_m_s2,
+            angular_accel_std_rad_s2=config.angular_accel_std_rad_s2,
+            standstill_std=config.standstill_std,
+        )
+
+    def scale_covariance(self) -> FloatArray:
+        """Prior covariance of the per-axis scale errors, shape (3, 3)."""
+        return np.diag(np.square(np.asarray(self.scale_std, dtype=np.float64)))
+
+    def velocity_covariance(
+        self,
+        geometry: MecanumGeometry,
+        calibration: FloatArray,
+        twist: FloatArray,
+        *,
+        accel_m_s2: float,
+        dt_s: float,
+    ) -> FloatArray:
+        """Covariance of the body velocity the wheels give over one sample (white equivalent).
+
+        Args:
+            geometry: The kinematics (its pseudo-inverse maps wheel noise to the body).
+            calibration: Per-axis factors applied to the body increment, shape (3,).
+            twist: The body velocity of the sample ``(vx, vy, wz)``, shape (3,).
+            accel_m_s2: Size of the linear acceleration over the sample, m/s^2.
+            dt_s: Sample interval, s.
+
+        Returns:
+            Shape (3, 3), (m/s)^2 and (rad/s)^2; scale errors excluded (they are states).
+        """
+        # Quantisation: both ends of the increment are rounded, uniform over one tick.
+        wheel_var = 2.0 * self.encoder_resolution_rad**2 / 12.0 / dt_s**2
+        jp = calibration[:, None] * geometry.inverse_jacobian
+        cov = wheel_var * (jp @ jp.T)
+        lever = geometry.lx + geometry.ly
+        surface = abs(twist[0]) + abs(twist[1]) + lever * abs(twist[2])
+        slip_std = self.slip_fraction * surface + self.slip_per_accel_s * accel_m_s2
+        # A slip correlated over tau integrates like white noise of variance 2 sigma^2 tau / dt.
+        slip_var = 2.0 * slip_std**2 * self.slip_correlation_s / dt_s
+        cov += np.diag([slip_var, slip_var, slip_var / lever**2])
+        return np.asarray(cov, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Noise of the z gyro (defaults: the packaged robot's ``estimation:`` section).
+
+    Attributes:
+        noise_density_rad_s_sqrt_hz: White rate noise density, rad/s/sqrt(Hz).
+        quantization_rad_s: Output step, rad/s.
+        bias_std_rad_s: Std of the bias at start (after the start-up calibration), rad/s.
+        bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
+    """
+
+    noise_density_rad_s_sqrt_hz: float = _E.gyro_noise_density_rad_s_sqrt_hz
+    quantization_rad_s: float = _E.gyro_quantization_rad_s
+    bias_std_rad_s: float = _E.gyro_bias_std_rad_s
+    bias_walk_rad_s_sqrt_s: float = _E.gyro_bias_walk_rad_s_sqrt_s
+
+    @classmethod
+    def from_config(cls, config: EstimationConfig) -> ImuNoise:
+        """The gyro noise of a robot YAML's ``estimation:`` section."""
+        return cls(
+            noise_density_rad_s_sqrt_hz=config.gyro_noise_density_rad_s_sqrt_hz,
+            quantization_rad_s=config.gyro_quantization_rad_s,
+            bias_std_rad_s=config.gyro_bias_std_rad_s,
+            bias_walk_rad_s_sqrt_s=config.gyro_bias_walk_rad_s_sqrt_s,
+        )
+
+    def mean_rate_var(self, dt_s: float) -> float:
+        """Variance of the gyro's mean rate over ``dt_s`` (white noise and quantisation)."""
+        return self.noise_density_rad_s_sqrt_hz**2 / dt_s + self.quantization_rad_s**2 / 12.0
+
+
+@dataclass(frozen=True)
+class EstimationNoise:
+    """Everything the fusion filter needs to know of the sensors' noise."""
+
+    wheels: OdometryNoise = field(default_factory=OdometryNoise)
+    imu: ImuNoise = field(default_factory=ImuNoise)
+
+    @classmethod
+    def from_config(cls, config: EstimationConfig) -> EstimationNoise:
+        """The noise of a robot YAML's ``estimation:`` section."""
+        return cls(OdometryNoise.from_config(config), ImuNoise.from_config(config))

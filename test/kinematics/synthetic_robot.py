@@ -1,0 +1,90 @@
+"""A synthetic robot for the estimation tests: true motion and noisy encoders and gyro.
+
+Not MuJoCo: a kinematic robot whose wheels differ from the belief by per-axis scale errors, with
+slip as a correlated random velocity error, quantised encoders and a biased, noisy, quantised
+gyro, all drawn from the same noise model the filter assumes (so a consistent filter must give
+NEES ~ 3). The MuJoCo realistic profile is the end-to-end check (bench/estimation.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum_kinematics.frames import wrap_angle
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.noise import EstimationNoise
+from mecanum_kinematics.pose import arc_displacement
+
+FloatArray = NDArray[np.float64]
+G = MecanumGeometry(0.04, 0.10, 0.12)
+
+
+@dataclass
+class SyntheticRun:
+    """Sensor streams and the truth at the wheel sample stamps."""
+
+    stamps_s: FloatArray  # (N,)
+    wheels_rad: FloatArray  # (N, 4) quantised encoder positions
+    gyro_rad_s: FloatArray  # (N,) z rate at the same stamps
+    truth: FloatArray  # (N, 3) x, y, yaw
+    bias_rad_s: float
+
+
+def synthetic_run(
+    twist_of_t: Callable[[float], tuple[float, float, float]],
+    duration_s: float,
+    *,
+    seed: int,
+    rate_hz: float = 50.0,
+    noise: EstimationNoise | None = None,
+    substeps: int = 4,
+) -> SyntheticRun:
+    """Drive ``twist_of_t`` (body, commanded) with a robot drawn from the noise model."""
+    n = noise if noise is not None else EstimationNoise()
+    rng = np.random.default_rng(seed)
+    scale_err = rng.normal(0.0, np.asarray(n.wheels.scale_std))
+    bias = rng.normal(0.0, n.imu.bias_std_rad_s)
+    dt = 1.0 / rate_hz
+    h = dt / substeps
+    steps = round(duration_s * rate_hz) + 1
+    pose = np.zeros(3)
+    wheel_body = np.zeros(3)  # integrated body increments the wheels report (their frame)
+    slip = np.zeros(3)
+    tau = n.wheels.slip_correlation_s
+    lever = G.lx + G.ly
+    stamps, wheels, gyro, truth = [], [], [], []
+    previous_v = np.zeros(3)
+    rate_noise = n.imu.noise_density_rad_s_sqrt_hz
+    for k in range(steps):
+        t = k * dt
+        stamps.append(t)
+        q = G.jacobian @ wheel_body
+        res = n.wheels.encoder_resolution_rad
+        wheels.append(np.round(q / res) * res)
+        truth.append(pose.copy())
+        v_cmd = np.asarray(twist_of_t(t), dtype=np.float64)
+        accel = math.hypot(*(v_cmd[:2] - previous_v[:2])) / dt
+        previous_v = v_cmd
+        gyro_sum = 0.0
+        for _ in range(substeps):
+            surface = abs(v_cmd[0]) + abs(v_cmd[1]) + lever * abs(v_cmd[2])
+            sigma = n.wheels.slip_fraction * surface + n.wheels.slip_per_accel_s * accel
+            a = math.exp(-h / tau)
+            slip = a * slip + math.sqrt(1 - a * a) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
+            v_true = v_cmd + slip
+            # The wheels report the true motion with the robot's scale errors, minus the slip.
+            wheel_body += v_cmd * (1.0 + scale_err) * h
+            pose = pose + arc_displacement(v_true * h, float(pose[2]))
+            pose[2] = float(wrap_angle(pose[2]))
+            gyro_sum += v_true[2]
+        g = gyro_sum / substeps + bias + rng.normal(0.0, rate_noise / math.sqrt(dt))
+        q_g = n.imu.quantization_rad_s
+        gyro.append(round(g / q_g) * q_g if q_g > 0 else g)
+    return SyntheticRun(
+        np.asarray(stamps), np.asarray(wheels), np.asarray(gyro), np.asarray(truth), float(bias)
+    )
