@@ -34,7 +34,7 @@ from rclpy.utilities import try_shutdown
 from mecanum_bringup.errors import RunError
 from mecanum_bringup.progress import ProgressBar
 from mecanum_bringup.recorder import DEFAULT_TOPICS
-from mecanum_bringup.recorder_node import BagRecorder
+from mecanum_bringup.recorder_graph import BagRecorder
 from mecanum_description.interfaces import CMD_VEL
 from mecanum_kinematics.drive_node import MecanumDriveNode
 from mecanum_kinematics.params import ParamValue
