@@ -39,6 +39,8 @@ class OdomSource(enum.Enum):
     """The simulator's true pose (``/ground_truth/odom``): simulation only."""
     WHEEL = "wheel"
     """Wheel odometry from ``mecanum_drive`` (``/odom``): what the real robot has."""
+    FUSED = "fused"
+    """The wheel + IMU Kalman filter of ``mecanum_drive`` (``/odom``, ``odom_source: fused``)."""
 
     @property
     def topic(self) -> str:
@@ -182,6 +184,7 @@ def sim_node_parameters(
         # In lockstep every command answers one state; repeats would only be ignored.
         "command_rate": 0.0 if lockstep else options.rate_hz,
         **_odometry_params(odometry_calibration),
+        "odom_source": "fused" if options.odom is OdomSource.FUSED else "wheels",
     }
     tracker: dict[str, ParamValue] = {
         **geometry_params,

@@ -62,8 +62,8 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
             "--odom",
             choices=[s.value for s in OdomSource],
             default=OdomSource.GROUND_TRUTH.value,
-            help="odometry the tracker follows: the sim's true pose or wheel odometry "
-            "(ground-truth)",
+            help="odometry the tracker follows: the sim's true pose, wheel odometry, or the "
+            "wheel + IMU filter (fused) (ground-truth)",
         )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(

@@ -2,14 +2,16 @@
 
 Reads ``/trajectory/reference`` (the desired pose, ``nav_msgs/Odometry``), the actual pose
 (``/ground_truth/odom`` when the bag has it, else ``/odom``), ``/trajectory/status`` and
-``/cmd_vel``. A bag left unclosed by a killed recorder is read as far as it is on disk, with a
-warning in the result.
+``/cmd_vel``; with both ``/odom`` and ``/ground_truth/odom``, also the NEES of ``/odom``'s
+covariance against the truth. A bag left unclosed by a killed recorder is read as far as it is
+on disk, with a warning in the result.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,7 @@ import numpy as np
 
 from mecanum_bringup import bagio
 from mecanum_bringup.analysis.alignment import CommandSamples, align_and_measure
+from mecanum_bringup.analysis.consistency import NeesSeries, odometry_nees
 from mecanum_bringup.analysis.result import (
     ACTUAL_TOPICS,
     COMMAND_TOPIC,
@@ -77,10 +80,11 @@ def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagA
                 raise BagError(msg)
         reference = bagio.decode_odometry(bagio.read_raw(reader, reference_topic))
         actual = bagio.decode_odometry(bagio.read_raw(reader, actual_topic))
+        nees = _odom_nees(reader, topics, actual_topic, actual)
         status = _read_status(reader, topics)
         command_raw = _read_commands(reader, topics)
         warnings = reader.warnings
-    return align_and_measure(
+    result = align_and_measure(
         path,
         reference_topic=reference_topic,
         actual_topic=actual_topic,
@@ -90,6 +94,28 @@ def _analyze(path: Path, actual_topic: str | None, reference_topic: str) -> BagA
         command_raw=command_raw,
         warnings=warnings,
     )
+    if nees is None:
+        return result
+    return replace(result, odom_nees_t_s=nees.t_s - result.t0_s, odom_nees=nees.nees)
+
+
+def _odom_nees(
+    reader: bagio.Bag,
+    topics: Mapping[str, bagio.TopicInfo],
+    actual_topic: str,
+    actual: bagio.OdometryArrays,
+) -> NeesSeries | None:
+    """NEES of ``/odom`` against ``/ground_truth/odom`` when the bag has both, else None."""
+    truth_topic, odom_topic = ACTUAL_TOPICS
+    decoded = {actual_topic: actual}
+    for topic in (truth_topic, odom_topic):
+        info = topics.get(topic)
+        if info is None or info.count == 0 or info.msgtype != bagio.ODOMETRY_TYPE:
+            return None
+        if topic not in decoded:
+            decoded[topic] = bagio.decode_odometry(bagio.read_raw(reader, topic))
+    series = odometry_nees(decoded[odom_topic], decoded[truth_topic])
+    return series if series.nees.size else None
 
 
 def _default_actual(topics: Mapping[str, bagio.TopicInfo]) -> str:

@@ -20,7 +20,8 @@ class AnalysisOutputs:
 
     Attributes:
         summary: ``summary.json``.
-        aligned_csv: ``aligned.csv`` (one row per aligned sample).
+        aligned_csv: ``aligned.csv`` (one row per aligned sample); beside it ``odom_nees.csv``
+            (``t_s,nees`` of ``/odom`` against the true pose) when the bag has both.
         reference_tum: ``reference.tum`` (``timestamp x y z qx qy qz qw``, readable by evo).
         actual_tum: ``actual.tum``.
         figures: Figure name -> PNG path (empty without figures).
@@ -75,6 +76,10 @@ def write_outputs(
     tum_fmt = ["%.9f"] + ["%.9g"] * 7
     np.savetxt(ref_tum, result.reference_tum, fmt=tum_fmt)
     np.savetxt(act_tum, result.actual_tum, fmt=tum_fmt)
+    if result.odom_nees.size:
+        # The NEES time series of /odom against the true pose (mean 3 when honest).
+        nees = np.column_stack([result.odom_nees_t_s, result.odom_nees])
+        np.savetxt(out / "odom_nees.csv", nees, fmt="%.6f,%.6g", header="t_s,nees", comments="")
     figure_paths: dict[str, Path] = {}
     if figures:
         from mecanum_bringup.analysis.plots import write_figures  # noqa: PLC0415 (slow import)

@@ -22,6 +22,7 @@ from mecanum_description.interfaces import (
     TRAJECTORY_REFERENCE,
     TRAJECTORY_STATUS,
 )
+from mecanum_kinematics.consistency import POSE_NEES_DOF as ODOM_NEES_DOF
 from mecanum_trajectory.metrics import TrackingErrors
 
 REFERENCE_TOPIC = TRAJECTORY_REFERENCE.absolute
@@ -104,6 +105,9 @@ class BagAnalysis:
         status: The last ``/trajectory/status`` JSON object (empty if none).
         warnings: One-line notes about the bag (e.g. it was not closed), for the user.
         extra_metrics: Further ``summary.json`` keys computed from the bag (extensions).
+        odom_nees_t_s: Times of the NEES values of ``/odom`` against the true pose, s
+            (relative to ``t0_s``), shape (K,); empty when the bag lacks either topic.
+        odom_nees: NEES of each ``/odom`` message (x, y, yaw: 3 degrees of freedom), shape (K,).
     """
 
     bag: Path
@@ -132,6 +136,8 @@ class BagAnalysis:
     status: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     extra_metrics: Mapping[str, Any] = field(default_factory=dict)
+    odom_nees_t_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    odom_nees: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def summary(self, **extra: Any) -> dict[str, Any]:
         """The ``summary.json`` content; ``extra`` keys (e.g. ``wall_duration_s``) win."""
@@ -165,6 +171,10 @@ class BagAnalysis:
                 for lap in self.laps
             ],
         }
+        # NEES of /odom against the true pose: 3 for an honest covariance (None without both).
+        has_nees = self.odom_nees.size > 0
+        out["odom_nees_mean"] = float(np.mean(self.odom_nees)) if has_nees else None
+        out["odom_nees_dof"] = ODOM_NEES_DOF if has_nees else None
         out.update(self.extra_metrics)
         out.update(extra)
         return out

@@ -25,7 +25,7 @@ _CDR_LE = b"\x00\x01"  # encapsulation kind of little-endian plain CDR (what ROS
 
 @dataclass(frozen=True)
 class OdometryArrays:
-    """Decoded ``nav_msgs/Odometry`` messages (covariances are not decoded).
+    """Decoded ``nav_msgs/Odometry`` messages (the pose covariance too; not the twist's).
 
     Attributes:
         stamp_ns: ``header.stamp`` of each message, shape (N,), int64, ns.
@@ -34,6 +34,8 @@ class OdometryArrays:
         orientation_xyzw: ``pose.pose.orientation`` (x, y, z, w), shape (N, 4).
         linear: ``twist.twist.linear`` (x, y, z), shape (N, 3), m/s, in ``child_frame_id``.
         angular: ``twist.twist.angular`` (x, y, z), shape (N, 3), rad/s.
+        pose_covariance: ``pose.covariance`` (row-major 6x6 of x, y, z, roll, pitch, yaw),
+            shape (N, 36).
         frame_id: ``header.frame_id`` of the common layout ("" when there are no messages).
         child_frame_id: ``child_frame_id`` of the common layout.
         fallback_count: Messages decoded by the ``rosbags`` deserializer (layout differed).
@@ -45,9 +47,18 @@ class OdometryArrays:
     orientation_xyzw: NDArray[np.float64]
     linear: NDArray[np.float64]
     angular: NDArray[np.float64]
+    pose_covariance: NDArray[np.float64]
     frame_id: str
     child_frame_id: str
     fallback_count: int
+
+    @property
+    def planar_pose_covariance(self) -> NDArray[np.float64]:
+        """Covariance of ``(x, y, yaw)`` of each message, shape (N, 3, 3)."""
+        full = self.pose_covariance.reshape(-1, 6, 6)
+        index = np.array([0, 1, 5])
+        planar: NDArray[np.float64] = full[:, index[:, None], index[None, :]]
+        return planar
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -136,6 +147,7 @@ def decode_odometry(raw: RawMessages, *, store: Typestore | None = None) -> Odom
     orientation = np.zeros((n, 4))
     linear = np.zeros((n, 3))
     angular = np.zeros((n, 3))
+    pose_cov = np.zeros((n, 36))
     frame_id = child_frame_id = ""
     ok = np.zeros(n, dtype=bool)
     layout: OdometryLayout | None = None
@@ -155,6 +167,7 @@ def decode_odometry(raw: RawMessages, *, store: Typestore | None = None) -> Odom
                 orientation=orientation,
                 linear=linear,
                 angular=angular,
+                pose_covariance=pose_cov,
             )
     bad = np.flatnonzero(~ok)
     if bad.size:
@@ -171,6 +184,7 @@ def decode_odometry(raw: RawMessages, *, store: Typestore | None = None) -> Odom
             orientation[i] = (q.x, q.y, q.z, q.w)
             linear[i] = (v.linear.x, v.linear.y, v.linear.z)
             angular[i] = (v.angular.x, v.angular.y, v.angular.z)
+            pose_cov[i] = np.asarray(m.pose.covariance, dtype=np.float64)
             if layout is None and i == 0:
                 frame_id, child_frame_id = m.header.frame_id, m.child_frame_id
     return OdometryArrays(
@@ -180,6 +194,7 @@ def decode_odometry(raw: RawMessages, *, store: Typestore | None = None) -> Odom
         orientation_xyzw=orientation,
         linear=linear,
         angular=angular,
+        pose_covariance=pose_cov,
         frame_id=frame_id,
         child_frame_id=child_frame_id,
         fallback_count=int(bad.size),
@@ -216,6 +231,7 @@ def _decode_blocks(
     orientation: NDArray[np.float64],
     linear: NDArray[np.float64],
     angular: NDArray[np.float64],
+    pose_covariance: NDArray[np.float64],
 ) -> None:
     """Slice the fields of every message whose layout equals ``layout`` (rows set in ``ok``)."""
     rows = np.flatnonzero(raw.sizes == layout.size)
@@ -238,6 +254,10 @@ def _decode_blocks(
     orientation[rows] = pose[:, 3:7]
     linear[rows] = twist[:, 0:3]
     angular[rows] = twist[:, 3:6]
+    # The 36 doubles of pose.covariance follow the 7 of the pose.
+    pose_covariance[rows] = gather_bytes(raw.buffer, starts + layout.pose_offset + 56, 288).view(
+        "<f8"
+    )
 
 
 def encode_odometry(

@@ -32,7 +32,7 @@ ARGUMENTS = (
     ("trajectory", "lemniscate", "lemniscate, circle or square"),
     ("heading", "fixed", "fixed or tangent"),
     ("laps", "1", "laps of the trajectory"),
-    ("odom", "ground-truth", "odometry the tracker follows: ground-truth or wheel"),
+    ("odom", "ground-truth", "odometry the tracker follows: ground-truth, wheel or fused"),
     ("lockstep", "false", "true: as fast as possible, reproducible; false: paced"),
     ("real_time_factor", "1.0", "pace of the simulation when not in lockstep"),
     ("rate", "50.0", "state and control rate, Hz"),

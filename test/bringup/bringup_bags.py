@@ -28,6 +28,7 @@ def odom_msg(
     child_frame_id: str = "base_link",
     z: float = 0.0,
     cov: float = 0.0,
+    pose_covariance: Sequence[float] | None = None,
 ) -> Any:
     return T[ODOM](
         header=T["std_msgs/msg/Header"](
@@ -44,7 +45,9 @@ def odom_msg(
                     x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)
                 ),
             ),
-            covariance=np.full(36, cov),
+            covariance=np.full(36, cov)
+            if pose_covariance is None
+            else np.asarray(pose_covariance, dtype=np.float64),
         ),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
             twist=T["geometry_msgs/msg/Twist"](
