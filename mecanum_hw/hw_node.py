@@ -29,6 +29,7 @@ from mecanum_hw import driver as hw
 from mecanum_hw.diagnostics import Level
 from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
+from mecanum_kinematics.noise import ImuNoise
 from mecanum_kinematics.ros_convert import fill_imu, qos_profile, stamp_to_seconds
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
@@ -40,6 +41,8 @@ class MecanumHwNode(Node):
     def __init__(self, *, port_factory: hw.PortFactory | None = None, **node_kwargs: Any) -> None:
         super().__init__("mecanum_hw", **node_kwargs)
         self._config = declare_node_params(self, hw.HwConfig)
+        # The OpenCR gyro's variance at the poll rate, from robot.yaml's estimation: section.
+        self._gyro_var = ImuNoise().mean_rate_var(1.0 / self._config.rate_hz)
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
         self._joint_pub = self.create_publisher(
@@ -107,6 +110,7 @@ class MecanumHwNode(Node):
             orientation_xyzw=(x, y, z, w),
             gyro_rad_s=state.gyro_rad_s,
             accel_m_s2=state.accel_m_s2,
+            gyro_var=self._gyro_var,
         )
         self._imu_pub.publish(imu)
         low = bool(state.status & ct.BoardStatus.LOW_BATTERY)

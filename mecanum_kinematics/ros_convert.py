@@ -170,8 +170,9 @@ def transform_from_odometry(odom: Odometry) -> TransformStamped:
     return t
 
 
-def _diagonal_3x3(variance: float | None) -> list[float] | None:
-    return None if variance is None else [float(v) for v in np.diag([variance] * 3).reshape(9)]
+def diagonal_3x3(variance: float) -> list[float]:
+    """A row-major 3x3 covariance with ``variance`` on the diagonal (an IMU message's)."""
+    return [float(v) for v in np.diag([variance] * 3).reshape(9)]
 
 
 def fill_imu(
@@ -216,9 +217,8 @@ def fill_imu(
         ("angular_velocity_covariance", gyro_var),
         ("linear_acceleration_covariance", accel_var),
     ):
-        values = _diagonal_3x3(variance)
-        if values is not None:
-            setattr(msg, name, values)
+        if variance is not None:
+            setattr(msg, name, diagonal_3x3(variance))
     return msg
 
 

@@ -29,7 +29,9 @@ from mecanum_description.interfaces import (
     RESET_SIMULATION,
     WHEEL_COMMANDS,
 )
+from mecanum_kinematics.noise import ImuNoise
 from mecanum_kinematics.ros_convert import (
+    diagonal_3x3,
     fill_imu,
     fill_odometry,
     qos_profile,
@@ -83,6 +85,10 @@ class MecanumSimNode(Node):
         self._odom_msg = Odometry()
         self._imu_msg = Imu()
         self._imu_msg.header.frame_id = c.imu_frame_id
+        # The gyro's variance as robot.yaml's estimation: section states it (robot_localization
+        # and the drive's filter weigh the rate by it).
+        gyro_var = ImuNoise().mean_rate_var(1.0 / c.publish_rate_hz)
+        self._imu_msg.angular_velocity_covariance = diagonal_3x3(gyro_var)
         self._clock_msg = ClockMsg()
         self.create_subscription(
             JointState,
