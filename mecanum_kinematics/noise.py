@@ -139,6 +139,11 @@ class ImuNoise:
         """Variance of the gyro's mean rate over ``dt_s`` (white noise and quantisation)."""
         return self.noise_density_rad_s_sqrt_hz**2 / dt_s + self.quantization_rad_s**2 / 12.0
 
+    def rate_covariance_3x3(self, rate_hz: float) -> list[float]:
+        """``sensor_msgs/Imu.angular_velocity_covariance`` of samples at ``rate_hz`` (row-major)."""
+        var = self.mean_rate_var(1.0 / rate_hz)
+        return [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
+
 
 @dataclass(frozen=True)
 class EstimationNoise:

@@ -133,7 +133,8 @@ def test_the_parameter_table_keeps_every_name_and_default() -> None:
     assert names == [
         "wheel_radius", "lx", "ly", "max_wheel_speed", "max_linear_speed", "max_angular_speed",
         "cmd_timeout", "command_rate", "use_stamped_cmd_vel", "publish_tf", "initial_x",
-        "initial_y", "initial_yaw", "odom_frame_id", "base_frame_id", "wheel_joint_names",
+        "initial_y", "initial_yaw", "odom_frame_id", "base_frame_id", "frame_prefix",
+        "wheel_joint_names",
         "odom_scale_x", "odom_scale_y", "odom_scale_yaw", "use_imu_heading", "imu_topic",
         "imu_heading", "imu_timeout", "odom_source",
     ]  # fmt: skip
