@@ -134,6 +134,8 @@ class EstimationConfig:
         gyro_quantization_rad_s: Gyro output step (range / 2^15), rad/s.
         gyro_bias_std_rad_s: Std of the gyro bias left after the start-up calibration, rad/s.
         gyro_bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
+        gyro_scale_std: Std of the gyro's sensitivity error (a fraction).
+        gyro_deadband_rad_s: The firmware reports a rate at most this large as 0, rad/s.
     """
 
     encoder_ticks_per_rev: int = 4096
@@ -144,10 +146,12 @@ class EstimationConfig:
     accel_std_m_s2: float = 1.0
     angular_accel_std_rad_s2: float = 4.5
     standstill_std: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
-    gyro_noise_density_rad_s_sqrt_hz: float = 1.745e-4
-    gyro_quantization_rad_s: float = 1.065e-3
-    gyro_bias_std_rad_s: float = 1.75e-3
-    gyro_bias_walk_rad_s_sqrt_s: float = 2e-5
+    gyro_noise_density_rad_s_sqrt_hz: float = 2.618e-4
+    gyro_quantization_rad_s: float = 1.0642e-3
+    gyro_bias_std_rad_s: float = 1.07e-3
+    gyro_bias_walk_rad_s_sqrt_s: float = 5.24e-6
+    gyro_scale_std: float = 0.005
+    gyro_deadband_rad_s: float = 3.19e-3
 
 
 @dataclass(frozen=True)
@@ -354,6 +358,8 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             gyro_quantization_rad_s=e.number("gyro_quantization_rad_s", 0.0, 1.0),
             gyro_bias_std_rad_s=e.number("gyro_bias_std_rad_s", 1e-7, 1.0),
             gyro_bias_walk_rad_s_sqrt_s=e.number("gyro_bias_walk_rad_s_sqrt_s", 0.0, 1.0),
+            gyro_scale_std=e.number("gyro_scale_std", 1e-6, 0.5),
+            gyro_deadband_rad_s=e.number("gyro_deadband_rad_s", 0.0, 1.0),
         )
     return RobotConfig(
         name=root.text("name"),

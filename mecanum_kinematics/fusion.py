@@ -1,7 +1,8 @@
 """Wheel + IMU fusion: an extended Kalman filter with an honest covariance. Pure numpy.
 
-State (10): planar pose ``(x, y, yaw)``, body velocity ``(vx, vy, wz)``, the z gyro's bias
-``b`` and the robot's per-axis odometry scale errors ``e = (ex, ey, eyaw)``.
+State (11): planar pose ``(x, y, yaw)``, body velocity ``(vx, vy, wz)``, the z gyro's bias
+``b``, the robot's per-axis odometry scale errors ``e = (ex, ey, eyaw)`` and the gyro's scale
+error ``s``.
 
 Per wheel sample over ``dt`` (the encoders' increments ``dq``):
 
@@ -13,12 +14,19 @@ Per wheel sample over ``dt`` (the encoders' increments ``dq``):
   kinematic pseudo-inverse ``J+`` plus a slip term growing with the surface speed and the
   acceleration (:meth:`~mecanum_kinematics.noise.OdometryNoise.velocity_covariance`).
 - **Update, gyro**: the heading change the IMU measured over the same interval (the integral of
-  its rate, or the change of its own orientation), ``dyaw / dt = wz + b + n_g``.
+  its rate, or the change of its own orientation), ``dyaw / dt = (1 + s) wz + b + n_g``. A
+  reading of exactly zero is the firmware's deadband (|rate| <= 3 LSB is reported as 0): it says
+  nothing of the bias and is skipped.
 
-At rest the wheels say ``wz = 0`` and the gyro says ``b``: the bias is learnt while standing, so
-the heading does not drift. Turning, the gyro's ``wz`` against the wheels' learns ``eyaw``. The
-unobservable ``ex``, ``ey`` stay at their prior (the robot-as-built tolerance), so the position
-covariance grows with the distance as the real error does. Without the IMU the filter runs on the
+At rest no encoder moves: the wheels say ``v = 0`` tightly (a standstill measurement), so the
+heading does not drift whatever the gyro does. A gyro without a deadband then shows its bias,
+which is learnt; the OpenCR's reports a standing robot's rate as 0 (or as the tails of its noise,
+a biased sample), so with a deadband the standing readings are skipped and the bias is learnt
+while moving, from the gyro's rate against the wheels'. Turning, only the difference of the
+gyro's and the wheels' scale errors is observable, so the heading's scale uncertainty is their
+weighted combination. The unobservable ``ex``, ``ey`` stay at their prior (the robot-as-built
+tolerance), so the position covariance grows with the distance as the real error does. Without
+the IMU the filter runs on the
 wheels alone and its heading covariance grows accordingly.
 
 :class:`FusedOdometry` pairs the wheel samples with the IMU samples covering them
@@ -42,11 +50,12 @@ from mecanum_kinematics.wheel_odometry import OdometryCalibration
 
 FloatArray = NDArray[np.float64]
 
-STATE_SIZE = 10
+STATE_SIZE = 11
 _POSE = slice(0, 3)
 _VEL = slice(3, 6)
 _BIAS = 6
 _SCALE = slice(7, 10)
+_GYRO_SCALE = 10
 
 
 class FusionFilter:
@@ -86,6 +95,7 @@ class FusionFilter:
         # The robot's own unknowns start at their prior; a reset keeps what was learnt of them.
         self.P[_BIAS, _BIAS] = self.noise.imu.bias_std_rad_s**2
         self.P[_SCALE, _SCALE] = self.noise.wheels.scale_covariance()
+        self.P[_GYRO_SCALE, _GYRO_SCALE] = self.noise.imu.scale_std**2
         self.reset()
 
     # -- the interface GyroWheelOdometry drives -------------------------------------------
@@ -189,6 +199,12 @@ class FusionFilter:
         self._predict(dt)
         jump = bool(np.max(np.abs(dq)) > 1.5 * self.max_wheel_speed * dt + 0.05)
         wheels = None if jump else (self._jp @ dq) / dt
+        deadband = self.noise.imu.deadband_rad_s
+        standing = wheels is not None and not np.any(wheels)
+        if gyro_rate is not None and deadband > 0.0 and (abs(gyro_rate) <= deadband or standing):
+            # A censored reading (inside the deadband), or a standing robot's (only the tails
+            # of the noise pass the deadband: a biased sample) tells nothing of the bias.
+            gyro_rate = None
         self._correct(wheels, gyro_rate, dt)
         if gyro_rate is not None:
             self.gyro_updates += 1
@@ -258,10 +274,11 @@ class FusionFilter:
             blocks.append(r_w)
         if gyro_rate is not None:
             h_g = np.zeros(STATE_SIZE)
-            h_g[5] = 1.0
+            h_g[5] = 1.0 + x[_GYRO_SCALE]
             h_g[_BIAS] = 1.0
+            h_g[_GYRO_SCALE] = x[5]
             rows.append(h_g)
-            residuals.append(gyro_rate - (x[5] + x[_BIAS]))
+            residuals.append(gyro_rate - ((1.0 + x[_GYRO_SCALE]) * x[5] + x[_BIAS]))
             blocks.append(np.array([[self.noise.imu.mean_rate_var(dt)]]))
         if not rows:
             return

@@ -118,12 +118,16 @@ class ImuNoise:
         quantization_rad_s: Output step, rad/s.
         bias_std_rad_s: Std of the bias at start (after the start-up calibration), rad/s.
         bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
+        scale_std: Std of the sensitivity error (a fraction).
+        deadband_rad_s: Rates at most this large are reported as 0, rad/s (0: no deadband).
     """
 
     noise_density_rad_s_sqrt_hz: float = _E.gyro_noise_density_rad_s_sqrt_hz
     quantization_rad_s: float = _E.gyro_quantization_rad_s
     bias_std_rad_s: float = _E.gyro_bias_std_rad_s
     bias_walk_rad_s_sqrt_s: float = _E.gyro_bias_walk_rad_s_sqrt_s
+    scale_std: float = _E.gyro_scale_std
+    deadband_rad_s: float = _E.gyro_deadband_rad_s
 
     @classmethod
     def from_config(cls, config: EstimationConfig) -> ImuNoise:
@@ -133,6 +137,8 @@ class ImuNoise:
             quantization_rad_s=config.gyro_quantization_rad_s,
             bias_std_rad_s=config.gyro_bias_std_rad_s,
             bias_walk_rad_s_sqrt_s=config.gyro_bias_walk_rad_s_sqrt_s,
+            scale_std=config.gyro_scale_std,
+            deadband_rad_s=config.gyro_deadband_rad_s,
         )
 
     def mean_rate_var(self, dt_s: float) -> float:

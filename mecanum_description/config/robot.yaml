@@ -132,10 +132,16 @@ estimation:
   # less with it; 1e-4 m/s and 1e-4 rad/s (0.006 deg/s) leave a margin. This is what lets the
   # filter learn the gyro bias while the robot stands.
   standstill_std: [1.0e-4, 1.0e-4, 1.0e-4]
-  # The OpenCR's MPU9250 gyro: noise density 0.01 deg/s/sqrt(Hz) (data sheet), 16-bit output at
-  # +-2000 deg/s (0.061 deg/s per step), bias after the firmware's start-up calibration within
-  # about 0.1 deg/s, bias instability of MEMS gyros of this class ~ 1e-3 deg/s/sqrt(s).
-  gyro_noise_density_rad_s_sqrt_hz: 1.745e-4
-  gyro_quantization_rad_s: 1.065e-3
-  gyro_bias_std_rad_s: 1.75e-3
-  gyro_bias_walk_rad_s_sqrt_s: 2.0e-5
+  # The OpenCR's gyro as the realism: section models it (ICM-20648, the noisier of the two chips
+  # the board carries): 0.015 deg/s/sqrt(Hz); 16-bit at +-2000 deg/s reported at
+  # 0.0010642 rad/s per LSB; the bias left by the start-up calibration (truncation to whole LSB,
+  # 0..1 LSB, plus 0.05 deg/s of warm-up drift: together a spread of 1.07e-3 rad/s); bias random
+  # walk 0.0003 deg/s/sqrt(s); sensitivity 0.5 % (std). The firmware reports |rate| <= 3 LSB
+  # as 0 (IMU.cpp): such readings, and any reading of a standing robot (only the tails of its
+  # noise pass the deadband, a biased sample), say nothing of the bias; the filter skips them.
+  gyro_noise_density_rad_s_sqrt_hz: 2.618e-4   # 0.015 deg/s/sqrt(Hz)
+  gyro_quantization_rad_s: 1.0642e-3          # one reported LSB
+  gyro_bias_std_rad_s: 1.07e-3                # sqrt((0.05 deg/s)^2 + (1 LSB)^2 / 3)
+  gyro_bias_walk_rad_s_sqrt_s: 5.24e-6        # 0.0003 deg/s/sqrt(s)
+  gyro_scale_std: 0.005                       # 0.5 %
+  gyro_deadband_rad_s: 3.19e-3   # 3 LSB x 1.0642e-3 rad/s

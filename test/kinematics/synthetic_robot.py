@@ -49,6 +49,7 @@ def synthetic_run(
     rng = np.random.default_rng(seed)
     scale_err = rng.normal(0.0, np.asarray(n.wheels.scale_std))
     bias = rng.normal(0.0, n.imu.bias_std_rad_s)
+    gyro_scale = 1.0 + rng.normal(0.0, n.imu.scale_std)
     dt = 1.0 / rate_hz
     h = dt / substeps
     steps = round(duration_s * rate_hz) + 1
@@ -82,9 +83,10 @@ def synthetic_run(
             pose = pose + arc_displacement(v_true * h, float(pose[2]))
             pose[2] = float(wrap_angle(pose[2]))
             gyro_sum += v_true[2]
-        g = gyro_sum / substeps + bias + rng.normal(0.0, rate_noise / math.sqrt(dt))
+        g = gyro_scale * gyro_sum / substeps + bias + rng.normal(0.0, rate_noise / math.sqrt(dt))
         q_g = n.imu.quantization_rad_s
-        gyro.append(round(g / q_g) * q_g if q_g > 0 else g)
+        g = round(g / q_g) * q_g if q_g > 0 else g
+        gyro.append(0.0 if abs(g) <= n.imu.deadband_rad_s else g)  # the firmware's deadband
     return SyntheticRun(
         np.asarray(stamps), np.asarray(wheels), np.asarray(gyro), np.asarray(truth), float(bias)
     )

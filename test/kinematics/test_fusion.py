@@ -4,6 +4,7 @@ heading than the wheels, and the failure cases (IMU lost or NaN, encoder jump)."
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from mecanum_kinematics.consistency import nees_band, pose_nees
 from mecanum_kinematics.estimator import HeadingSource, ImuSample, OdometryUpdate
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.fusion import FusedOdometry, FusionFilter
+from mecanum_kinematics.noise import EstimationNoise
 from mecanum_kinematics.pose import Pose2D
 from mecanum_kinematics.wheel_odometry import WheelOdometry
 
@@ -25,9 +27,12 @@ def wander(t: float) -> tuple[float, float, float]:
     return (0.15 * math.cos(0.3 * t), 0.1 * math.sin(0.2 * t), 0.5 * math.sin(0.25 * t))
 
 
-def replay(run: SyntheticRun) -> tuple[FusionFilter, WheelOdometry, np.ndarray, np.ndarray]:
+def replay(
+    run: SyntheticRun, noise: EstimationNoise | None = None
+) -> tuple[FusionFilter, WheelOdometry, np.ndarray, np.ndarray]:
     """Feed a run to the filter and to wheel odometry; return both and their NEES series."""
-    fused, wheels = FusionFilter(G), WheelOdometry(G)
+    fused = FusionFilter(G, noise=noise)
+    wheels = WheelOdometry(G, noise=noise.wheels) if noise is not None else WheelOdometry(G)
     nees_f, nees_w = [], []
     for k, t in enumerate(run.stamps_s):
         # The gyro sample stamped k-1 is the mean rate over [t_{k-1}, t_k].
@@ -66,12 +71,19 @@ def test_fused_heading_error_is_a_fraction_of_the_wheels() -> None:
     assert np.mean(errors_f) <= np.mean(errors_w) / 5.0, (errors_f, errors_w)
 
 
-def test_bias_is_learnt_at_rest_and_the_heading_does_not_drift() -> None:
-    run = synthetic_run(lambda _t: (0.0, 0.0, 0.0), 60.0, seed=7)
-    fused, _, _, _ = replay(run)
-    assert fused.gyro_bias_rad_s == pytest.approx(run.bias_rad_s, abs=2e-4)
+@pytest.mark.parametrize("deadband", [True, False])
+def test_the_heading_does_not_drift_at_rest(deadband: bool) -> None:
+    noise = EstimationNoise()
+    if not deadband:  # a gyro without the firmware's deadband: the bias is learnt standing
+        noise = replace(noise, imu=replace(noise.imu, deadband_rad_s=0.0))
+    run = synthetic_run(lambda _t: (0.0, 0.0, 0.0), 60.0, seed=7, noise=noise)
+    fused, _, _, _ = replay(run, noise)
     assert abs(fused.pose.yaw) < math.radians(0.1)  # the target is 1 deg in 10 min
     assert fused.pose_covariance[2, 2] < math.radians(0.1) ** 2
+    if not deadband:
+        assert fused.gyro_bias_rad_s == pytest.approx(run.bias_rad_s, abs=2e-4)
+    else:  # nothing learnt, and the filter knows it
+        assert fused.P[6, 6] == pytest.approx(noise.imu.bias_std_rad_s**2, rel=0.05)
 
 
 def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
