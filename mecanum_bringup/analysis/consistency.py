@@ -26,11 +26,13 @@ class NeesSeries:
     Attributes:
         t_s: Stamp of each value, s (absolute, the bag's clock).
         nees: NEES of each ``/odom`` message inside the truth's time span, shape (N,).
+        error_xyyaw: ``/odom`` minus the truth at each value (yaw wrapped), shape (N, 3).
         dof: Degrees of freedom (3: x, y, yaw).
     """
 
     t_s: FloatArray
     nees: FloatArray
+    error_xyyaw: FloatArray
     dof: int = POSE_NEES_DOF
 
     @property
@@ -48,7 +50,7 @@ def odometry_nees(odom: OdometryArrays, truth: OdometryArrays) -> NeesSeries:
     """The NEES series of ``odom`` (with its pose covariances) against ``truth``."""
     t_odom, t_true = _seconds(odom), _seconds(truth)
     if len(odom) == 0 or len(truth) < 2:
-        return NeesSeries(np.zeros(0), np.zeros(0))
+        return NeesSeries(np.zeros(0), np.zeros(0), np.zeros((0, 3)))
     order = np.argsort(t_true, kind="stable")
     t_true = t_true[order]
     keep = np.concatenate(([True], np.diff(t_true) > 0.0))
@@ -67,4 +69,4 @@ def odometry_nees(odom: OdometryArrays, truth: OdometryArrays) -> NeesSeries:
     error[:, 2] = np.angle(np.exp(1j * error[:, 2]))  # wrap to (-pi, pi]
     nees = pose_nees(error, odom.planar_pose_covariance[inside])
     finite = np.isfinite(nees)
-    return NeesSeries(t[finite], nees[finite])
+    return NeesSeries(t[finite], nees[finite], error[finite])

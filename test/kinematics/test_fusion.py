@@ -15,9 +15,8 @@ from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.fusion import FusedOdometry, FusionFilter
 from mecanum_kinematics.noise import EstimationNoise
 from mecanum_kinematics.pose import Pose2D
+from mecanum_kinematics.synthetic import G, SyntheticRun, synthetic_run
 from mecanum_kinematics.wheel_odometry import WheelOdometry
-
-from .synthetic_robot import G, SyntheticRun, synthetic_run
 
 
 def wander(t: float) -> tuple[float, float, float]:

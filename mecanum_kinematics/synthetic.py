@@ -1,9 +1,11 @@
-"""A synthetic robot for the estimation tests: true motion and noisy encoders and gyro.
+"""A synthetic robot for checking estimators: true motion and noisy encoders and gyro. Pure.
 
 Not MuJoCo: a kinematic robot whose wheels differ from the belief by per-axis scale errors, with
-slip as a correlated random velocity error, quantised encoders and a biased, noisy, quantised
-gyro, all drawn from the same noise model the filter assumes (so a consistent filter must give
-NEES ~ 3). The MuJoCo realistic profile is the end-to-end check (bench/estimation.py).
+slip as a correlated random velocity error, quantised encoders and a biased, scaled, noisy,
+quantised gyro with the firmware's deadband, all drawn from the noise model the filter assumes
+(:mod:`mecanum_kinematics.noise`), so a consistent filter must give NEES ~ 3 on it. It checks the
+filter's algebra (tests, ``bench/estimation.py --synthetic``); the MuJoCo realistic profile is
+the end-to-end check of the noise model itself.
 """
 
 from __future__ import annotations
@@ -22,16 +24,25 @@ from mecanum_kinematics.pose import arc_displacement
 
 FloatArray = NDArray[np.float64]
 G = MecanumGeometry(0.04, 0.10, 0.12)
+"""The geometry of the synthetic robot (the default robot's)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class SyntheticRun:
-    """Sensor streams and the truth at the wheel sample stamps."""
+    """Sensor streams and the truth at the wheel sample stamps.
 
-    stamps_s: FloatArray  # (N,)
-    wheels_rad: FloatArray  # (N, 4) quantised encoder positions
-    gyro_rad_s: FloatArray  # (N,) z rate at the same stamps
-    truth: FloatArray  # (N, 3) x, y, yaw
+    Attributes:
+        stamps_s: Sample times, shape (N,), s.
+        wheels_rad: Quantised encoder positions, shape (N, 4), rad.
+        gyro_rad_s: Reported z rate, the mean over ``[t_k, t_k+1]``, shape (N,), rad/s.
+        truth: True pose, shape (N, 3).
+        bias_rad_s: The gyro's bias of this robot, rad/s.
+    """
+
+    stamps_s: FloatArray
+    wheels_rad: FloatArray
+    gyro_rad_s: FloatArray
+    truth: FloatArray
     bias_rad_s: float
 
 
@@ -44,7 +55,16 @@ def synthetic_run(
     noise: EstimationNoise | None = None,
     substeps: int = 4,
 ) -> SyntheticRun:
-    """Drive ``twist_of_t`` (body, commanded) with a robot drawn from the noise model."""
+    """Drive ``twist_of_t`` (body twist at t, m/s and rad/s) with a robot drawn by ``seed``.
+
+    Args:
+        twist_of_t: The commanded body twist at each time.
+        duration_s: Length of the run, s.
+        seed: Draws the robot (scale errors, gyro bias and scale) and its noise.
+        rate_hz: Sample rate of the encoders and the gyro, Hz.
+        noise: The noise model (default: the packaged robot's).
+        substeps: Integration steps of the true motion per sample.
+    """
     n = noise if noise is not None else EstimationNoise()
     rng = np.random.default_rng(seed)
     scale_err = rng.normal(0.0, np.asarray(n.wheels.scale_std))
@@ -58,7 +78,10 @@ def synthetic_run(
     slip = np.zeros(3)
     tau = n.wheels.slip_correlation_s
     lever = G.lx + G.ly
-    stamps, wheels, gyro, truth = [], [], [], []
+    stamps: list[float] = []
+    wheels: list[FloatArray] = []
+    gyro: list[float] = []
+    truth: list[FloatArray] = []
     previous_v = np.zeros(3)
     rate_noise = n.imu.noise_density_rad_s_sqrt_hz
     for k in range(steps):
