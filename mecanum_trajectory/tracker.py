@@ -33,6 +33,12 @@ from mecanum_trajectory.trajectories import (
 
 FloatArray = NDArray[np.float64]
 
+RESUME_SEARCH_AHEAD_S = 1.0
+"""How far past the hold a resumed run looks for the robot, s: beyond the 0.5 s the drive
+keeps its last command plus the stop."""
+RESUME_SEARCH_STEP_S = 0.002
+"""Time step of that search, s (0.4 mm at 0.2 m/s)."""
+
 _ROBOT = DEFAULT_ROBOT
 _LIMITS = _ROBOT.limits
 
@@ -136,7 +142,7 @@ class TrackerParams(NodeParams):
     )
     on_odometry_resume: str = param(
         "continue",
-        "after an odometry stall: continue (from where it stopped) or abort",
+        "after an odometry stall: continue (from where the robot is) or abort",
         choices=("continue", "abort"),
     )
     exit_when_done: bool = param(False, "exit the process when done or aborted")
@@ -262,8 +268,14 @@ class TrackerStep:
     Attributes:
         twist: Body twist to command, or None to publish nothing (no odometry yet, or finished
             and the final zero already sent).
-        stamp_s: Stamp for the command and the reference, s (node clock / odometry stamp).
-        reference: The reference at the pose's time while running, else None.
+        stamp_s: Stamp for the command, s (node clock / odometry stamp).
+        reference: The reference at the pose's time, once per odometry sample while running
+            (the sample the tracker's own error is taken on), else None.
+        reference_stamp_s: Stamp for the reference: the time it is the reference for, i.e.
+            the stamp of the pose it was compared with. In lockstep it equals ``stamp_s``; on a
+            paced clock the command goes out later than the pose it answers, and stamping the
+            reference with the command's time would shift it against the actual pose by that
+            delay (an analysis of the bag would see the speed times the delay as extra error).
         messages: Info lines to log (start, finish with metrics).
         warnings: Warning lines to log (stall, time-out, abort).
         status_changed: The status changed; publish it now.
@@ -275,6 +287,7 @@ class TrackerStep:
     messages: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     status_changed: bool = False
+    reference_stamp_s: float | None = None
 
 
 class TrackerCore:
@@ -304,6 +317,8 @@ class TrackerCore:
         self._pose_stamp_s = 0.0
         self._pose_received_s = 0.0
         self._stalled_since_s: float | None = None
+        self._stalls = 0
+        self._stalled_total_s = 0.0
         self._last_counted_stamp: float | None = None
         self._t_s = 0.0
         self._errors_sum = 0.0
@@ -359,6 +374,8 @@ class TrackerCore:
             "heading": self.params.heading,
             "mean_error_m": self.mean_error_m,
             "max_error_m": self._errors_max,
+            "stalls": self._stalls,
+            "stalled_s": round(self._stalled_total_s, 6),
         }
 
     def status_json(self) -> str:
@@ -378,6 +395,13 @@ class TrackerCore:
             if self.params.relative_to_start_pose:
                 self.trajectory = Transformed.starting_at(self._reference, pose)
             self._controller = TrackingController(self.trajectory, self._controller_config)
+        timeout = self.params.odom_timeout_s
+        late = now_s - self._pose_received_s > timeout and self._pose is not None
+        if self._stalled_since_s is None and self.state is TrackerState.RUNNING and late:
+            # A stall no watchdog call saw: on sim time across a dead link the clock stops
+            # with the odometry and jumps ahead when both come back, and the odometry may
+            # come first. Dated and held as the watchdog would have.
+            self._hold(self._pose_received_s + timeout)
         if self._stalled_since_s is not None and self.state is TrackerState.RUNNING:
             gap = now_s - self._stalled_since_s
             if self.params.on_resume is ResumePolicy.ABORT:
@@ -385,15 +409,57 @@ class TrackerCore:
                 warnings = (f"odometry resumed after a {gap:.2f} s stall: aborting as configured",)
             else:
                 assert self._start_s is not None
-                self._start_s += gap  # the reference resumes where the robot was stopped
+                # The reference held while the robot stood; it resumes from where the robot
+                # is, so the stall costs time, not path.
+                self._t_s = self._resume_time(pose)
+                self._start_s = now_s - self._t_s
                 if self._controller is not None:
                     self._controller.reset()  # the robot is at rest; old commands are stale
-                warnings = (f"odometry resumed after a {gap:.2f} s stall: continuing",)
+                warnings = (
+                    f"odometry resumed after a {gap:.2f} s stall: continuing from "
+                    f"t = {self._t_s:.2f} s",
+                )
+            self._stalls += 1
+            self._stalled_total_s += max(0.0, gap)
             self._stalled_since_s = None
         self._pose = pose
         self._pose_stamp_s = stamp_s
         self._pose_received_s = now_s
         return warnings
+
+    def _hold(self, since_s: float) -> None:
+        """Stall from clock time ``since_s``: the reference holds there."""
+        self._stalled_since_s = since_s
+        if self._start_s is not None:
+            self._t_s = min(max(0.0, since_s - self._start_s), self.trajectory.duration_s)
+
+    def _resume_time(self, pose: Pose2D) -> float:
+        """The trajectory time nearest the robot's pose, around where the reference held, s.
+
+        Searched from ``odom_timeout`` (plus the pose's latency) before the hold, when the last
+        odometry came, to :data:`RESUME_SEARCH_AHEAD_S` after it (the robot may have coasted
+        on its last command until the drive's time-out); the earliest time wins a tie, so a
+        trajectory that passes a point twice resumes on the pass it was on.
+        """
+        hold = self._t_s
+        lo = max(0.0, hold - self.params.odom_timeout_s - RESUME_SEARCH_AHEAD_S)
+        hi = min(self.trajectory.duration_s, hold + RESUME_SEARCH_AHEAD_S)
+        if hi <= lo:
+            return hold
+        times = np.linspace(lo, hi, max(2, int((hi - lo) / RESUME_SEARCH_STEP_S) + 1))
+        xy = self.trajectory.sample(times).pose[:, :2]
+        distance = np.hypot(xy[:, 0] - pose.x, xy[:, 1] - pose.y)
+        return float(times[int(np.argmin(distance))])
+
+    @property
+    def stalls(self) -> int:
+        """Odometry stalls the run resumed from (or aborted at) so far."""
+        return self._stalls
+
+    @property
+    def stalled_s(self) -> float:
+        """Total time of those stalls, from each stop to the resumed odometry, s."""
+        return self._stalled_total_s
 
     @property
     def has_odometry(self) -> bool:
@@ -427,10 +493,7 @@ class TrackerCore:
             # The stall began when the odometry had been missing for odom_timeout, not when
             # this watchdog noticed: on sim time across a dead link the clock stops with the
             # odometry and jumps ahead when both come back.
-            self._stalled_since_s = self._pose_received_s + self.params.odom_timeout_s
-            if self._start_s is not None:  # the reference will resume from here
-                since = self._stalled_since_s - self._start_s
-                self._t_s = min(max(0.0, since), self.trajectory.duration_s)
+            self._hold(self._pose_received_s + self.params.odom_timeout_s)
             warnings = (
                 f"no odometry on {self.params.odom_topic} for {age:.2f} s "
                 f"(> {self.params.odom_timeout_s:g} s): robot stopped",
@@ -469,13 +532,19 @@ class TrackerCore:
             return self._final(now_s)
         pose_t = self._pose_stamp_s - self._start_s
         out = self._controller.command(t, self._pose, pose_time_s=pose_t)
-        if self._last_counted_stamp != self._pose_stamp_s and pose_t >= 0.0:
+        fresh = self._last_counted_stamp != self._pose_stamp_s and pose_t >= 0.0
+        if fresh:
             self._last_counted_stamp = self._pose_stamp_s
             self._errors_sum += out.position_error_m
             self._errors_n += 1
             self._errors_max = max(self._errors_max, out.position_error_m)
         return TrackerStep(
-            out.twist, now_s, out.reference, messages=messages, status_changed=bool(messages)
+            out.twist,
+            now_s,
+            out.reference if fresh else None,
+            messages=messages,
+            status_changed=bool(messages),
+            reference_stamp_s=self._pose_stamp_s if fresh else None,
         )
 
     def _final(self, now_s: float) -> TrackerStep:
@@ -486,7 +555,8 @@ class TrackerCore:
             line = (
                 f"done '{self.trajectory.name}' after {self._t_s:.2f} s: position error mean "
                 f"{1e3 * self.mean_error_m:.3f} mm, max {1e3 * self._errors_max:.3f} mm "
-                f"over {self._errors_n} odometry samples"
+                f"over {self._errors_n} odometry samples, {self._stalls} stall(s) "
+                f"{self._stalled_total_s:.2f} s"
             )
             return TrackerStep(np.zeros(3), now_s, None, messages=(line,), status_changed=True)
         line = f"aborted '{self.trajectory.name}' at t = {self._t_s:.2f} s: robot stopped"
