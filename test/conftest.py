@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import random
 
+import pytest
 from hypothesis import settings
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
@@ -20,8 +21,6 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 # longer than Hypothesis's 200 ms deadline, which would fail a correct test.
 settings.register_profile("shared_machine", deadline=None)
 settings.load_profile("shared_machine")
-
-import pytest
 
 
 @pytest.fixture(scope="session")
