@@ -136,6 +136,7 @@ class EstimationConfig:
         gyro_bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
         gyro_scale_std: Std of the gyro's sensitivity error (a fraction).
         gyro_deadband_rad_s: The firmware reports a rate at most this large as 0, rad/s.
+        gyro_bandwidth_hz: Noise bandwidth of one reported rate sample, Hz.
     """
 
     encoder_ticks_per_rev: int = 4096
@@ -151,7 +152,8 @@ class EstimationConfig:
     gyro_bias_std_rad_s: float = 1.07e-3
     gyro_bias_walk_rad_s_sqrt_s: float = 5.24e-6
     gyro_scale_std: float = 0.005
-    gyro_deadband_rad_s: float = 3.19e-3
+    gyro_deadband_rad_s: float = 3.2e-3
+    gyro_bandwidth_hz: float = 27.0
 
 
 @dataclass(frozen=True)
@@ -360,6 +362,7 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             gyro_bias_walk_rad_s_sqrt_s=e.number("gyro_bias_walk_rad_s_sqrt_s", 0.0, 1.0),
             gyro_scale_std=e.number("gyro_scale_std", 1e-6, 0.5),
             gyro_deadband_rad_s=e.number("gyro_deadband_rad_s", 0.0, 1.0),
+            gyro_bandwidth_hz=e.number("gyro_bandwidth_hz", 0.1, 1e4),
         )
     return RobotConfig(
         name=root.text("name"),

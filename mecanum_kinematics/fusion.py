@@ -14,20 +14,18 @@ Per wheel sample over ``dt`` (the encoders' increments ``dq``):
   kinematic pseudo-inverse ``J+`` plus a slip term growing with the surface speed and the
   acceleration (:meth:`~mecanum_kinematics.noise.OdometryNoise.velocity_covariance`).
 - **Update, gyro**: the heading change the IMU measured over the same interval (the integral of
-  its rate, or the change of its own orientation), ``dyaw / dt = (1 + s) wz + b + n_g``. A
-  reading of exactly zero is the firmware's deadband (|rate| <= 3 LSB is reported as 0): it says
-  nothing of the bias and is skipped.
+  its rate, or the change of its own orientation), ``dyaw / dt = (1 + s) wz + b + n_g``. The
+  firmware reports |rate| <= 3 LSB as 0: such a reading is censored (the rate plus noise lies
+  somewhere in the deadband), taken as its exact likelihood on a grid and moment-matched.
 
 At rest no encoder moves: the wheels say ``v = 0`` tightly (a standstill measurement), so the
-heading does not drift whatever the gyro does. A gyro without a deadband then shows its bias,
-which is learnt; the OpenCR's reports a standing robot's rate as 0 (or as the tails of its noise,
-a biased sample), so with a deadband the standing readings are skipped and the bias is learnt
-while moving, from the gyro's rate against the wheels'. Turning, only the difference of the
-gyro's and the wheels' scale errors is observable, so the heading's scale uncertainty is their
-weighted combination. The unobservable ``ex``, ``ey`` stay at their prior (the robot-as-built
-tolerance), so the position covariance grows with the distance as the real error does. Without
-the IMU the filter runs on the
-wheels alone and its heading covariance grows accordingly.
+heading does not drift whatever the gyro does, and the gyro's readings show its bias (through
+the deadband, as the share of zeros and the tails of the noise), which is learnt. Turning, only
+the difference of the gyro's and the wheels' scale errors is observable, so the heading's scale
+uncertainty is their weighted combination. The unobservable ``ex``, ``ey`` stay at their prior
+(the robot-as-built tolerance), so the position covariance grows with the distance as the real
+error does. Without the IMU the filter runs on the wheels alone and its heading covariance grows
+accordingly.
 
 :class:`FusedOdometry` pairs the wheel samples with the IMU samples covering them
 (:class:`~mecanum_kinematics.heading.GyroWheelOdometry`) and drives :class:`FusionFilter`.
@@ -199,12 +197,6 @@ class FusionFilter:
         self._predict(dt)
         jump = bool(np.max(np.abs(dq)) > 1.5 * self.max_wheel_speed * dt + 0.05)
         wheels = None if jump else (self._jp @ dq) / dt
-        deadband = self.noise.imu.deadband_rad_s
-        standing = wheels is not None and not np.any(wheels)
-        if gyro_rate is not None and deadband > 0.0 and (abs(gyro_rate) <= deadband or standing):
-            # A censored reading (inside the deadband), or a standing robot's (only the tails
-            # of the noise pass the deadband: a biased sample) tells nothing of the bias.
-            gyro_rate = None
         self._correct(wheels, gyro_rate, dt)
         if gyro_rate is not None:
             self.gyro_updates += 1
@@ -250,12 +242,10 @@ class FusionFilter:
         x[2] = float(wrap_angle(x[2]))
 
     def _correct(self, wheels: FloatArray | None, gyro_rate: float | None, dt: float) -> None:
-        rows: list[FloatArray] = []
-        residuals: list[float] = []
-        blocks: list[FloatArray] = []
+        """The wheel update, then the gyro update (sequential: their noises are independent)."""
         x = self.x
-        v, e = x[_VEL], x[_SCALE]
         if wheels is not None:
+            v, e = x[_VEL], x[_SCALE]
             accel = float(np.hypot(*(wheels[:2] - self._wheel_velocity[:2]))) / dt
             self._wheel_velocity = wheels
             r_w = self.noise.wheels.velocity_covariance(
@@ -269,38 +259,76 @@ class FusionFilter:
             h = np.zeros((3, STATE_SIZE))
             h[:, _VEL] = np.diag(1.0 + e)
             h[:, _SCALE] = np.diag(v)
-            rows.extend(h)
-            residuals.extend(wheels - v * (1.0 + e))
-            blocks.append(r_w)
-        if gyro_rate is not None:
-            h_g = np.zeros(STATE_SIZE)
-            h_g[5] = 1.0 + x[_GYRO_SCALE]
-            h_g[_BIAS] = 1.0
-            h_g[_GYRO_SCALE] = x[5]
-            rows.append(h_g)
-            residuals.append(gyro_rate - ((1.0 + x[_GYRO_SCALE]) * x[5] + x[_BIAS]))
-            blocks.append(np.array([[self.noise.imu.mean_rate_var(dt)]]))
-        if not rows:
+            self._update(h, wheels - v * (1.0 + e), r_w)
+        if gyro_rate is None:
             return
-        h_all = np.vstack(rows)
-        r_all = _block_diag(blocks)
-        s = h_all @ self.P @ h_all.T + r_all
-        k = np.linalg.solve(s, h_all @ self.P).T
-        self.x = x + k @ np.asarray(residuals)
+        x = self.x
+        h_g = np.zeros((1, STATE_SIZE))
+        h_g[0, 5] = 1.0 + x[_GYRO_SCALE]
+        h_g[0, _BIAS] = 1.0
+        h_g[0, _GYRO_SCALE] = x[5]
+        predicted = float((1.0 + x[_GYRO_SCALE]) * x[5] + x[_BIAS])
+        r_g = self.noise.imu.mean_rate_var(dt)
+        imu = self.noise.imu
+        if imu.deadband_rad_s > 0.0 and abs(gyro_rate) <= imu.deadband_rad_s:
+            # Inside the firmware's deadband the reading is 0 whatever the rate: a censored
+            # measurement. Its likelihood (the chance that rate + noise rounds into the
+            # deadband) is taken on a grid and matched to an equivalent Gaussian measurement.
+            prior_var = float((h_g @ self.P @ h_g.T)[0, 0])
+            equivalent = _censored_measurement(
+                predicted,
+                prior_var,
+                noise_var=r_g,
+                edge=imu.deadband_rad_s + imu.quantization_rad_s / 2,
+            )
+            if equivalent is None:
+                return
+            z, r_g = equivalent
+            self._update(h_g, np.array([z - predicted]), np.array([[r_g]]))
+            return
+        self._update(h_g, np.array([gyro_rate - predicted]), np.array([[r_g]]))
+
+    def _update(self, h: FloatArray, residual: FloatArray, r: FloatArray) -> None:
+        s = h @ self.P @ h.T + r
+        k = np.linalg.solve(s, h @ self.P).T
+        self.x = self.x + k @ residual
         self.x[2] = float(wrap_angle(self.x[2]))
-        i_kh = np.eye(STATE_SIZE) - k @ h_all
-        p = i_kh @ self.P @ i_kh.T + k @ r_all @ k.T  # Joseph form: stays symmetric, >= 0
+        i_kh = np.eye(STATE_SIZE) - k @ h
+        p = i_kh @ self.P @ i_kh.T + k @ r @ k.T  # Joseph form: stays symmetric, >= 0
         self.P = 0.5 * (p + p.T)
 
 
-def _block_diag(blocks: list[FloatArray]) -> FloatArray:
-    size = sum(b.shape[0] for b in blocks)
-    out = np.zeros((size, size))
-    i = 0
-    for b in blocks:
-        n = b.shape[0]
-        out[i : i + n, i : i + n] = b
-        i += n
+def _censored_measurement(
+    mean: float, var: float, *, noise_var: float, edge: float
+) -> tuple[float, float] | None:
+    """A reading known only to lie within ``+-edge``, as an equivalent Gaussian measurement.
+
+    The prior of the true reading is ``N(mean, var)``; the reading is ``y + n`` with
+    ``n ~ N(0, noise_var)``, reported as 0 when ``|y + n| <= edge``. The posterior of ``y`` is
+    moment-matched on a grid; the Gaussian measurement ``(z, r)`` that gives the same posterior is
+    returned (None when the reading tells nothing, e.g. the prior is far narrower than the band).
+    """
+    std = math.sqrt(max(var, 1e-18))
+    y = mean + std * np.linspace(-6.0, 6.0, 121)
+    prior = np.exp(-0.5 * ((y - mean) / std) ** 2)
+    noise_std = math.sqrt(noise_var)
+    like = _normal_cdf((edge - y) / noise_std) - _normal_cdf((-edge - y) / noise_std)
+    post = prior * like
+    total = float(np.sum(post))
+    if not total > 0.0:
+        return None
+    post_mean = float(np.sum(post * y) / total)
+    post_var = float(np.sum(post * (y - post_mean) ** 2) / total)
+    if not 0.0 < post_var < 0.999 * var:
+        return None
+    r = 1.0 / (1.0 / post_var - 1.0 / var)
+    z = mean + (post_mean - mean) * (var + r) / var
+    return z, r
+
+
+def _normal_cdf(u: FloatArray) -> FloatArray:
+    erf = np.vectorize(math.erf, otypes=[np.float64])
+    out: FloatArray = 0.5 * (1.0 + erf(u / math.sqrt(2.0)))
     return out
 
 

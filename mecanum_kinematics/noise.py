@@ -120,6 +120,7 @@ class ImuNoise:
         bias_walk_rad_s_sqrt_s: Bias random walk, rad/s/sqrt(s).
         scale_std: Std of the sensitivity error (a fraction).
         deadband_rad_s: Rates at most this large are reported as 0, rad/s (0: no deadband).
+        bandwidth_hz: Noise bandwidth of one reported sample, Hz.
     """
 
     noise_density_rad_s_sqrt_hz: float = _E.gyro_noise_density_rad_s_sqrt_hz
@@ -128,6 +129,7 @@ class ImuNoise:
     bias_walk_rad_s_sqrt_s: float = _E.gyro_bias_walk_rad_s_sqrt_s
     scale_std: float = _E.gyro_scale_std
     deadband_rad_s: float = _E.gyro_deadband_rad_s
+    bandwidth_hz: float = _E.gyro_bandwidth_hz
 
     @classmethod
     def from_config(cls, config: EstimationConfig) -> ImuNoise:
@@ -139,11 +141,24 @@ class ImuNoise:
             bias_walk_rad_s_sqrt_s=config.gyro_bias_walk_rad_s_sqrt_s,
             scale_std=config.gyro_scale_std,
             deadband_rad_s=config.gyro_deadband_rad_s,
+            bandwidth_hz=config.gyro_bandwidth_hz,
+        )
+
+    def sample_var(self) -> float:
+        """Variance of one reported rate sample (white noise in its bandwidth, quantisation)."""
+        return (
+            self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
+            + self.quantization_rad_s**2 / 12.0
         )
 
     def mean_rate_var(self, dt_s: float) -> float:
-        """Variance of the gyro's mean rate over ``dt_s`` (white noise and quantisation)."""
-        return self.noise_density_rad_s_sqrt_hz**2 / dt_s + self.quantization_rad_s**2 / 12.0
+        """Variance of the gyro's mean rate over ``dt_s`` (at least one sample's).
+
+        Samples closer than the noise bandwidth allows are correlated: a mean over less than
+        ``1 / bandwidth`` is no better than one sample.
+        """
+        white = self.noise_density_rad_s_sqrt_hz**2 * min(self.bandwidth_hz, 1.0 / dt_s)
+        return white + self.quantization_rad_s**2 / 12.0
 
     def rate_covariance_3x3(self, rate_hz: float) -> list[float]:
         """``sensor_msgs/Imu.angular_velocity_covariance`` of samples at ``rate_hz`` (row-major)."""

@@ -106,7 +106,11 @@ def synthetic_run(
             pose = pose + arc_displacement(v_true * h, float(pose[2]))
             pose[2] = float(wrap_angle(pose[2]))
             gyro_sum += v_true[2]
-        g = gyro_scale * gyro_sum / substeps + bias + rng.normal(0.0, rate_noise / math.sqrt(dt))
+        g = (
+            gyro_scale * gyro_sum / substeps
+            + bias
+            + rng.normal(0.0, rate_noise * math.sqrt(n.imu.bandwidth_hz))
+        )
         q_g = n.imu.quantization_rad_s
         g = round(g / q_g) * q_g if q_g > 0 else g
         gyro.append(0.0 if abs(g) <= n.imu.deadband_rad_s else g)  # the firmware's deadband

@@ -137,11 +137,11 @@ estimation:
   # 0.0010642 rad/s per LSB; the bias left by the start-up calibration (truncation to whole LSB,
   # 0..1 LSB, plus 0.05 deg/s of warm-up drift: together a spread of 1.07e-3 rad/s); bias random
   # walk 0.0003 deg/s/sqrt(s); sensitivity 0.5 % (std). The firmware reports |rate| <= 3 LSB
-  # as 0 (IMU.cpp): such readings, and any reading of a standing robot (only the tails of its
-  # noise pass the deadband, a biased sample), say nothing of the bias; the filter skips them.
+  # as 0 (IMU.cpp): the filter takes such a reading as censored (somewhere in the deadband).
   gyro_noise_density_rad_s_sqrt_hz: 2.618e-4   # 0.015 deg/s/sqrt(Hz)
   gyro_quantization_rad_s: 1.0642e-3          # one reported LSB
   gyro_bias_std_rad_s: 1.07e-3                # sqrt((0.05 deg/s)^2 + (1 LSB)^2 / 3)
   gyro_bias_walk_rad_s_sqrt_s: 5.24e-6        # 0.0003 deg/s/sqrt(s)
   gyro_scale_std: 0.005                       # 0.5 %
-  gyro_deadband_rad_s: 3.19e-3   # 3 LSB x 1.0642e-3 rad/s
+  gyro_deadband_rad_s: 3.2e-3    # 3 LSB x 1.0642e-3 rad/s, rounded up (3 LSB still inside)
+  gyro_bandwidth_hz: 27.0        # 51 Hz DLPF (~80 Hz noise bandwidth), 3 samples averaged

@@ -73,18 +73,19 @@ def test_fused_heading_error_is_a_fraction_of_the_wheels() -> None:
 
 
 @pytest.mark.parametrize("deadband", [True, False])
-def test_the_heading_does_not_drift_at_rest(deadband: bool) -> None:
+def test_the_bias_is_learnt_at_rest_and_the_heading_does_not_drift(deadband: bool) -> None:
     noise = EstimationNoise()
-    if not deadband:  # a gyro without the firmware's deadband: the bias is learnt standing
+    if not deadband:  # a gyro without the firmware's deadband
         noise = replace(noise, imu=replace(noise.imu, deadband_rad_s=0.0))
     run = synthetic_run(lambda _t: (0.0, 0.0, 0.0), 60.0, seed=7, noise=noise)
     fused, _, _, _ = replay(run, noise)
     assert abs(fused.pose.yaw) < math.radians(0.1)  # the target is 1 deg in 10 min
     assert fused.pose_covariance[2, 2] < math.radians(0.1) ** 2
-    if not deadband:
-        assert fused.gyro_bias_rad_s == pytest.approx(run.bias_rad_s, abs=2e-4)
-    else:  # nothing learnt, and the filter knows it
-        assert fused.P[6, 6] == pytest.approx(noise.imu.bias_std_rad_s**2, rel=0.05)
+    # Through the deadband the readings are censored (mostly 0): learnt all the same, slower,
+    # and the filter's own bias variance says how well.
+    std = math.sqrt(fused.P[6, 6])
+    assert std < noise.imu.bias_std_rad_s / 3.0
+    assert abs(fused.gyro_bias_rad_s - run.bias_rad_s) < 4.0 * std
 
 
 def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
