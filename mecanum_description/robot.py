@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from mecanum_description.errors import RobotConfigError
+from mecanum_description.realism import RealismProfile, realism_section
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_ROBOT_CONFIG = PACKAGE_DIR / "config" / "robot.yaml"
@@ -172,6 +173,7 @@ class RobotConfig:
         path: The file this was read from.
         odometry: Wheel odometry calibration (1.0 each without the section).
         estimation: Noise model of the odometry and the fusion filter.
+        realism: The realistic simulation profile (``realism:``; the defaults without it).
     """
 
     name: str
@@ -185,6 +187,7 @@ class RobotConfig:
     path: Path
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
     estimation: EstimationConfig = field(default_factory=EstimationConfig)
+    realism: RealismProfile = field(default_factory=RealismProfile)
 
 
 class _Reader:
@@ -376,7 +379,18 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
         path=file,
         odometry=odometry,
         estimation=estimation,
+        realism=realism_section(data, file),
     )
+
+
+def load_realism_profile(config_file: str | Path | None) -> RealismProfile:
+    """The ``realism:`` section of a robot YAML (default: the default robot's).
+
+    Raises:
+        RobotConfigError: The file cannot be read or has a bad field (``RealismError`` for the
+            ``realism:`` section).
+    """
+    return load_robot_config(config_file).realism
 
 
 DEFAULT_ROBOT: RobotConfig = load_robot_config()
