@@ -42,6 +42,15 @@ def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> Non
     assert params["mecanum_sim"]["lockstep"] is True
 
 
+def test_fused_feedback_runs_the_drive_filter_on_odom() -> None:
+    for odom, source in ((OdomSource.FUSED, "fused"), (OdomSource.WHEEL, "wheels")):
+        params = sim_node_parameters(
+            SimRunOptions(odom=odom), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+        )
+        assert params["mecanum_drive"]["odom_source"] == source
+        assert params["trajectory_tracker"]["odom_topic"] == "odom"
+
+
 def test_paced_mode_uses_timers() -> None:
     options = SimRunOptions(lockstep=False, real_time_factor=2.0)
     params = sim_node_parameters(options, G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
