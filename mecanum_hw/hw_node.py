@@ -12,6 +12,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, Imu, JointState
+from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 
 from mecanum_description import DEFAULT_ROBOT
@@ -27,6 +28,7 @@ from mecanum_hw import control_table as ct
 from mecanum_hw import driver as hw
 from mecanum_hw.driver import CommandVerdict, HwDriver
 from mecanum_hw.errors import HwError
+from mecanum_kinematics.noise import ImuNoise
 from mecanum_kinematics.ros_convert import (
     battery_message,
     contract_publisher,
@@ -46,6 +48,7 @@ class MecanumHwNode(Node):
     def __init__(self, *, port_factory: hw.PortFactory | None = None, **node_kwargs: Any) -> None:
         super().__init__("mecanum_hw", **node_kwargs)
         self._config = declare_node_params(self, hw.HwConfig)
+        self._gyro_var = ImuNoise().mean_rate_var(1.0 / self._config.rate_hz)  # robot.yaml
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
         self._joint_pub = contract_publisher(self, JointState, JOINT_STATES)
@@ -93,14 +96,13 @@ class MecanumHwNode(Node):
             )
         )
         w, x, y, z = (float(v) for v in state.orientation_wxyz)
-        imu = Imu()
-        imu.header.frame_id = self._config.imu_frame
-        fill_imu(
-            imu,
+        imu = fill_imu(
+            Imu(header=Header(frame_id=self._config.imu_frame)),
             stamp=stamp,
             orientation_xyzw=(x, y, z, w),
             gyro_rad_s=state.gyro_rad_s,
             accel_m_s2=state.accel_m_s2,
+            gyro_var=self._gyro_var,
         )
         self._imu_pub.publish(imu)
         self._battery_pub.publish(

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import os
 
+import pytest
+from hypothesis import settings
+
 if "ROS_DOMAIN_ID" not in os.environ:
     from mecanum_bringup.sweep.domain import leased_domain
 
@@ -19,8 +22,10 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
-
-import pytest
+# Property tests check behaviour, not speed: on a shared, loaded machine one example may take
+# longer than Hypothesis's 200 ms deadline, which would fail a correct test.
+settings.register_profile("shared_machine", deadline=None)
+settings.load_profile("shared_machine")
 
 
 @pytest.fixture(scope="session")
