@@ -184,7 +184,7 @@ ROSDEP_KEYS = {
     "tf2_ros": "tf2_ros", "pytest": "python3-pytest", "hypothesis": "python3-hypothesis",
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
     "PIL": "python3-pil", "lz4": None, "zstandard": None, "scipy": "python3-scipy",
-    "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None,  # pip: the test and sweep extras
+    "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None, "osqp": None,  # pip only
 }  # fmt: skip
 # The suite's packages and the tests' own helper modules (they import one another).
 OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}

@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _rosbag2_sources() -> Path:
-    candidates = [Path(os.environ["MECANUM_VENDOR_DIR"])] if "MECANUM_VENDOR_DIR" in os.environ else []
+    given = os.environ.get("MECANUM_VENDOR_DIR")
+    candidates = [Path(given)] if given else []
     candidates += [p / "shared" / "vendor" for p in ROOT.parents]
     for vendor in candidates:
         if (vendor / "ros2-jazzy" / "rosbag2").is_dir():
