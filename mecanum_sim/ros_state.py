@@ -14,6 +14,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
 from mecanum_description.interfaces import CLOCK, GROUND_TRUTH_ODOM, IMU, JOINT_STATES
+from mecanum_kinematics.noise import ImuNoise
 from mecanum_kinematics.ros_convert import (
     contract_publisher,
     fill_imu,
@@ -36,7 +37,11 @@ class SimStatePublisher:
         self._clock_pub = contract_publisher(node, ClockMsg, CLOCK, event_callbacks=events)
         self._joint = JointState(name=list(config.joint_names))
         self._odom = Odometry()
-        self._imu = Imu()
+        # The gyro's variance as robot.yaml's estimation: section states it (robot_localization
+        # and the drive's filter weigh the rate by it).
+        self._imu = Imu(
+            angular_velocity_covariance=ImuNoise().rate_covariance_3x3(config.publish_rate_hz)
+        )
         self._imu.header.frame_id = config.frame(config.imu_frame_id)
         self._clock = ClockMsg()
         self._odom_frame = config.frame(config.odom_frame_id)
