@@ -133,38 +133,42 @@ def circle_run(
     robot_bag = out / "robot_bag"
     pc_bag = out / "pc_bag"
     capture = None
-    if isinstance(hosts, TwoHosts):
-        capture = graph.start_command(
-            "rtps_capture",
-            [sys.executable, str(HERE / "rtps_capture.py"), robot.interface],
-            host=robot,
+    try:
+        if isinstance(hosts, TwoHosts):
+            capture = graph.start_command(
+                "rtps_capture",
+                [sys.executable, str(HERE / "rtps_capture.py"), robot.interface],
+                host=robot,
+            )
+            assert capture.wait_for_log("capture up", 10.0), capture.log()
+        # Started in order, each once the one before is up: see Graph.wait_robot_ready.
+        robot_record = graph.start(
+            "robot_record", "mecanum_record", "/ground_truth/odom", "/wheel_commands", "/cmd_vel",
+            "-o", str(robot_bag), "--poll-period", "0.1", host=robot,
+        )  # fmt: skip
+        sim = graph.start(
+            "sim", "mecanum_sim", host=robot, real_time_factor=1.0, cmd_timeout=CMD_TIMEOUT_S
         )
-        assert capture.wait_for_log("capture up", 10.0), capture.log()
-    # Started in order, each once the one before is up: see Graph.wait_robot_ready.
-    robot_record = graph.start(
-        "robot_record", "mecanum_record", "/ground_truth/odom", "/wheel_commands", "/cmd_vel",
-        "-o", str(robot_bag), "--poll-period", "0.1", host=robot,
-    )  # fmt: skip
-    sim = graph.start(
-        "sim", "mecanum_sim", host=robot, real_time_factor=1.0, cmd_timeout=CMD_TIMEOUT_S
-    )
-    assert sim.wait_for_log("rollers/wheel", 30.0), sim.log()
-    graph.start(
-        "drive", "mecanum_drive", host=robot, use_sim_time=True, cmd_timeout=CMD_TIMEOUT_S,
-        command_rate=50.0,
-    )  # fmt: skip
-    graph.wait_robot_ready(robot)
-    for topic in ("/ground_truth/odom", "/wheel_commands"):
-        assert robot_record.wait_for_log(f"recording {topic}", 10.0), robot_record.log()
-    pc_record = graph.start(
-        "pc_record", "mecanum_record", "-o", str(pc_bag), "--poll-period", "0.1", host=pc
-    )
-    assert pc_record.wait_for_log("recording /ground_truth/odom", 20.0), pc_record.log()
-    tracker_process = graph.start("tracker", "trajectory_tracker", host=pc, **{**CIRCLE, **tracker})
-    if fault is not None:
-        fault(graph, tracker_process)
-    status = tracker_process.wait(RUN_TIMEOUT_S)
-    graph.close()
+        assert sim.wait_for_log("rollers/wheel", 30.0), sim.log()
+        graph.start(
+            "drive", "mecanum_drive", host=robot, use_sim_time=True, cmd_timeout=CMD_TIMEOUT_S,
+            command_rate=50.0,
+        )  # fmt: skip
+        graph.wait_robot_ready(robot)
+        for topic in ("/ground_truth/odom", "/wheel_commands"):
+            assert robot_record.wait_for_log(f"recording {topic}", 10.0), robot_record.log()
+        pc_record = graph.start(
+            "pc_record", "mecanum_record", "-o", str(pc_bag), "--poll-period", "0.1", host=pc
+        )
+        assert pc_record.wait_for_log("recording /ground_truth/odom", 20.0), pc_record.log()
+        tracker_process = graph.start(
+            "tracker", "trajectory_tracker", host=pc, **{**CIRCLE, **tracker}
+        )
+        if fault is not None:
+            fault(graph, tracker_process)
+        status = tracker_process.wait(RUN_TIMEOUT_S)
+    finally:
+        graph.close()  # also when a step failed: no process outlives its test
     dds: dict[str, dict[str, int]] = {}
     if capture is not None:
         lines = capture.log().strip().splitlines()
