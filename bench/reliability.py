@@ -192,7 +192,12 @@ def repeat_two_hosts(runs: int, pytest_args: list[str], timeout_s: float) -> int
     for run in range(1, runs + 1):
         with tempfile.TemporaryDirectory(prefix="mecanum_two_hosts_") as tmp:
             log, junit = Path(tmp) / "figures.log", Path(tmp) / "junit.xml"
-            env = {**os.environ, "MECANUM_RELIABILITY_LOG": str(log)}
+            # The issue's ratio targets, not only the default run's guarantees.
+            env = {
+                **os.environ,
+                "MECANUM_RELIABILITY_LOG": str(log),
+                "MECANUM_LINK_TARGETS": "issue",
+            }
             command = [
                 sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
                 "-p", "no:randomly", f"--junitxml={junit}", f"--basetemp={tmp}/t", test, *select,

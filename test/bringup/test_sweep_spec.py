@@ -23,7 +23,7 @@ from mecanum_bringup.overrides import (
     split_overrides,
     write_robot_config,
 )
-from mecanum_bringup.run_plan import SimRunOptions, sim_node_parameters
+from mecanum_bringup.run_plan import OdomSource, SimRunOptions, sim_node_parameters
 from mecanum_bringup.runner_cli import build_parser, main
 from mecanum_bringup.sweep.benchmark import benchmark_runs
 from mecanum_bringup.sweep.cli import runs_from_args, split_values
@@ -278,7 +278,7 @@ def test_benchmark_is_the_thesis_sweep_in_table_order() -> None:
         ("ground-truth", "lemniscate", "tangent"),
         ("ground-truth", "square", "fixed"),
     ]
-    assert len(runs) == 2 * 3 * 2
+    assert len(runs) == len(OdomSource) * 3 * 2  # ground truth, wheel and fused odometry
     assert {r.param("laps") for r in runs} == {"2"}
     assert swept_columns(runs) == ["odom", "trajectory", "heading"]
     for run in runs:
@@ -286,7 +286,7 @@ def test_benchmark_is_the_thesis_sweep_in_table_order() -> None:
         assert args_.laps == 2
         assert args_.set == ["trajectory_tracker.kp=10"]
     one = benchmark_runs(build_parser().parse_args(["benchmark", "--heading", "tangent"]), SIM)
-    assert len(one) == 6
+    assert len(one) == len(OdomSource) * 3
 
 
 def test_sweep_figures_per_parameter_and_over_seeds(tmp_path: Path) -> None:
