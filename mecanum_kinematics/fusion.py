@@ -54,6 +54,8 @@ _VEL = slice(3, 6)
 _BIAS = 6
 _SCALE = slice(7, 10)
 _GYRO_SCALE = 10
+STANDSTILL_S = 0.25
+"""No encoder tick for this long means the robot stands, s."""
 
 
 class FusionFilter:
@@ -88,6 +90,7 @@ class FusionFilter:
         self._last_positions: FloatArray | None = None
         self._last_stamp_s: float | None = None
         self._wheel_velocity = np.zeros(3)
+        self._still_s = 0.0
         self.gyro_updates = 0
         """Samples updated with a gyro heading change."""
         # The robot's own unknowns start at their prior; a reset keeps what was learnt of them.
@@ -251,10 +254,12 @@ class FusionFilter:
             r_w = self.noise.wheels.velocity_covariance(
                 self.geometry, self._scale, wheels, accel_m_s2=accel, dt_s=dt
             )
-            if not np.any(wheels):
-                # No encoder moved by a tick: the servos hold the robot still. Quantisation then
-                # does not average out over samples (the wheels stay within one tick), so the
-                # standstill is a measurement of its own: the rate of a held robot.
+            self._still_s = self._still_s + dt if not np.any(wheels) else 0.0
+            if self._still_s >= STANDSTILL_S:
+                # No encoder has moved by a tick for a while: the servos hold the robot still.
+                # Quantisation then does not average out over samples (the wheels stay within
+                # one tick), so the standstill is a measurement of its own: the rate of a held
+                # robot. (One sample without a tick is not enough: a slow wheel has those too.)
                 r_w = np.diag(np.square(self.noise.wheels.standstill_std))
             h = np.zeros((3, STATE_SIZE))
             h[:, _VEL] = np.diag(1.0 + e)
