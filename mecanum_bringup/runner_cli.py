@@ -211,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--config", type=Path, help="the believed robot YAML (default: --write's)")
     ident.add_argument("--write", type=Path, metavar="CONFIG", help="store the result here")
     ident.add_argument("-o", "--out", type=Path, help="output folder (default: the bag's run)")
+    from mecanum_bringup.wiring_cli import add_check_wiring_parser  # noqa: PLC0415
+
+    add_check_wiring_parser(sub)
     return parser
 
 
@@ -275,8 +278,12 @@ def _hw(args: argparse.Namespace, out: TextIO) -> int:
     return 0 if result.interrupted is None and result.state == "done" else 1
 
 
-def _offline(args: argparse.Namespace, out: TextIO) -> None:
-    """``identify`` (a bag) and ``calibrate`` (MuJoCo alone): no ROS graph."""
+def _offline(args: argparse.Namespace, out: TextIO) -> int:
+    """``identify`` (a bag), ``calibrate`` and ``check-wiring`` (MuJoCo alone): no ROS graph."""
+    if args.command == "check-wiring":
+        from mecanum_bringup.wiring_cli import run_check_wiring  # noqa: PLC0415 (MuJoCo)
+
+        return run_check_wiring(args, out)
     if args.command == "identify":
         from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
 
@@ -288,7 +295,7 @@ def _offline(args: argparse.Namespace, out: TextIO) -> None:
             out_dir=args.out,
             out=out,
         )
-        return
+        return 0
     from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
 
     run_calibrate(
@@ -299,6 +306,7 @@ def _offline(args: argparse.Namespace, out: TextIO) -> None:
         seconds=args.seconds,
         out=out,
     )
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -331,9 +339,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
 
             return sweep_command(args, out, options_of=sim_run_options)
-        if args.command in ("identify", "calibrate"):
-            _offline(args, out)
-            return 0
+        if args.command in ("identify", "calibrate", "check-wiring"):
+            return _offline(args, out)
         return _benchmark(args, out)
 
     except (MecanumError, OSError) as err:

@@ -18,11 +18,12 @@ from numpy.typing import ArrayLike, NDArray
 from mecanum_description.realism import PlantDraw
 from mecanum_description.robot import DEFAULT_XACRO, RobotConfig, load_robot_config
 from mecanum_description.urdf import urdf_text
+from mecanum_description.wiring import Wiring
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.urdf import geometry_from_urdf
 from mecanum_sim.errors import SimError, SimValueError
-from mecanum_sim.model import ModelIndex, apply_plant, build_spec, compile_model
+from mecanum_sim.model import ModelIndex, apply_plant, build_spec, compile_model, mirror_rollers
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +57,9 @@ class MecanumSim:
         index: Addresses into the model's state (from :func:`~mecanum_sim.model.compile_model`).
         geometry: The kinematic geometry read from the same URDF.
         config: The robot YAML the model was built from.
+        wiring: How the servos are wired to the wheels (default: as configured). Commands
+            and wheel readings are in servo order; servo ``i`` drives the wheel
+            ``wiring.servo_to_wheel[i]`` in the sense ``wiring.wheel_sign[i]``.
     """
 
     def __init__(
@@ -65,7 +69,14 @@ class MecanumSim:
         *,
         geometry: MecanumGeometry,
         config: RobotConfig,
+        wiring: Wiring | None = None,
     ) -> None:
+        self.wiring = wiring if wiring is not None else Wiring()
+        self._servo_wheel = np.array(self.wiring.wheel_index)
+        self._servo_sign = np.array(self.wiring.wheel_sign, dtype=np.float64)
+        self._rewired = self.wiring.servo_to_wheel != Wiring().servo_to_wheel or any(
+            s < 0 for s in self.wiring.wheel_sign
+        )
         self.model = model
         self.data = mujoco.MjData(model)
         self.index = index
@@ -83,6 +94,7 @@ class MecanumSim:
         xacro_path: str | Path | None = None,
         timestep_s: float | None = None,
         plant: PlantDraw | None = None,
+        wiring: Wiring | None = None,
     ) -> MecanumSim:
         """Build the robot described by a robot YAML and the xacro.
 
@@ -92,6 +104,7 @@ class MecanumSim:
                 ``mecanum_bringup/description/mecanum.urdf.xacro``.
             timestep_s: Physics step override, s (default from the YAML).
             plant: Build this robot as drawn from the tolerances (default: as described).
+            wiring: Wire and assemble it this way (default: as configured).
 
         Raises:
             RobotConfigError: The YAML has a missing or bad field.
@@ -106,7 +119,13 @@ class MecanumSim:
             msg = f"cannot build the robot from {xacro_file} with {config.path}: {err}"
             raise SimError(msg) from err
         return cls.from_urdf(
-            urdf, config, timestep_s=timestep_s, source=xacro_file, geometry=geometry, plant=plant
+            urdf,
+            config,
+            timestep_s=timestep_s,
+            source=xacro_file,
+            geometry=geometry,
+            plant=plant,
+            wiring=wiring,
         )
 
     @classmethod
@@ -119,15 +138,20 @@ class MecanumSim:
         source: str | Path = "URDF",
         geometry: MecanumGeometry | None = None,
         plant: PlantDraw | None = None,
+        wiring: Wiring | None = None,
     ) -> MecanumSim:
         """Build from URDF text and its robot config (servo and solver settings).
 
         ``plant`` builds the robot as drawn (see :func:`mecanum_sim.model.apply_plant`);
-        ``geometry`` stays the described (nominal) one.
+        ``geometry`` stays the described (nominal) one, also when ``wiring`` mirrors the
+        rollers (O layout).
         """
         if timestep_s is not None and not (0.0 < timestep_s <= 0.02):
             msg = f"timestep_s must be in (0, 0.02] s, got {timestep_s!r}"
             raise SimValueError(msg)
+        described = urdf_xml
+        if wiring is not None and wiring.roller_layout == "O":
+            urdf_xml = mirror_rollers(urdf_xml)
         spec = build_spec(urdf_xml, config, timestep_s=timestep_s, source=source)
         if plant is not None and not plant.is_nominal_build:
             apply_plant(spec, plant, source=source)
@@ -135,8 +159,9 @@ class MecanumSim:
         return cls(
             model,
             index,
-            geometry=geometry if geometry is not None else geometry_from_urdf(urdf_xml),
+            geometry=geometry if geometry is not None else geometry_from_urdf(described),
             config=config,
+            wiring=wiring,
         )
 
     # --- stepping -------------------------------------------------------------------------
@@ -205,6 +230,10 @@ class MecanumSim:
         if command.shape != (4,) or not np.isfinite(command).all():
             msg = f"wheel_speeds must be 4 finite numbers (rad/s), got {wheel_speeds!r}"
             raise SimValueError(msg)
+        if self._rewired:  # servo order -> the wheel joints they drive
+            physical = np.zeros(4)
+            physical[self._servo_wheel] = self._servo_sign * command
+            command = physical
         data = self.data
         data.ctrl[:4] = command  # velocity loop
         data.ctrl[4:] = command  # integral ("hold") loop: its state integrates the command
@@ -241,13 +270,15 @@ class MecanumSim:
 
     @property
     def wheel_positions(self) -> FloatArray:
-        """Wheel angles, rad, continuous (not wrapped), FL FR RL RR, shape (4,)."""
-        return np.array(self.data.qpos[self.index.wheel_qpos])
+        """Wheel angles as the servos read them, rad, continuous, servo order, shape (4,)."""
+        q = np.array(self.data.qpos[self.index.wheel_qpos])
+        return q if not self._rewired else self._servo_sign * q[self._servo_wheel]
 
     @property
     def wheel_velocities(self) -> FloatArray:
-        """Wheel angular velocities, rad/s, FL FR RL RR, shape (4,)."""
-        return np.array(self.data.qvel[self.index.wheel_qvel])
+        """Wheel speeds as the servos read them, rad/s, servo order, shape (4,)."""
+        v = np.array(self.data.qvel[self.index.wheel_qvel])
+        return v if not self._rewired else self._servo_sign * v[self._servo_wheel]
 
     @property
     def body_twist(self) -> FloatArray:

@@ -340,3 +340,30 @@ def compile_model(
         hold_lag_rad=config.servo.hold_torque_nm / config.servo.hold_stiffness_nm_per_rad,
     )
     return model, index
+
+
+def mirror_rollers(urdf_xml: str) -> str:
+    """The URDF with every wheel's rollers mirrored: X rollers become O rollers (and back).
+
+    What swapping the wheels left-right on assembly does: each roller's axis is reflected in
+    its wheel's plane (``y -> -y`` in the roller frame; the rollers sit in that plane, so only
+    their axes and the orientation of their cylinders change).
+    """
+    import xml.etree.ElementTree as ET  # noqa: PLC0415 (only for miswired plants)
+
+    root = ET.fromstring(urdf_xml)
+    for link in root.iter("link"):
+        if not link.get("name", "").startswith(ROLLER_PREFIX):
+            continue
+        for origin in link.iter("origin"):
+            rpy = [float(v) for v in origin.get("rpy", "0 0 0").split()]
+            # Reflection in y of R = Rz(yaw) Ry(pitch) Rx(roll): roll and yaw change sign.
+            origin.set("rpy", f"{-rpy[0]!r} {rpy[1]!r} {-rpy[2]!r}")
+    for joint in root.iter("joint"):
+        if not joint.get("name", "").startswith(ROLLER_PREFIX):
+            continue
+        axis = joint.find("axis")
+        if axis is not None:
+            a = [float(v) for v in axis.get("xyz", "1 0 0").split()]
+            axis.set("xyz", f"{a[0]!r} {-a[1]!r} {a[2]!r}")
+    return ET.tostring(root, encoding="unicode")

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mecanum_description.realism import PlantDraw, Realism, draw_plant, load_realism_profile
+from mecanum_description.wiring import load_wiring
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.params import NodeParams, ParamSpec, param
@@ -312,20 +313,25 @@ def build_sim(
     Ideal: the robot as described, no chain. Realistic: the robot drawn with ``seed`` from the
     YAML's ``realism.tolerances`` (``seed`` None: as described) and the chain of its
     ``realism`` section; reproducible from ``(config_file, realism, seed)``. ``plant`` (realistic
-    only) replaces the seeded draw by a given robot as built.
+    only) replaces the seeded draw by a given robot as built. A ``wiring:`` section in
+    ``config_file`` wires and assembles the simulated robot that way (see
+    :mod:`mecanum_description.wiring`); wheel commands and readings stay in servo order.
 
     Raises:
         RobotConfigError: The robot YAML has a bad field.
         RealismError: Its ``realism:`` section has a bad field.
         SimError: The model does not load.
     """
+    wiring = load_wiring(config_file)
     if realism is Realism.IDEAL:
-        sim = MecanumSim.from_config(config_file, xacro_path=xacro_file, timestep_s=timestep_s)
+        sim = MecanumSim.from_config(
+            config_file, xacro_path=xacro_file, timestep_s=timestep_s, wiring=wiring
+        )
         return sim, None
     profile = load_realism_profile(config_file)
     plant = plant if plant is not None else draw_plant(profile, seed)
     sim = MecanumSim.from_config(
-        config_file, xacro_path=xacro_file, timestep_s=timestep_s, plant=plant
+        config_file, xacro_path=xacro_file, timestep_s=timestep_s, plant=plant, wiring=wiring
     )
     return sim, RealisticChain(profile, plant, seed=seed, timestep_s=sim.timestep_s)
 

@@ -1,0 +1,411 @@
+"""The analysis of ``mecanum-bringup check-wiring``: which wheel each servo drives, and how.
+
+Pure (numpy only, no rclpy). The routine (:mod:`mecanum_bringup.wiring_run`) pulses each servo
+alone and then drives forward and on the spot; this module turns what the encoders and the IMU
+saw into findings.
+
+Principle. A single Mecanum wheel turning forward pushes the body along the least-squares twist
+``R/4 (1, s_y, s_w / L)`` of that wheel: in the X arrangement FL ``(+,-,-)``, FR ``(+,+,+)``,
+RL ``(+,+,-)``, RR ``(+,-,+)`` for ``(vx, vy, wz)``; a mirrored servo gives the negation. The
+start-up acceleration (accelerometer, gravity removed with the IMU's orientation) gives the signs
+of ``(vx, vy)``, the gyro the sign of ``wz``; the eight patterns are all distinct, so each servo
+maps to one (wheel, sense). In the O arrangement ``vy`` flips and the yaw term becomes
+``(lx - ly)`` instead of ``(lx + ly)``: its sign pattern is the X pattern of the wheel at the
+other end of the same side, but the yaw per wheel radian is ``(lx + ly) / |lx - ly|`` times
+larger, which tells the two apart. The assignment is the best-scoring of all 24 x 16 x 2
+wirings; each finding's confidence is the softmax weight of its value against the others.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum_description.wiring import WHEELS, Wiring
+
+FloatArray = NDArray[np.float64]
+
+SIDE = {"FL": 1, "FR": -1, "RL": 1, "RR": -1}
+"""+1 for the left wheels (y > 0)."""
+FRONT = {"FL": 1, "FR": 1, "RL": -1, "RR": -1}
+"""+1 for the front wheels (x > 0)."""
+
+CONFIDENT = 0.9
+"""A finding below this confidence is reported as uncertain, not made."""
+SCALE_TOLERANCE = 0.03
+"""A wheel radius or ``lx + ly`` further than this from the configuration is a finding."""
+ACCEL_FLOOR_M_S2 = 0.05
+"""Model uncertainty of a start-up acceleration (the other wheels slip and tug), m/s^2."""
+YAW_FLOOR_RAD = 0.004
+"""Model uncertainty of a pulse's yaw, rad."""
+WIRING_KEYS = ("servo_to_wheel", "wheel_sign", "roller_layout")
+O_WIRING_CONFIDENCE = 0.5
+"""Ceiling of the servo-order and direction confidences when the rollers are found in O."""
+LOG_RATIO_STD = 0.6
+"""Spread of log(yaw per wheel radian) around the least-squares value (slip), measured in sim."""
+
+
+@dataclass(frozen=True)
+class PulseObservation:
+    """What one pulse of one or two servos showed.
+
+    Attributes:
+        command: The servo-order command of the pulse in units of the pulse speed (0, +1, -1).
+        speed_rad_s: The pulse speed, rad/s.
+        duration_s: The forward part's duration, s.
+        encoder_rad: The pulsed servos' own encoder changes (servo sense), rad, (4,).
+        accel_m_s2: Mean start-up acceleration (x, y) in the body frame, gravity removed, m/s^2.
+        accel_noise_m_s2: Standard error of that mean from the rest noise, m/s^2.
+        yaw_rad: Gyro-integrated yaw during the forward part, rad.
+        yaw_noise_rad: Standard error of that yaw from the gyro's rest noise, rad.
+    """
+
+    command: tuple[int, int, int, int]
+    speed_rad_s: float
+    duration_s: float
+    encoder_rad: tuple[float, float, float, float]
+    accel_m_s2: tuple[float, float]
+    accel_noise_m_s2: float
+    yaw_rad: float
+    yaw_noise_rad: float
+
+
+@dataclass(frozen=True)
+class MotionObservation:
+    """A basic motion with the wiring corrected: forward (radius) or on the spot (lx + ly).
+
+    Attributes:
+        wheel_rad: Mean wheel rotation in the motion's sense (encoders), rad.
+        imu_value: Forward: accelerometer-integrated speed at the end of the ramp, m/s; on the
+            spot: gyro-integrated yaw, rad.
+        imu_value_check: The same from the stopping ramp (forward), or the return leg (spot).
+        wheel_value: The encoder counterpart: forward, the commanded speed times the radius,
+            m/s; on the spot, yaw from the wheels with the configured geometry, rad.
+    """
+
+    wheel_rad: float
+    imu_value: float
+    imu_value_check: float
+    wheel_value: float
+
+
+@dataclass(frozen=True)
+class WiringFindings:
+    """The verdict of the check (``wiring.json``)."""
+
+    wiring: Wiring
+    confidence: dict[str, float]
+    radius_scale: float | None
+    lx_plus_ly_scale: float | None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def certain(self) -> bool:
+        """True when the wiring findings (order, directions, rollers) reached :data:`CONFIDENT`."""
+        return all(self.confidence[k] >= CONFIDENT for k in WIRING_KEYS)
+
+    @property
+    def ok(self) -> bool:
+        """Wired and built as configured, every finding confident."""
+        # A scale not resolved (None) is reported as such, not held against the wiring.
+        scales_ok = all(
+            s is None or abs(s - 1.0) <= SCALE_TOLERANCE
+            for s in (self.radius_scale, self.lx_plus_ly_scale)
+        )
+        return self.certain and self.wiring.is_nominal and scales_ok
+
+    def to_json(self) -> dict[str, Any]:
+        """``wiring.json``: exactly the documented keys."""
+        w = self.wiring
+        return {
+            "ok": self.ok,
+            "servo_to_wheel": list(w.servo_to_wheel),
+            "wheel_sign": list(w.wheel_sign),
+            "roller_layout": w.roller_layout,
+            "radius_scale": self.radius_scale,
+            "lx_plus_ly_scale": self.lx_plus_ly_scale,
+            "confidence": {k: round(v, 4) for k, v in self.confidence.items()},
+        }
+
+
+def jacobian(layout: str, radius_m: float, lx_m: float, ly_m: float) -> FloatArray:
+    """Wheel speeds (FL FR RL RR) from the twist for a roller layout, shape (4, 3)."""
+    side = np.array([SIDE[w] for w in WHEELS], dtype=np.float64)
+    front = np.array([FRONT[w] for w in WHEELS], dtype=np.float64)
+    # Wheel w at (px, py) rolls along x; its rollers let the contact slide along their axis,
+    # so  R w = vx + k (vy + wz px) - wz py  with k = -side*front (X) or +side*front (O).
+    k = -side * front if layout == "X" else side * front
+    vy = k
+    wz = k * front * lx_m - side * ly_m
+    return np.column_stack([np.ones(4), vy, wz]) / radius_m
+
+
+def pattern(wheel: str, layout: str, lx_m: float, ly_m: float) -> tuple[int, int, int]:
+    """Signs of ``(vx, vy, wz)`` of one wheel turning forward alone (least squares)."""
+    pinv = np.linalg.pinv(jacobian(layout, 1.0, lx_m, ly_m))
+    t = pinv[:, WHEELS.index(wheel)]
+    return (int(np.sign(t[0])), int(np.sign(t[1])), int(np.sign(t[2])))
+
+
+Y_REF_RAD = 0.02
+"""Predicted yaws below this count as "no turn" for the yaw-sign term, rad."""
+V_REF_M_S = 0.01
+"""Predicted speeds below this count as "no translation", m/s."""
+
+
+def _hypothesis_score(
+    pulses: Sequence[PulseObservation],
+    physical: FloatArray,
+    pinv: FloatArray,
+    jac: FloatArray,
+) -> float:
+    """How well one (wheel, sign, layout) hypothesis explains the pulses (log-likelihood-like).
+
+    ``physical[k]``: the wheel-order speeds pulse k gives under the hypothesis. A pulse the
+    hypothesis calls kinematically clean (its wheel speeds are a rigid motion) must show that
+    motion; one it calls inconsistent (the wheels fight and slip) carries no weight.
+    """
+    total = 0.0
+    for k, p in enumerate(pulses):
+        v = physical[k]
+        t = pinv @ v
+        residual = v - jac @ t
+        weight = 1.0 - float(residual @ residual) / max(float(v @ v), 1e-12)
+        if weight < 0.2:
+            continue
+        sa = max(p.accel_noise_m_s2, ACCEL_FLOOR_M_S2)
+        sw = max(p.yaw_noise_rad, YAW_FLOOR_RAD)
+        trans = t[:2]
+        speed = float(np.hypot(*trans))
+        score = 0.0
+        if speed > 1e-9:
+            d = trans / speed
+            a = np.array(p.accel_m_s2) / sa
+            score += float(a @ d) * speed / (speed + V_REF_M_S)
+            # Acceleration across the predicted direction is unexplained.
+            score -= 0.5 * abs(float(a[0] * d[1] - a[1] * d[0])) * speed / (speed + V_REF_M_S)
+        yaw_pred = float(t[2]) * p.duration_s
+        zy = p.yaw_rad / sw
+        score += zy * yaw_pred / (abs(yaw_pred) + Y_REF_RAD)
+        # Yaw magnitude: tells the O rollers (lever |lx - ly|) from X (lx + ly).
+        if abs(yaw_pred) > Y_REF_RAD or abs(p.yaw_rad) > Y_REF_RAD:
+            log_err = math.log(
+                (abs(p.yaw_rad) + 0.2 * Y_REF_RAD) / (abs(yaw_pred) + 0.2 * Y_REF_RAD)
+            )
+            score -= 0.5 * (log_err / LOG_RATIO_STD) ** 2
+        total += weight * score
+    return total
+
+
+def _softmax_confidence(totals: dict[Wiring, float], key: Any) -> tuple[Any, float]:
+    """Best value of ``key(wiring)`` and its share of the (softmax) weight."""
+    best = max(totals.values())
+    weights: dict[Any, float] = {}
+    for w, s in totals.items():
+        k = key(w)
+        weights[k] = weights.get(k, 0.0) + math.exp(s - best)
+    value = max(weights, key=lambda k: weights[k])
+    return value, weights[value] / sum(weights.values())
+
+
+def assign_wiring(
+    pulses: Sequence[PulseObservation], *, radius_m: float, lx_m: float, ly_m: float
+) -> tuple[Wiring, dict[str, float], tuple[str, ...]]:
+    """The wiring that best explains the pulses, with per-finding confidences.
+
+    Raises:
+        ValueError: No pulses.
+    """
+    if not pulses:
+        msg = "need pulses to analyse"
+        raise ValueError(msg)
+    notes: list[str] = []
+    moved = np.zeros(4)
+    for p in pulses:
+        moved = np.maximum(moved, np.abs(np.array(p.encoder_rad)))
+    dead = [i for i in range(4) if moved[i] < 0.2]
+    for i in dead:
+        notes.append(f"servo {i} ({WHEELS[i]}) barely turned: check its power and torque")
+    commands = np.array([p.command for p in pulses], dtype=np.float64)
+    speeds = np.array([p.speed_rad_s for p in pulses])
+    totals: dict[Wiring, float] = {}
+    for layout in ("X", "O"):
+        jac = jacobian(layout, radius_m, lx_m, ly_m)
+        pinv = np.asarray(np.linalg.pinv(jac), dtype=np.float64)
+        for perm in itertools.permutations(range(4)):
+            for signs in itertools.product((1, -1), repeat=4):
+                physical = np.zeros_like(commands)
+                physical[:, list(perm)] = commands * np.array(signs) * speeds[:, None]
+                w = Wiring(
+                    (WHEELS[perm[0]], WHEELS[perm[1]], WHEELS[perm[2]], WHEELS[perm[3]]),
+                    (signs[0], signs[1], signs[2], signs[3]),
+                    layout,
+                )
+                totals[w] = _hypothesis_score(pulses, physical, pinv, jac)
+    best = max(totals, key=lambda w: totals[w])
+    confidence = {
+        "servo_to_wheel": _softmax_confidence(totals, lambda w: w.servo_to_wheel)[1],
+        "wheel_sign": _softmax_confidence(totals, lambda w: w.wheel_sign)[1],
+        "roller_layout": _softmax_confidence(totals, lambda w: w.roller_layout)[1],
+    }
+    if dead:
+        confidence = {k: 0.0 for k in confidence}
+    if best.roller_layout == "O" and confidence["roller_layout"] >= CONFIDENT:
+        # With O rollers (lever |lx - ly|) the pulses that tell servos apart barely turn the
+        # robot; in simulation the best fit is then often wrong: never report it as found.
+        confidence["servo_to_wheel"] = min(confidence["servo_to_wheel"], O_WIRING_CONFIDENCE)
+        confidence["wheel_sign"] = min(confidence["wheel_sign"], O_WIRING_CONFIDENCE)
+        notes.append(
+            "with O rollers the servo order and directions are not determined: swap the "
+            "wheels FL<->FR and RL<->RR, then run the check again"
+        )
+    return best, confidence, tuple(notes)
+
+
+def scale_finding(
+    imu_value: float, imu_check: float, wheel_value: float, *, noise: float
+) -> tuple[float, float]:
+    """Scale (IMU over wheels) and its confidence of being within 1 % (two estimates agree)."""
+    if abs(wheel_value) < 1e-9:
+        return 1.0, 0.0
+    a, b = imu_value / wheel_value, imu_check / wheel_value
+    scale = 0.5 * (a + b)
+    spread = abs(a - b) / 2.0 + noise
+    # Confidence: how well the estimate resolves the 3 % threshold.
+    margin = SCALE_TOLERANCE / max(spread, 1e-9)
+    return scale, float(math.erf(margin / math.sqrt(2.0)))
+
+
+def analyse(
+    pulses: Sequence[PulseObservation],
+    forward: MotionObservation | None,
+    spot: MotionObservation | None,
+    *,
+    radius_m: float,
+    lx_m: float,
+    ly_m: float,
+    gyro_scale_std: float = 0.01,
+) -> WiringFindings:
+    """All findings from the routine's observations."""
+    wiring, confidence, notes = assign_wiring(pulses, radius_m=radius_m, lx_m=lx_m, ly_m=ly_m)
+    radius_scale: float | None = None
+    lsum_scale: float | None = None
+    conf_r = conf_l = 0.0
+    if forward is not None:
+        radius_scale, conf_r = scale_finding(
+            forward.imu_value, forward.imu_value_check, forward.wheel_value, noise=0.01
+        )
+    if spot is not None:
+        yaw_ratio, conf_yaw = scale_finding(
+            spot.imu_value, spot.imu_value_check, spot.wheel_value, noise=gyro_scale_std
+        )
+        # Gyro yaw over wheel yaw = radius scale / (lx + ly) scale.
+        r = radius_scale if radius_scale is not None and conf_r >= CONFIDENT else 1.0
+        lsum_scale = r / yaw_ratio
+        conf_l = conf_yaw
+        if conf_r < CONFIDENT:
+            notes += (
+                "lx + ly: from gyro yaw over wheel yaw, which measures radius / (lx + ly); "
+                "the configured radius is assumed",
+            )
+    confidence["radius_scale"] = conf_r
+    confidence["lx_plus_ly_scale"] = conf_l
+    if conf_r < CONFIDENT:
+        notes += (
+            "wheel radius: the accelerometer-integrated speed does not resolve 3 % here "
+            f"(confidence {conf_r:.2f}); measure it with a tape (10 wheel turns)",
+        )
+        radius_scale = None
+    if conf_l < CONFIDENT:
+        notes += (f"lx + ly: not resolved to 3 % (confidence {conf_l:.2f})",)
+        lsum_scale = None
+    return WiringFindings(wiring, confidence, radius_scale, lsum_scale, tuple(notes))
+
+
+def verdict(findings: WiringFindings, joint_names: Sequence[str]) -> list[str]:
+    """The printed verdict: one line per finding, with the exact fix."""
+    w, c = findings.wiring, findings.confidence
+    lines: list[str] = []
+
+    def sure(key: str) -> bool:
+        return c.get(key, 0.0) >= CONFIDENT
+
+    if not sure("servo_to_wheel"):
+        lines.append(
+            f"servo order: UNCERTAIN (confidence {c['servo_to_wheel']:.2f}); best guess "
+            f"{list(w.servo_to_wheel)}: repeat the check on a flat, grippy floor"
+        )
+    elif w.servo_to_wheel == WHEELS:
+        lines.append("servo order: as configured")
+    else:
+        # The joint (servo ID) configured at position i drives wheel servo_to_wheel[i]: the
+        # configuration must address that joint as that wheel.
+        fixed = [""] * 4
+        for i, wheel in enumerate(w.servo_to_wheel):
+            fixed[WHEELS.index(wheel)] = joint_names[i]
+        moved = ", ".join(
+            f"servo {WHEELS[i]} drives {wheel}"
+            for i, wheel in enumerate(w.servo_to_wheel)
+            if wheel != WHEELS[i]
+        )
+        lines.append(
+            f"servo order: WRONG ({moved}); fix: wheel_joint_names: [{', '.join(fixed)}] "
+            "(and the servo IDs in the same order), or re-plug the servo cables"
+        )
+    if not sure("wheel_sign"):
+        lines.append(f"wheel directions: UNCERTAIN (confidence {c['wheel_sign']:.2f})")
+    elif all(s > 0 for s in w.wheel_sign):
+        lines.append("wheel directions: as configured")
+    else:
+        rev = [
+            WHEELS.index(wh) for wh, s in zip(w.servo_to_wheel, w.wheel_sign, strict=True) if s < 0
+        ]
+        names = ", ".join(WHEELS[i] for i in rev)
+        lines.append(
+            f"wheel directions: REVERSED on {names} (after the order fix); fix: set the Drive "
+            "Mode (register 10) direction bit of those servos, or the per-wheel direction "
+            f"parameters to {[s for s in _signs_by_wheel(w)]} (FL FR RL RR)"
+        )
+    if not sure("roller_layout"):
+        lines.append(f"rollers: UNCERTAIN (confidence {c['roller_layout']:.2f})")
+    elif w.roller_layout == "X":
+        lines.append("rollers: X arrangement, as configured")
+    else:
+        lines.append("rollers: O arrangement; fix: swap the wheels FL<->FR and RL<->RR")
+    for key, value in (("radius", findings.radius_scale), ("lx + ly", findings.lx_plus_ly_scale)):
+        if value is None:
+            continue
+        off = abs(value - 1.0) > SCALE_TOLERANCE
+        lines.append(
+            f"{key}: {value:.3f} x configured"
+            + (f" (more than 3 % off): fix: scale it by {value:.3f} in robot.yaml" if off else "")
+        )
+    lines.extend(findings.notes)
+    lines.append("verdict: OK" if findings.ok else "verdict: NOT OK (see the fixes above)")
+    return lines
+
+
+def _signs_by_wheel(w: Wiring) -> list[int]:
+    out = [1, 1, 1, 1]
+    for wheel, s in zip(w.servo_to_wheel, w.wheel_sign, strict=True):
+        out[WHEELS.index(wheel)] = s
+    return out
+
+
+__all__ = [
+    "CONFIDENT",
+    "MotionObservation",
+    "PulseObservation",
+    "WiringFindings",
+    "analyse",
+    "assign_wiring",
+    "jacobian",
+    "pattern",
+    "verdict",
+]
