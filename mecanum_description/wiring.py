@@ -46,7 +46,7 @@ class Wiring:
             msg = f"servo_to_wheel must name each of {list(WHEELS)} once, got {list(s2w)}"
             raise WiringError(msg)
         if len(self.wheel_sign) != 4 or any(s not in (1, -1) for s in self.wheel_sign):
-            msg = f"wheel_sign must be 4 values of +1 or -1, got {list(self.wheel_sign)}"
+            msg = f"wheel_sign must be 4 values of 1 or -1, got {list(self.wheel_sign)}"
             raise WiringError(msg)
         if self.roller_layout not in LAYOUTS:
             msg = f"roller_layout must be 'X' or 'O', got {self.roller_layout!r}"
@@ -115,10 +115,10 @@ def wiring_from_mapping(data: Mapping[str, Any], where: str = "wiring") -> Wirin
         msg = f"{where}.servo_to_wheel: must be a list of 4 wheel names, got {s2w!r}"
         raise WiringError(msg)
     if not isinstance(signs, Sequence) or isinstance(signs, str) or len(signs) != 4:
-        msg = f"{where}.wheel_sign: must be a list of 4 values of +1 or -1, got {signs!r}"
+        msg = f"{where}.wheel_sign: must be a list of 4 values of 1 or -1, got {signs!r}"
         raise WiringError(msg)
     if any(isinstance(s, bool) or not isinstance(s, int) for s in signs):
-        msg = f"{where}.wheel_sign: must be a list of 4 values of +1 or -1, got {list(signs)!r}"
+        msg = f"{where}.wheel_sign: must be a list of 4 values of 1 or -1, got {list(signs)!r}"
         raise WiringError(msg)
     names = tuple(str(w).upper() for w in s2w)
     try:

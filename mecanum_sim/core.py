@@ -71,12 +71,12 @@ class MecanumSim:
         config: RobotConfig,
         wiring: Wiring | None = None,
     ) -> None:
-        self.wiring = wiring if wiring is not None else Wiring()
-        self._servo_wheel = np.array(self.wiring.wheel_index)
-        self._servo_sign = np.array(self.wiring.wheel_sign, dtype=np.float64)
-        self._rewired = self.wiring.servo_to_wheel != Wiring().servo_to_wheel or any(
-            s < 0 for s in self.wiring.wheel_sign
-        )
+        self.wiring = Wiring(roller_layout=wiring.roller_layout if wiring else "X")
+        self._servo_wheel = np.arange(4)
+        self._servo_sign = np.ones(4)
+        self._rewired = False
+        if wiring is not None:
+            self.rewire(wiring)
         self.model = model
         self.data = mujoco.MjData(model)
         self.index = index
@@ -162,6 +162,25 @@ class MecanumSim:
             geometry=geometry if geometry is not None else geometry_from_urdf(described),
             config=config,
             wiring=wiring,
+        )
+
+    def rewire(self, wiring: Wiring) -> None:
+        """Connect the servos to the wheels another way (the rollers stay as built).
+
+        Raises:
+            SimValueError: ``wiring`` has the other roller layout (that needs a new model).
+        """
+        if wiring.roller_layout != self.wiring.roller_layout:
+            msg = (
+                f"this robot was built with {self.wiring.roller_layout} rollers; "
+                f"build a new one for {wiring.roller_layout}"
+            )
+            raise SimValueError(msg)
+        self.wiring = wiring
+        self._servo_wheel = np.array(wiring.wheel_index)
+        self._servo_sign = np.array(wiring.wheel_sign, dtype=np.float64)
+        self._rewired = wiring.servo_to_wheel != Wiring().servo_to_wheel or any(
+            s < 0 for s in wiring.wheel_sign
         )
 
     # --- stepping -------------------------------------------------------------------------
