@@ -228,7 +228,10 @@ def run_check(
 
 
 class SimRobot:
-    """The simulated robot in-process, with the realistic chain when given (no ROS)."""
+    """The simulated robot in-process, with the realistic chain when given (no ROS).
+
+    ``max_travel_m``: the furthest the robot got from its start since the last reset (truth).
+    """
 
     def __init__(
         self, config_file: str | Path | None, *, realistic: bool, seed: int | None
@@ -245,6 +248,7 @@ class SimRobot:
         self.sim.reset()
         if self.chain is not None:
             self.chain.reset()
+        self.max_travel_m = 0.0
 
     def cycle(self, command: FloatArray) -> Sample:
         """One state cycle."""
@@ -255,6 +259,8 @@ class SimRobot:
         else:
             self.sim.step(command, PERIOD_S)
             imu, wheels = self.sim.imu, self.sim.wheel_positions
+        pose = self.sim.pose
+        self.max_travel_m = max(self.max_travel_m, math.hypot(pose.x, pose.y))
         return Sample(np.array(wheels), imu.gyro, imu.accel, imu.orientation)
 
 

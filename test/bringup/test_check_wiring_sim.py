@@ -56,6 +56,7 @@ def test_every_sampled_x_miswiring_is_named_exactly() -> None:
         f = _check(robots[k % 2], wiring)
         if f.wiring != wiring or not f.certain:
             missed.append((wiring, f.wiring, f.confidence))
+        assert robots[k % 2].max_travel_m < 0.3
         if wiring.is_nominal:
             assert f.ok, f
         else:

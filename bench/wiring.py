@@ -1,0 +1,102 @@
+"""check-wiring on every distinct miswiring: 24 servo orders x 16 senses x 2 roller layouts.
+
+Each case runs the check's motions on the simulated robot in-process with the realistic sensor
+profile (robot drawn with seed 1 and 2 alternately; O rollers a second model), and is scored:
+
+- X rollers: named exactly (servo_to_wheel, wheel_sign, roller_layout) with every wiring
+  confidence >= 0.9; the correct robot ``ok``.
+- O rollers: the layout named with confidence >= 0.9; the servo order is reported as not
+  determined (confidence < 0.9, "swap the wheels, run again"), never guessed.
+
+    .venv/bin/python bench/wiring.py [--limit N] [--seed S]
+
+Prints the detection rate per layout, the worst confidence of the correct findings, the worst
+confidence of a wrong one (must stay below 0.9) the furthest travel and the time per case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import random
+import tempfile
+import time
+from pathlib import Path
+
+from mecanum_bringup.wiring_check import CONFIDENT, WIRING_KEYS
+from mecanum_bringup.wiring_run import SimRobot, run_check
+from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, load_robot_config
+from mecanum_description.wiring import WHEELS, Wiring
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--limit", type=int, help="a seeded random sample of this many cases")
+    parser.add_argument("--seed", type=int, default=0, help="sample seed (0)")
+    args = parser.parse_args()
+    cfg = load_robot_config(None)
+    cases = [
+        Wiring(perm, signs, layout)  # type: ignore[arg-type]
+        for layout in ("X", "O")
+        for perm in itertools.permutations(WHEELS)
+        for signs in itertools.product((1, -1), repeat=4)
+    ]
+    if args.limit is not None:
+        cases = random.Random(args.seed).sample(cases, args.limit)
+    with tempfile.TemporaryDirectory() as tmp:
+        o_plant = Path(tmp) / "plant_o.yaml"
+        o_plant.write_text(
+            DEFAULT_ROBOT_CONFIG.read_text(encoding="utf-8") + "\nwiring:\n  roller_layout: O\n",
+            encoding="utf-8",
+        )
+        robots = {
+            "X": [SimRobot(None, realistic=True, seed=s) for s in (1, 2)],
+            "O": [SimRobot(o_plant, realistic=True, seed=s) for s in (1, 2)],
+        }
+        stats = {"X": [0, 0], "O": [0, 0]}
+        worst_right, worst_wrong_conf, longest_s, travel_m = 1.0, 0.0, 0.0, 0.0
+        start = time.perf_counter()
+        for k, wiring in enumerate(cases):
+            robot = robots[wiring.roller_layout][k % 2]
+            robot.sim.rewire(wiring)
+            robot.reset()
+            f = run_check(
+                robot, radius_m=cfg.wheel.radius_m, lx_m=cfg.chassis.lx_m, ly_m=cfg.chassis.ly_m
+            )
+            layout = wiring.roller_layout
+            stats[layout][1] += 1
+            if layout == "X":
+                right = f.wiring == wiring and f.certain and f.ok == wiring.is_nominal
+                conf = min(f.confidence[key] for key in WIRING_KEYS)
+            else:
+                right = (
+                    f.wiring.roller_layout == "O"
+                    and f.confidence["roller_layout"] >= CONFIDENT
+                    and f.confidence["servo_to_wheel"] < CONFIDENT
+                    and not f.ok
+                )
+                conf = f.confidence["roller_layout"]
+            if right:
+                stats[layout][0] += 1
+                worst_right = min(worst_right, conf)
+            else:
+                wrong = [key for key in WIRING_KEYS if f.confidence[key] >= CONFIDENT]
+                worst_wrong_conf = max(
+                    worst_wrong_conf, max((f.confidence[k] for k in wrong), default=0.0)
+                )
+                print(f"missed: {wiring} -> {f.wiring} {f.confidence}")
+            longest_s = max(longest_s, robot.sim.time_s)
+            travel_m = max(travel_m, robot.max_travel_m)
+        elapsed = time.perf_counter() - start
+    for layout, (hit, n) in stats.items():
+        if n:
+            print(f"{layout} rollers: {hit}/{n} named ({100.0 * hit / n:.1f} %)")
+    print(f"worst confidence of a correct finding: {worst_right:.3f}")
+    print(f"highest confidence of a missed case's findings: {worst_wrong_conf:.3f}")
+    print(
+        f"routine: {longest_s:.1f} s simulated per case; {elapsed / len(cases):.2f} s wall per case"
+    )
+
+
+if __name__ == "__main__":
+    main()
