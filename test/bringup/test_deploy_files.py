@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import configparser
 import re
-import ast
 from pathlib import Path
 
 DEPLOY = Path(__file__).resolve().parents[2] / "mecanum_bringup" / "deploy"
