@@ -10,8 +10,8 @@ profile (robot drawn with seed 1 and 2 alternately; O rollers a second model), a
 
     .venv/bin/python bench/wiring.py [--limit N] [--seed S]
 
-Prints the detection rate per layout, the worst confidence of the correct findings, the worst
-confidence of a wrong one (must stay below 0.9) the furthest travel and the time per case.
+Prints the detection rate per layout, the worst confidence of the correct findings, the highest
+confidence of a wrong finding (must stay below 0.9) the furthest travel and the time per case.
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def main() -> None:
         if n:
             print(f"{layout} rollers: {hit}/{n} named ({100.0 * hit / n:.1f} %)")
     print(f"worst confidence of a correct finding: {worst_right:.3f}")
-    print(f"highest confidence of a missed case's findings: {worst_wrong_conf:.3f}")
+    print(f"highest confidence of a wrong finding: {worst_wrong_conf:.3f} (< 0.9: never claimed)")
     print(
         f"routine: {longest_s:.1f} s simulated per case; {elapsed / len(cases):.2f} s wall per case"
     )

@@ -367,10 +367,12 @@ def verdict(findings: WiringFindings, joint_names: Sequence[str]) -> list[str]:
             WHEELS.index(wh) for wh, s in zip(w.servo_to_wheel, w.wheel_sign, strict=True) if s < 0
         ]
         names = ", ".join(WHEELS[i] for i in rev)
+        flip = sum(1 << i for i, sign in enumerate(w.wheel_sign) if sign < 0)
         lines.append(
-            f"wheel directions: REVERSED on {names} (after the order fix); fix: set the Drive "
-            "Mode (register 10) direction bit of those servos, or the per-wheel direction "
-            f"parameters to {[s for s in _signs_by_wheel(w)]} (FL FR RL RR)"
+            f"wheel directions: REVERSED on {names} (after the order fix); fix: XOR the board's "
+            f"wheel_direction_mask (register 12) with 0x{flip:02X} (servos "
+            f"{', '.join(WHEELS[i] for i, sign in enumerate(w.wheel_sign) if sign < 0)} as "
+            "configured), or flip the servos' Drive Mode direction bit"
         )
     if not sure("roller_layout"):
         lines.append(f"rollers: UNCERTAIN (confidence {c['roller_layout']:.2f})")
@@ -389,13 +391,6 @@ def verdict(findings: WiringFindings, joint_names: Sequence[str]) -> list[str]:
     lines.extend(findings.notes)
     lines.append("verdict: OK" if findings.ok else "verdict: NOT OK (see the fixes above)")
     return lines
-
-
-def _signs_by_wheel(w: Wiring) -> list[int]:
-    out = [1, 1, 1, 1]
-    for wheel, s in zip(w.servo_to_wheel, w.wheel_sign, strict=True):
-        out[WHEELS.index(wheel)] = s
-    return out
 
 
 __all__ = [

@@ -131,6 +131,7 @@ def test_scales_and_verdict() -> None:
     text = "\n".join(verdict(f, ["j_fl", "j_fr", "j_rl", "j_rr"]))
     assert "wheel_joint_names: [j_fr, j_fl, j_rl, j_rr]" in text
     assert "REVERSED on RL" in text
+    assert "wheel_direction_mask (register 12) with 0x04" in text
     assert "lx + ly: 1.125 x configured (more than 3 % off)" in text
     assert text.endswith("verdict: NOT OK (see the fixes above)")
 
