@@ -215,6 +215,12 @@ def build_parser() -> argparse.ArgumentParser:
     from mecanum_bringup.wiring_cli import add_check_wiring_parser  # noqa: PLC0415
 
     add_check_wiring_parser(sub)
+    doc = sub.add_parser(
+        "doctor",
+        help="check the port, board, servos, battery, IMU and link before the first run",
+        description="One line per check with the fix; exit status 1 when any check fails.",
+    )
+    doc.add_argument("--port", default="/dev/opencr", help="the OpenCR's port (/dev/opencr)")
     return parser
 
 
@@ -285,6 +291,13 @@ def _offline(args: argparse.Namespace, out: TextIO) -> int:
         from mecanum_bringup.wiring_cli import run_check_wiring  # noqa: PLC0415 (MuJoCo)
 
         return run_check_wiring(args, out)
+    if args.command == "doctor":
+        from mecanum_bringup.doctor import run_doctor  # noqa: PLC0415
+
+        checks = run_doctor(args.port)
+        for check in checks:
+            print(check.line(), file=out)
+        return 0 if all(c.ok for c in checks) else 1
     if args.command == "identify":
         from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
 
@@ -340,7 +353,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
 
             return sweep_command(args, out, options_of=sim_run_options)
-        if args.command in ("identify", "calibrate", "check-wiring"):
+        if args.command in ("identify", "calibrate", "check-wiring", "doctor"):
             return _offline(args, out)
         return _benchmark(args, out)
 
