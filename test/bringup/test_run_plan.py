@@ -23,6 +23,10 @@ SIM_SPECS = (
     ParamSpec("initial_yaw", 0.0, "", -10.0, 10.0),
 )
 G = MecanumGeometry(0.05, 0.11, 0.13)
+REALISM_SPECS = (
+    ParamSpec("realism", "ideal", "", choices=("ideal", "realistic")),
+    ParamSpec("seed", -1, "", -1, 2**31 - 1),
+)
 
 
 def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> None:
@@ -40,6 +44,15 @@ def test_drive_and_tracker_get_the_urdf_geometry_and_the_odometry_topic() -> Non
     assert params["trajectory_tracker"]["command_on_odometry"] is True
     assert params["mecanum_drive"]["command_rate"] == 0.0
     assert params["mecanum_sim"]["lockstep"] is True
+
+
+def test_fused_feedback_runs_the_drive_filter_on_odom() -> None:
+    for odom, source in ((OdomSource.FUSED, "fused"), (OdomSource.WHEEL, "wheels")):
+        params = sim_node_parameters(
+            SimRunOptions(odom=odom), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+        )
+        assert params["mecanum_drive"]["odom_source"] == source
+        assert params["trajectory_tracker"]["odom_topic"] == "odom"
 
 
 def test_paced_mode_uses_timers() -> None:
@@ -97,6 +110,27 @@ def test_progress_on_a_pipe_prints_every_ten_percent() -> None:
     assert len(lines) == 11
     assert "100.0 %" in lines[-1]
     assert "10.0x real time" in lines[-1]
+
+
+def test_the_controller_reaches_the_tracker_and_lockstep_solves_have_no_time_limit() -> None:
+    lockstep = sim_node_parameters(
+        SimRunOptions(controller="mpc"), G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS
+    )
+    assert lockstep["trajectory_tracker"]["controller"] == "mpc"
+    assert lockstep["trajectory_tracker"]["mpc_time_limit"] == 0.0  # deterministic
+    paced = SimRunOptions(controller="mpc", lockstep=False)
+    params = sim_node_parameters(paced, G, max_wheel_speed_rad_s=6.0, sim_specs=SIM_SPECS)
+    assert 0.0 < params["trajectory_tracker"]["mpc_time_limit"] < 1.0 / 50.0
+    assert SimRunOptions(controller="mpc").label == "lemniscate-fixed-ground-truth-mpc"
+    assert SimRunOptions().label == "lemniscate-fixed-ground-truth"
+    assert "servo_time_constant" not in lockstep["trajectory_tracker"]  # ideal: none modelled
+    realistic = SimRunOptions(controller="mpc", realism="realistic", seed=1)
+    params = sim_node_parameters(
+        realistic, G, max_wheel_speed_rad_s=6.0, sim_specs=(*SIM_SPECS, *REALISM_SPECS)
+    )
+    assert params["trajectory_tracker"]["servo_time_constant"] == 0.02  # robot.yaml's realism
+    with pytest.raises(RunOptionsError, match="controller"):
+        SimRunOptions(controller="pid")
 
 
 def test_realistic_run_builds_the_sim_from_the_plant_and_the_controllers_from_the_config() -> None:
