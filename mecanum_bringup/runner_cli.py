@@ -218,6 +218,15 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--config", type=Path, help="the believed robot YAML (default: --write's)")
     ident.add_argument("--write", type=Path, metavar="CONFIG", help="store the result here")
     ident.add_argument("-o", "--out", type=Path, help="output folder (default: the bag's run)")
+    from mecanum_bringup.wiring_cli import add_check_wiring_parser  # noqa: PLC0415
+
+    add_check_wiring_parser(sub)
+    doc = sub.add_parser(
+        "doctor",
+        help="check the port, board, servos, battery, IMU and link before the first run",
+        description="One line per check with the fix; exit status 1 when any check fails.",
+    )
+    doc.add_argument("--port", default="/dev/opencr", help="the OpenCR's port (/dev/opencr)")
     return parser
 
 
@@ -283,8 +292,19 @@ def _hw(args: argparse.Namespace, out: TextIO) -> int:
     return 0 if result.interrupted is None and result.state == "done" else 1
 
 
-def _offline(args: argparse.Namespace, out: TextIO) -> None:
-    """``identify`` (a bag) and ``calibrate`` (MuJoCo alone): no ROS graph."""
+def _offline(args: argparse.Namespace, out: TextIO) -> int:
+    """``identify`` (a bag), ``calibrate`` and ``check-wiring`` (MuJoCo alone): no ROS graph."""
+    if args.command == "check-wiring":
+        from mecanum_bringup.wiring_cli import run_check_wiring  # noqa: PLC0415 (MuJoCo)
+
+        return run_check_wiring(args, out)
+    if args.command == "doctor":
+        from mecanum_bringup.doctor import run_doctor  # noqa: PLC0415
+
+        checks = run_doctor(args.port)
+        for check in checks:
+            print(check.line(), file=out)
+        return 0 if all(c.ok for c in checks) else 1
     if args.command == "identify":
         from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
 
@@ -296,7 +316,7 @@ def _offline(args: argparse.Namespace, out: TextIO) -> None:
             out_dir=args.out,
             out=out,
         )
-        return
+        return 0
     from mecanum_bringup.calibrate import run_calibrate  # noqa: PLC0415 (loads MuJoCo)
 
     run_calibrate(
@@ -307,6 +327,7 @@ def _offline(args: argparse.Namespace, out: TextIO) -> None:
         seconds=args.seconds,
         out=out,
     )
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -339,9 +360,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from mecanum_bringup.sweep.cli import sweep_command  # noqa: PLC0415
 
             return sweep_command(args, out, options_of=sim_run_options)
-        if args.command in ("identify", "calibrate"):
-            _offline(args, out)
-            return 0
+        if args.command in ("identify", "calibrate", "check-wiring", "doctor"):
+            return _offline(args, out)
         return _benchmark(args, out)
 
     except (MecanumError, OSError) as err:
