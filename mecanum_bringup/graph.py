@@ -15,7 +15,7 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -88,6 +88,7 @@ class GraphOutcome:
         sim_duration_s: Trajectory time reached, s.
         recorded: Messages recorded per topic.
         bag: The bag directory.
+        tracker_status: The tracker's last status (``trajectory/status``'s JSON object).
         stalls: Odometry stalls of the tracker (robot stopped, reference held).
         stalled_s: Their total time, s.
     """
@@ -98,6 +99,7 @@ class GraphOutcome:
     sim_duration_s: float
     recorded: dict[str, int]
     bag: Path
+    tracker_status: dict[str, object] = field(default_factory=dict)
     stalls: int = 0
     stalled_s: float = 0.0
 
@@ -225,6 +227,7 @@ def run_graph(
             sim_duration_s=outcome[2],
             recorded=recorded,
             bag=spec.bag,
+            tracker_status=tracker.core.status(),
             stalls=tracker.core.stalls,
             stalled_s=tracker.core.stalled_s,
         )

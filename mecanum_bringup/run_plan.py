@@ -44,6 +44,8 @@ class OdomSource(enum.Enum):
     """The simulator's true pose (``/ground_truth/odom``): simulation only."""
     WHEEL = "wheel"
     """Wheel odometry from ``mecanum_drive`` (``/odom``): what the real robot has."""
+    FUSED = "fused"
+    """The wheel + IMU Kalman filter of ``mecanum_drive`` (``/odom``, ``odom_source: fused``)."""
 
     @property
     def topic(self) -> str:
@@ -91,6 +93,7 @@ class SimRunOptions:
             drive and the tracker believe).
         namespace: ROS namespace of the whole graph (``/r1``; empty: none), so that several
             robots share one ROS domain; their topics and bags stay apart.
+        controller: The tracker's control law, ``feedback`` or ``mpc``.
         node_overrides: Node name (``mecanum_sim``, ``mecanum_drive``, ``trajectory_tracker``)
             -> parameters set last, over what the run derives (``mecanum-bringup sim --set``).
     """
@@ -110,10 +113,14 @@ class SimRunOptions:
     seed: int | None = None
     plant_path: Path | None = None
     namespace: str = ""
+    controller: str = "feedback"
     node_overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_namespace(self.namespace)
+        if self.controller not in ("feedback", "mpc"):
+            msg = f"controller must be feedback or mpc, got {self.controller!r}"
+            raise RunOptionsError(msg)
         if self.realism not in ("ideal", "realistic"):
             msg = f"realism must be ideal or realistic, got {self.realism!r}"
             raise RunOptionsError(msg)
@@ -141,11 +148,20 @@ class SimRunOptions:
         label = f"{name}-{self.heading}-{self.odom.value}"
         if self.realism != "ideal":
             label += "-realistic" + ("" if self.seed is None else f"-seed{self.seed}")
-        return label
+        return label if self.controller == "feedback" else f"{label}-{self.controller}"
 
 
 def _is_file(trajectory: str) -> bool:
     return trajectory.endswith((".csv", ".yaml", ".yml"))
+
+
+def _servo_model(options: SimRunOptions) -> dict[str, ParamValue]:
+    """The servo lag the MPC models: the believed robot's realistic servo, else none (ideal)."""
+    if options.realism == "ideal" or options.controller != "mpc":
+        return {}
+    from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
+
+    return {"servo_time_constant": load_realism_profile(options.config_path).servo.time_constant_s}
 
 
 def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | None = None) -> Path:
@@ -235,6 +251,7 @@ def sim_node_parameters(
         # In lockstep every command answers one state; repeats would only be ignored.
         "command_rate": 0.0 if lockstep else options.rate_hz,
         **_odometry_params(odometry_calibration),
+        "odom_source": "fused" if options.odom is OdomSource.FUSED else "wheels",
     }
     tracker: dict[str, ParamValue] = {
         **geometry_params,
@@ -248,6 +265,10 @@ def sim_node_parameters(
         # Lockstep applies the command for state t_k from t_k on: no latency to compensate.
         # Paced, the command arrives about one control period after the state it answers.
         "latency": 0.0 if lockstep else 1.0 / options.rate_hz,
+        "controller": options.controller,
+        # A wall-clock limit on a solve would make lockstep runs depend on the machine's load.
+        "mpc_time_limit": 0.0 if lockstep else 0.75 / options.rate_hz,
+        **_servo_model(options),
         "start_delay": options.start_delay_s,
         "control_rate": options.rate_hz,
         **dict(options.tracker_overrides),

@@ -64,8 +64,8 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
             "--odom",
             choices=[s.value for s in OdomSource],
             default=OdomSource.GROUND_TRUTH.value,
-            help="odometry the tracker follows: the sim's true pose or wheel odometry "
-            "(ground-truth)",
+            help="odometry the tracker follows: the sim's true pose, wheel odometry, or the "
+            "wheel + IMU filter (fused) (ground-truth)",
         )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(
@@ -82,6 +82,12 @@ def _add_sim_options(parser: argparse.ArgumentParser, *, benchmark: bool = False
     )
     parser.add_argument("--laps", type=int, default=1, help="laps of the trajectory (1)")
     parser.add_argument("--rate", type=float, default=50.0, help="control/state rate, Hz (50)")
+    parser.add_argument(
+        "--controller",
+        choices=("feedback", "mpc"),
+        default="feedback",
+        help="the tracker's control law: feedforward + feedback, or the constrained MPC (feedback)",
+    )
     parser.add_argument("--config", type=Path, help="robot YAML (default: the thesis's robot)")
     parser.add_argument(
         "--realism",
@@ -230,6 +236,7 @@ def _options_from_args(
         config_path=args.config,
         storage=args.storage,
         namespace=getattr(args, "namespace", ""),
+        controller=args.controller,
         realism=getattr(args, "realism", "ideal"),
         seed=getattr(args, "seed", None),
         plant_path=getattr(args, "plant", None),

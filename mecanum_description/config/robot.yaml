@@ -158,3 +158,43 @@ realism:
     com_offset_m: 0.01       # battery placement: +-10 mm in x and y
     friction_rel: 0.2        # floor and roller rubber: +-20 %
     roller_damping_rel: 0.5  # roller bearings: +-50 %
+
+# Noise model of the wheel odometry and of the wheel + IMU filter (mecanum_kinematics.noise,
+# .fusion; docs/odometry.md). What /odom's covariance claims comes from these numbers, and the
+# NEES of bench/estimation.py checks the claim against the true pose.
+estimation:
+  # XL430 Present Position (register 132): 4096 ticks per revolution.
+  encoder_ticks_per_rev: 4096
+  # Roller slip: the plain kinematics of the MuJoCo robot miscount by 0.4 % (forward) to 1.4 %
+  # (sideways) of the motion (docs/odometry.md); after calibration what is left varies with the
+  # floor and the load, taken as 1 % of the wheel surface speed, persisting for about 0.5 s.
+  slip_fraction: 0.01
+  # Speed steps slip more: 1 cm/s of slip velocity per m/s^2 (the drive limits 1 m/s^2).
+  slip_per_accel_s: 0.01
+  slip_correlation_s: 0.5
+  # The robot as built: each wheel radius +-1 % (uniform, std 0.58 %; the mean of four: 0.29 %),
+  # lx and ly +-2 mm each (std of lx + ly: 1.6 mm of 220 mm, 0.74 %), plus what a calibration made
+  # on another robot leaves sideways (0.5 %). Std of the scale errors of x, y and yaw.
+  scale_std: [0.003, 0.006, 0.008]
+  # How fast the body velocity may change between two samples: the drive's wheel acceleration
+  # limit (25 rad/s^2 = 1 m/s^2; 25 x 0.04 / 0.22 = 4.5 rad/s^2 in rotation).
+  accel_std_m_s2: 1.0
+  angular_accel_std_rad_s2: 4.5
+  # A robot whose four encoders all stand still (no tick in a sample) is held by the servos'
+  # position hold: it creeps at most ~0.3 mm/s without the hold (servo: section above) and far
+  # less with it; 1e-4 m/s and 1e-4 rad/s (0.006 deg/s) leave a margin. This is what lets the
+  # filter learn the gyro bias while the robot stands.
+  standstill_std: [1.0e-4, 1.0e-4, 1.0e-4]
+  # The OpenCR's gyro as the realism: section models it (ICM-20648, the noisier of the two chips
+  # the board carries): 0.015 deg/s/sqrt(Hz); 16-bit at +-2000 deg/s reported at
+  # 0.0010642 rad/s per LSB; the bias left by the start-up calibration (truncation to whole LSB,
+  # 0..1 LSB, plus 0.05 deg/s of warm-up drift: together a spread of 1.07e-3 rad/s); bias random
+  # walk 0.0003 deg/s/sqrt(s); sensitivity 0.5 % (std). The firmware reports |rate| <= 3 LSB
+  # as 0 (IMU.cpp): the filter takes such a reading as censored (somewhere in the deadband).
+  gyro_noise_density_rad_s_sqrt_hz: 2.618e-4   # 0.015 deg/s/sqrt(Hz)
+  gyro_quantization_rad_s: 1.0642e-3          # one reported LSB
+  gyro_bias_std_rad_s: 1.07e-3                # sqrt((0.05 deg/s)^2 + (1 LSB)^2 / 3)
+  gyro_bias_walk_rad_s_sqrt_s: 5.24e-6        # 0.0003 deg/s/sqrt(s)
+  gyro_scale_std: 0.005                       # 0.5 %
+  gyro_deadband_rad_s: 3.2e-3    # 3 LSB x 1.0642e-3 rad/s, rounded up (3 LSB still inside)
+  gyro_bandwidth_hz: 27.0        # 51 Hz DLPF (~80 Hz noise bandwidth), 3 samples averaged
