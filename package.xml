@@ -43,7 +43,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- yourdfpy and osqp have no rosdep key: pip install yourdfpy osqp (see docs/ros.md). The sweep's ray and
+  <!-- yourdfpy, osqp, threadpoolctl: no rosdep key used; pip install them (see docs/ros.md). The sweep's ray and
        pyarrow are optional (pip install '.[sweep]'). -->
 
   <!-- `colcon test`: pytest with its plugins (timeouts, reruns of the network tests), property

@@ -185,6 +185,7 @@ ROSDEP_KEYS = {
     "imageio": "python3-imageio", "dynamixel_sdk": "dynamixel_sdk", "setuptools": None,
     "PIL": "python3-pil", "lz4": None, "zstandard": None, "scipy": "python3-scipy",
     "mcap": None, "mcap_ros2": None, "pyarrow": None, "ray": None,  # pip: the test and sweep extras
+    "osqp": None, "threadpoolctl": None,  # pip: no rosdep key (package.xml says so)
 }  # fmt: skip
 # The suite's packages and the tests' own helper modules (they import one another).
 OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}
