@@ -44,10 +44,10 @@
   <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- yourdfpy, osqp, threadpoolctl: no rosdep key used; pip install them (see docs/ros.md). The sweep's ray and
-       pyarrow are optional (pip install '.[sweep]'). -->
+  <!-- yourdfpy and osqp have no rosdep key: pip install them (see docs/ros.md). The sweep's
+       ray and pyarrow are optional (pip install '.[sweep]'). -->
 
-  <!-- `colcon test`: pytest with its plugins (timeouts, reruns of the network tests), property
+  <!-- `colcon test`: pytest with its plugins (timeouts), property
        tests, the render check, DynamixelSDK as an independent Protocol 2.0 peer. evo (the
        cross-check of the TUM files) has no key: its one check is skipped without it. mcap and
        mcap-ros2-support (the independent MCAP reader of the bag tests) have none: pip install. -->
