@@ -38,7 +38,7 @@ REPO = Path(__file__).resolve().parents[1]
 INTEGRATION = REPO / "test" / "integration"
 PREFIX = "RELIABILITY: "
 # Bad-input tests that live with their packages (they pass or fail; the fuzzer prints its count).
-PACKAGE_TESTS = ("test/firmware/test_firmware_fuzz.py", "test/hw/test_hw_protocol.py")
+PACKAGE_TESTS = ("test/firmware/test_fuzz.py", "test/hw/test_protocol.py")
 FAULT_FILES = frozenset({"test_two_hosts.py", "test_faults.py"})
 # The other test_rel_* files are about faults too (e.g. test_rel_serial.py: the port vanishing).
 NOT_FAULT_FILES = frozenset(

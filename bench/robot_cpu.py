@@ -49,12 +49,15 @@ class _StateCounter:
         from sensor_msgs.msg import JointState  # noqa: PLC0415
 
         from mecanum_description.interfaces import JOINT_STATES  # noqa: PLC0415
+        from mecanum_kinematics.ros_convert import qos_profile  # noqa: PLC0415
 
         self._rclpy = rclpy
         rclpy.init()
         self.node = rclpy.create_node("robot_cpu_bench")
         self.count = 0
-        self.node.create_subscription(JointState, JOINT_STATES.name, self._on_state, 100, raw=True)
+        self.node.create_subscription(
+            JointState, JOINT_STATES.name, self._on_state, qos_profile(JOINT_STATES.qos), raw=True
+        )
 
     def _on_state(self, _msg: bytes) -> None:
         self.count += 1

@@ -21,7 +21,9 @@ import mujoco
 import numpy as np
 import yaml
 
+from mecanum_description.interfaces import JOINT_STATES
 from mecanum_description.robot import DEFAULT_ROBOT_CONFIG
+from mecanum_kinematics.ros_convert import qos_profile
 from mecanum_sim import MecanumSim
 
 TWIST = (0.15, 0.05, 0.3)  # a bit of everything: forward, strafe, turn
@@ -98,9 +100,9 @@ def node_rtf(seconds: float) -> float:
 
         responder.create_subscription(
             JointState,
-            "/joint_states",
+            JOINT_STATES.absolute,
             on_state,
-            10,
+            qos_profile(JOINT_STATES.qos),  # the contract's: best effort
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
         )
         executor = SingleThreadedExecutor(context=context)

@@ -30,8 +30,8 @@ settings.load_profile("shared_machine")
 
 @pytest.fixture(scope="session")
 def ros_tools(tmp_path_factory):
-    """colcon and the ros2 command line (real, see test/ros_tools.py), built once per session."""
-    from ros_tools import build_ros_tools  # noqa: PLC0415
+    """colcon and the ros2 command line (real: test/helpers/ros_tools.py), built once a session."""
+    from helpers.ros_tools import build_ros_tools  # noqa: PLC0415
 
     return build_ros_tools(tmp_path_factory.mktemp("ros-tools"))
 
@@ -39,7 +39,7 @@ def ros_tools(tmp_path_factory):
 @pytest.fixture(scope="session")
 def colcon_workspace(ros_tools, tmp_path_factory):
     """A colcon workspace holding a clean copy of the repository, built with ``colcon build``."""
-    from ros_tools import clean_copy  # noqa: PLC0415
+    from helpers.ros_tools import clean_copy  # noqa: PLC0415
 
     ws = tmp_path_factory.mktemp("ws")
     clean_copy(ws / "src" / "mecanum")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from bringup_bags import (
+from helpers.bags import (
     ODOM,
     circle,
     odom_msg,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bringup_bags import ODOM, circle, odom_msg, write_bag
+from helpers.bags import ODOM, circle, odom_msg, write_bag
 
 from mecanum_bringup.analysis import analyze_bag, write_outputs
 from mecanum_bringup.bagio import decode_odometry, open_bag, read_raw

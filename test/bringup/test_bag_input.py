@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bringup_bags import (
+from helpers.bags import (
     ODOM,
     STORE,
     circle,

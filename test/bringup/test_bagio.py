@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bringup_bags import ODOM, STORE, odom_msg, status_msg, write_bag
+from helpers.bags import ODOM, STORE, odom_msg, status_msg, write_bag
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, Writer
 
 from mecanum_bringup import bagio

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from bringup_bags import read_back
+from helpers.bags import read_back
 from rosbags.typesys import Stores, get_typestore
 
 from mecanum_bringup.errors import RecorderError

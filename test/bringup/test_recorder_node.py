@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from bringup_bags import independent_messages, odom_x, read_back
+from helpers.bags import independent_messages, odom_x, read_back
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -19,7 +19,7 @@ from mecanum_bringup.recorder import BagSink
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
-ros_helpers = pytest.importorskip("ros_helpers")
+import helpers.ros as ros_helpers  # noqa: E402 (skips the module without rclpy)
 from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402

@@ -8,7 +8,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from bringup_bags import ODOM, STORE, independent_messages, odom_msg, odom_x
+from helpers.bags import ODOM, STORE, independent_messages, odom_msg, odom_x
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 

@@ -1,12 +1,11 @@
 """The suite as a ROS 2 user gets it: ``colcon build``/``colcon test`` with the real colcon from
 PyPI on a clean copy of the repository, then ``ros2 pkg``, ``ros2 run`` and ``ros2 launch`` (the
-real jazzy tools) on the install. See test/ros_tools.py for how the tools are installed.
+real jazzy tools) on the install. See test/helpers/ros_tools.py for how the tools are installed.
 """
 
 from __future__ import annotations
 
 import re
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -51,7 +50,7 @@ def test_colcon_build_installs_the_ros_layout(colcon_workspace):
 
 
 def test_colcon_build_symlink_install(ros_tools, tmp_path):
-    from ros_tools import clean_copy  # noqa: PLC0415
+    from helpers.ros_tools import clean_copy  # noqa: PLC0415
 
     clean_copy(tmp_path / "src" / "mecanum")
     done = ros_tools.run(["colcon", "build", "--symlink-install"], cwd=tmp_path)
@@ -221,8 +220,7 @@ def test_ros2_launch_aborted_run_ends_with_a_non_zero_status(ros_tools, colcon_w
 
 
 def test_ros2_launch_robot_on_the_virtual_opencr(ros_tools, colcon_workspace, tmp_path):
-    sys.path.insert(0, str(ROOT / "test" / "hw"))
-    from hw_virtual_opencr import VirtualOpenCR  # noqa: PLC0415
+    from helpers.virtual_opencr import VirtualOpenCR  # noqa: PLC0415
 
     from mecanum_bringup.analyze import analyze_bag  # noqa: PLC0415
 

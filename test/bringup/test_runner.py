@@ -155,7 +155,7 @@ def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsy
     import random  # noqa: PLC0415
 
     import ros_helpers  # noqa: PLC0415
-    from bringup_bags import independent_messages  # noqa: PLC0415
+    from helpers.bags import independent_messages  # noqa: PLC0415
     from nav_msgs.msg import Odometry  # noqa: PLC0415
     from rclpy.qos import QoSProfile  # noqa: PLC0415
 
@@ -189,7 +189,7 @@ def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsy
                 proc.wait()
     bag = out / "bag"
     assert not (bag / "metadata.yaml").exists()
-    from bringup_bags import STORE  # noqa: PLC0415
+    from helpers.bags import STORE  # noqa: PLC0415
 
     stamps = set()
     for _, data in independent_messages(bag)["/trajectory/reference"]:

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import itertools
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
 
-from hw_virtual_opencr import VirtualOpenCR
+from helpers.virtual_opencr import VirtualOpenCR
 
 from mecanum_bringup.replay import render_bag
 from mecanum_bringup.run_plan import HwRunOptions, SimRunOptions

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from bringup_bags import ODOM, STORE, odom_msg
+from helpers.bags import ODOM, STORE, odom_msg
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader

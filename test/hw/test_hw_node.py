@@ -11,10 +11,10 @@ import pytest
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
 from diagnostic_msgs.msg import DiagnosticArray
-from hw_fake_opencr import FakeOpenCR
-from hw_virtual_opencr import symlink_to
+from helpers.fake_opencr import FakeOpenCR
+from helpers.ros import ros_harness
+from helpers.virtual_opencr import symlink_to
 from rclpy.parameter import Parameter
-from ros_helpers import ros_harness
 from sensor_msgs.msg import BatteryState, Imu, JointState
 from std_srvs.srv import SetBool
 

@@ -24,9 +24,8 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from netns_helpers import HELPER, Graph, Host, bag_series, lone_host, netns_available, report
+from helpers.netns import HELPER, Graph, Host, bag_series, lone_host, netns_available, report
 from rosbags.highlevel import AnyReader
 
 _WHY_NOT = netns_available()

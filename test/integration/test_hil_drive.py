@@ -7,7 +7,6 @@ encoders, so these tests see what a user would see on the robot.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,14 +16,12 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from geometry_msgs.msg import Twist
-from hw_virtual_opencr import VirtualOpenCR, symlink_to
-from netns_helpers import report
+from helpers.netns import report
+from helpers.ros import RosHarness, ros_harness
+from helpers.virtual_opencr import VirtualOpenCR, symlink_to
 from rclpy.parameter import Parameter
-from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import JointState
 
 from mecanum_description.interfaces import CMD_VEL, JOINT_STATES

@@ -5,7 +5,6 @@ the board's own unplug/replug, and a low battery. mecanum_hw must ride them all 
 from __future__ import annotations
 
 import signal
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -14,12 +13,11 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
 
 from diagnostic_msgs.msg import DiagnosticArray
-from hw_virtual_opencr import VirtualOpenCR
+from helpers.ros import RosHarness, ros_harness
+from helpers.virtual_opencr import VirtualOpenCR
 from rclpy.parameter import Parameter
-from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import BatteryState, JointState
 
 from mecanum_description.interfaces import BATTERY_STATE, DIAGNOSTICS, JOINT_STATES, WHEEL_COMMANDS

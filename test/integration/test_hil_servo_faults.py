@@ -7,19 +7,15 @@ Dynamixel2Arduino (in order, stopping at a silent servo); mecanum_hw is the real
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
 
-from hw_virtual_opencr import VirtualOpenCR
-from ros_helpers import RosHarness, ros_harness
+from helpers.ros import RosHarness, ros_harness
+from helpers.virtual_opencr import VirtualOpenCR
 from std_srvs.srv import SetBool
 from test_hil_faults import GOALS, Rig
 

@@ -6,21 +6,18 @@ from __future__ import annotations
 
 import json
 import math
-import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
 
-from hw_virtual_opencr import VirtualOpenCR
+from helpers.ros import ros_harness
+from helpers.virtual_opencr import VirtualOpenCR
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_helpers import ros_harness
 from std_msgs.msg import String
 
 from mecanum_description.interfaces import ODOM

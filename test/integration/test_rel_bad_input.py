@@ -14,8 +14,8 @@
   ``error: ...`` naming the file, exit status 1, no traceback.
 
 Covered elsewhere and not repeated here: the firmware parser under libFuzzer
-(test/firmware/test_firmware_fuzz.py), the Python codec under hypothesis
-(test/hw/test_hw_protocol.py), the pure drive core's limits (test/kinematics/test_drive.py),
+(test/firmware/test_fuzz.py), the Python codec under hypothesis
+(test/hw/test_protocol.py), the pure drive core's limits (test/kinematics/test_drive.py),
 the robot YAML's field checks (test/bringup/test_robot_config.py).
 """
 
@@ -40,16 +40,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bringup"))
 
 import serial
-from bringup_bags import odom_msg, write_bag
 from geometry_msgs.msg import TwistStamped
-from hw_virtual_opencr import VirtualOpenCR
+from helpers.bags import odom_msg, write_bag
+from helpers.figures import report
+from helpers.ros import RosHarness, ros_harness
+from helpers.virtual_opencr import VirtualOpenCR
 from rclpy.parameter import Parameter
-from rel_figures import report
-from ros_helpers import RosHarness, ros_harness
 from sensor_msgs.msg import JointState
 
 from mecanum_description.robot import DEFAULT_ROBOT_CONFIG

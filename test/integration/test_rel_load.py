@@ -37,8 +37,8 @@ import pytest
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
 from geometry_msgs.msg import TwistStamped
-from rel_figures import report
-from ros_helpers import ros_harness
+from helpers.figures import report
+from helpers.ros import ros_harness
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 

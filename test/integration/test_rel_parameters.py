@@ -21,11 +21,11 @@ import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
+from helpers.figures import report
+from helpers.ros import ros_harness
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rel_figures import report
-from ros_helpers import ros_harness
 
 from mecanum_bringup.recorder import RECORDER_PARAMS
 from mecanum_bringup.recorder_node import RecorderNode

@@ -8,7 +8,6 @@ docs/reliability.md.
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -17,19 +16,19 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "hw"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from geometry_msgs.msg import Twist
-from hw_virtual_opencr import VirtualOpenCR, symlink_to
-from netns_helpers import report
+from helpers.netns import report
+from helpers.ros import ros_harness
+from helpers.virtual_opencr import VirtualOpenCR, symlink_to
 from rclpy.parameter import Parameter
-from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 
+from mecanum_description.interfaces import JOINT_STATES
 from mecanum_hw.hw_node import MecanumHwNode
 from mecanum_kinematics import MecanumGeometry
 from mecanum_kinematics.drive_node import MecanumDriveNode
+from mecanum_kinematics.ros_convert import qos_profile
 
 GEOMETRY = MecanumGeometry(0.04, 0.10, 0.12)  # the defaults of mecanum_drive and virtual_opencr
 TWIST = (0.10, 0.05, 0.30)
@@ -66,7 +65,10 @@ def test_the_port_vanishes_and_returns_again_and_again(tmp_path: Path) -> None:
             probe = h.node("probe")
             joints: list[tuple[float, JointState]] = []
             probe.create_subscription(
-                JointState, "/joint_states", lambda m: joints.append((time.monotonic(), m)), 100
+                JointState,
+                JOINT_STATES.absolute,
+                lambda m: joints.append((time.monotonic(), m)),
+                qos_profile(JOINT_STATES.qos),  # the contract's: best effort
             )
             cmd = probe.create_publisher(Twist, "/cmd_vel", 10)
             twist = Twist()

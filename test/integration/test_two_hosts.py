@@ -22,9 +22,8 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from netns_helpers import (
+from helpers.netns import (
     HELPER,
     Graph,
     Host,

@@ -11,9 +11,9 @@ import pytest
 pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip install -e '.[ros]'")
 
 from geometry_msgs.msg import Twist, TwistStamped
+from helpers.ros import ros_harness
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
-from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 

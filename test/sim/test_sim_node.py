@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import ros_harness
+from helpers.ros import ros_harness
 
 from mecanum_description.errors import MecanumError
 from mecanum_description.interfaces import CLOCK, GROUND_TRUTH_ODOM, IMU, JOINT_STATES

@@ -10,10 +10,10 @@ import sys
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist, TwistStamped
+from helpers.ros import ros_harness
 from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_helpers import ros_harness
 from std_msgs.msg import String
 
 from mecanum_description.errors import MecanumError

@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 
 import pytest
+from helpers.ros import ros_harness
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_helpers import ros_harness
 from std_msgs.msg import String
 
 from mecanum_kinematics.drive_node import MecanumDriveNode

@@ -16,7 +16,7 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
-from fw_build import BUILD, FIRMWARE
+from helpers.firmware import BUILD, FIRMWARE
 
 
 def _load() -> ModuleType:

@@ -8,7 +8,7 @@ import stat
 from pathlib import Path
 
 import pytest
-from hw_virtual_opencr import VirtualOpenCR
+from helpers.virtual_opencr import VirtualOpenCR
 
 from mecanum_bringup.doctor import check_port
 from mecanum_bringup.runner_cli import main

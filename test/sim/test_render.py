@@ -68,8 +68,8 @@ def test_a_run_is_written_as_a_video_with_a_following_camera(
 def test_the_node_writes_a_video_of_its_run_on_shutdown(tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     imageio = pytest.importorskip("imageio.v2", reason="the render extra is not installed")
+    from helpers.ros import ros_harness  # noqa: PLC0415
     from rclpy.parameter import Parameter  # noqa: PLC0415 (ROS only for this one test)
-    from ros_helpers import ros_harness  # noqa: PLC0415
     from sensor_msgs.msg import JointState  # noqa: PLC0415
 
     from mecanum_sim.sim_node import MecanumSimNode  # noqa: PLC0415

@@ -7,7 +7,7 @@ iptables rules inside the namespaces (this kernel has no ``sch_netem``): random 
 ``-m statistic``, an outage as DROP-all. Deleting a namespace deletes its rules and its end of
 the link; :meth:`TwoHosts.close` does that even when a test failed.
 
-Also a script: ``python netns_helpers.py probe SECONDS`` prints, as one JSON line, the topics the
+Also a script: ``python helpers/netns.py probe SECONDS`` prints, as one JSON line, the topics the
 graph of its ``ROS_DOMAIN_ID`` shows after SECONDS (used to check that domains stay apart);
 ``wait-odom SECONDS`` exits 0 once the drive publishes wheel odometry from the sim's states;
 ``publish TOPIC RATE SECONDS`` publishes numbered messages (see :func:`publish_sequence`).
@@ -417,5 +417,5 @@ if __name__ == "__main__":
         ready = wait_for_wheel_odometry(float(sys.argv[2]))
         print("robot ready" if ready else "no /odom from the drive", flush=True)
         sys.exit(0 if ready else 1)
-    print("usage: netns_helpers.py probe SECONDS | wait-odom SECONDS", file=sys.stderr)
+    print("usage: helpers/netns.py probe SECONDS | wait-odom SECONDS", file=sys.stderr)
     sys.exit(2)

@@ -17,8 +17,8 @@ import pytest
 
 dynamixel_sdk = pytest.importorskip("dynamixel_sdk", reason="pip install dynamixel-sdk")
 
-from hw_fake_opencr import FakeOpenCR  # noqa: E402
-from hw_virtual_opencr import VirtualOpenCR  # noqa: E402
+from helpers.fake_opencr import FakeOpenCR  # noqa: E402
+from helpers.virtual_opencr import VirtualOpenCR  # noqa: E402
 
 from mecanum_hw import control_table as ct  # noqa: E402
 from mecanum_hw.protocol import ping_packet, read_packet, write_packet  # noqa: E402

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import serial
-from hw_fake_opencr import FakeOpenCR
+from helpers.fake_opencr import FakeOpenCR
 
 from mecanum_hw import control_table as ct
 from mecanum_hw.errors import DeviceError, LinkError, PortLostError

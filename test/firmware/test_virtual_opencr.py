@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from fw_build import virtual_opencr
+from helpers.firmware import virtual_opencr
 
 sdk = pytest.importorskip("dynamixel_sdk", reason="pip install dynamixel-sdk")
 

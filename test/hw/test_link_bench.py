@@ -6,7 +6,7 @@ import json
 import subprocess
 import sys
 
-from hw_virtual_opencr import REPO, require_binary
+from helpers.virtual_opencr import REPO, require_binary
 
 
 def test_link_bench_reports_measured_figures() -> None:

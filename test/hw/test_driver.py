@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hw_fake_opencr import FakeOpenCR
-from hw_virtual_opencr import symlink_to
+from helpers.fake_opencr import FakeOpenCR
+from helpers.virtual_opencr import symlink_to
 
 from mecanum_hw import control_table as ct
 from mecanum_hw.diagnostics import Level, servo_error_text

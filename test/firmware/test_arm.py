@@ -1,7 +1,7 @@
 """The firmware core compiles for the OpenCR's Cortex-M7 with the board's own C++ flags, warning
 free, with no heap and no exceptions.
 
-The whole sketch is built by test_firmware_arduino_build.py (which needs the vendored board
+The whole sketch is built by test_arduino_build.py (which needs the vendored board
 package); this check needs only the cross compiler and is stricter about warnings.
 """
 
@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fw_build import CORE, run
+from helpers.firmware import CORE, run
 
 ARM_CXX = shutil.which("arm-none-eabi-g++")
 ARM_NM = shutil.which("arm-none-eabi-nm")

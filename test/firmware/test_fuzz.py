@@ -14,7 +14,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fw_build import CORE, FIRMWARE, HOST, run
+from helpers.firmware import CORE, FIRMWARE, HOST, run
 
 CLANG = shutil.which("clang++")
 FUZZ_SECONDS = int(os.environ.get("MECANUM_FUZZ_SECONDS", "20"))

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 VENDOR = Path(os.environ.get("MECANUM_VENDOR_DIR", REPO.parent / "shared" / "vendor"))
 ROS2_JAZZY = VENDOR / "ros2-jazzy"
 COLCON_PACKAGES = (
