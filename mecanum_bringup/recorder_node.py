@@ -8,10 +8,14 @@ Wiring only: the parameters (:class:`~mecanum_bringup.recorder.RecorderParams`),
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
 from typing import Any
 
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
@@ -48,6 +52,33 @@ class RecorderNode(Node):
         total = sum(counts.values())
         print(f"mecanum_record: {self.recorder.path}: {total} messages", file=sys.stderr)
         super().destroy_node()
+
+
+def record_until_signal(node: RecorderNode) -> int:
+    """Spin until SIGINT or SIGTERM, then take what DDS has delivered already, then return 0.
+
+    rclpy's own handlers would shut the context down at once and drop the messages still
+    queued in the subscriptions (delivered and acknowledged, not yet taken): a burst just
+    before Ctrl-C would be missing from the bag. Here the signal only ends the spin; the
+    queues are drained (bounded: 2 s) before the node closes the bag.
+    """
+    stop = threading.Event()
+    handlers = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        deadline, quiet = time.monotonic() + 2.0, 0
+        while quiet < 3 and time.monotonic() < deadline:  # three idle spins: nothing left
+            before = sum(node.recorder.counts().values())
+            executor.spin_once(timeout_sec=0.02)
+            quiet = quiet + 1 if sum(node.recorder.counts().values()) == before else 0
+    finally:
+        executor.remove_node(node)
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -94,7 +125,9 @@ def main(args: list[str] | None = None) -> int:
     }
     overrides = [Parameter(name, value=value) for name, value in given.items() if value is not None]
 
-    return spin_node(lambda: RecorderNode(parameter_overrides=overrides), argv)
+    return spin_node(
+        lambda: RecorderNode(parameter_overrides=overrides), argv, run=record_until_signal
+    )
 
 
 if __name__ == "__main__":
