@@ -33,7 +33,10 @@ def _rosbag2_sources() -> Path:
     for vendor in candidates:
         if (vendor / "ros2-jazzy" / "rosbag2").is_dir():
             return vendor / "ros2-jazzy" / "rosbag2"
-    pytest.fail("rosbag2 jazzy sources not found beside the clone (../shared/vendor)")
+    msg = "rosbag2 jazzy sources not found beside the clone (../shared/vendor; MECANUM_VENDOR_DIR)"
+    if os.environ.get("CI"):
+        pytest.fail(msg)  # CI always has them: their absence there is a broken set-up
+    pytest.skip(msg, allow_module_level=True)
 
 
 RB2 = _rosbag2_sources()

@@ -171,6 +171,8 @@ def build_ros_tools(base: Path) -> RosTools:
         "PATH": f"{venv / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
         "AMENT_PREFIX_PATH": sys.prefix,
         "PYTHONUNBUFFERED": "1",
+        # Tests run from a workspace's copy (colcon test) still find the vendored references.
+        "MECANUM_VENDOR_DIR": str(VENDOR),
     }
     env.pop("PYTHONPATH", None)
     env.pop("COLCON_PREFIX_PATH", None)
