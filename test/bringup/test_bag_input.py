@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from helpers.bags import (
-    ODOM,
     STORE,
-    circle,
-    odom_msg,
-    status_msg,
-    twist_msg,
+    T0_NS,
+    circle_run_bag,
     twist_stamped_msg,
     write_bag,
 )
@@ -21,66 +16,10 @@ from rosbags.rosbag2 import Reader
 from mecanum_bringup.analyze import analyze_bag, format_table
 from mecanum_bringup.errors import BagError
 
-T0_NS = 50 * 1_000_000_000
-REQUIRED_KEYS = {
-    "trajectory",
-    "heading",
-    "odom_source",
-    "sim_duration_s",
-    "wall_duration_s",
-    "mean_error_m",
-    "max_error_m",
-    "rmse_m",
-    "cross_track_mean_m",
-    "bag",
-}
-
-
-def _run_bag(
-    path: Path,
-    *,
-    seconds: float = 20.0,
-    offset=lambda t: (0.01, 0.0),
-    actual_topic: str = "/ground_truth/odom",
-    actual_rate_hz: float = 200.0,
-    actual_shift_s: float = 0.0,
-    lap_s: float | None = None,
-    laps: int | None = None,
-    stamped_cmd: bool = False,
-    storage: str = "mcap",
-) -> Path:
-    """A circle at 50 Hz on the reference; the actual pose = reference + offset(t), at its rate."""
-    msgs = []
-    for i in range(int(seconds * 50) + 1):
-        t = i / 50
-        x, y, yaw = circle(t)
-        t_ns = T0_NS + round(t * 1e9)
-        msgs.append(
-            ("/trajectory/reference", ODOM, t_ns, odom_msg(t_ns, x, y, yaw, v=(0.6, 0, 0.6)))
-        )
-        cmd_type = "geometry_msgs/msg/TwistStamped" if stamped_cmd else "geometry_msgs/msg/Twist"
-        cmd = twist_stamped_msg(t_ns, 0.5, 0.1, 0.6) if stamped_cmd else twist_msg(0.5, 0.1, 0.6)
-        msgs.append(("/cmd_vel", cmd_type, t_ns, cmd))
-        if i % 25 == 0:
-            status = {"state": "running", "t_s": t, "trajectory": "circle", "heading": "tangent"}
-            if lap_s is not None:
-                status.update(lap_duration_s=lap_s, laps=laps, lap=int(t // lap_s) + 1)
-            msgs.append(("/trajectory/status", "std_msgs/msg/String", t_ns, status_msg(**status)))
-    for i in range(int(seconds * actual_rate_hz) + 1):
-        t = i / actual_rate_hz + actual_shift_s
-        x, y, yaw = circle(t)
-        dx, dy = offset(t)
-        t_ns = T0_NS + round(t * 1e9)
-        msgs.append(
-            (actual_topic, ODOM, t_ns, odom_msg(t_ns, x + dx, y + dy, yaw, v=(0.61, 0, 0.6)))
-        )
-    msgs.sort(key=lambda m: m[2])
-    return write_bag(path, msgs, storage=storage)
-
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_constant_offset_gives_that_error(tmp_path, storage):
-    bag = _run_bag(tmp_path / "bag", storage=storage)
+    bag = circle_run_bag(tmp_path / "bag", storage=storage)
     result = analyze_bag(bag)
     e = result.errors
     assert result.actual_topic == "/ground_truth/odom"
@@ -98,7 +37,7 @@ def test_constant_offset_gives_that_error(tmp_path, storage):
 
 def test_growing_offset_and_partial_overlap(tmp_path):
     # actual starts 5 s late: only the overlapping reference samples count
-    bag = _run_bag(tmp_path / "bag", offset=lambda t: (0.001 * t, 0.0), actual_shift_s=5.0)
+    bag = circle_run_bag(tmp_path / "bag", offset=lambda t: (0.001 * t, 0.0), actual_shift_s=5.0)
     result = analyze_bag(bag)
     t_abs = result.t_s + result.t0_s - T0_NS * 1e-9
     assert t_abs[0] == pytest.approx(5.0)
@@ -110,7 +49,7 @@ def test_growing_offset_and_partial_overlap(tmp_path):
 
 
 def test_laps_from_status(tmp_path):
-    bag = _run_bag(
+    bag = circle_run_bag(
         tmp_path / "bag",
         seconds=20.0,
         offset=lambda t: (0.01, 0.0) if t < 10.0 else (0.03, 0.0),
@@ -129,7 +68,7 @@ def test_laps_from_status(tmp_path):
 
 
 def test_actual_topic_falls_back_to_odom_and_is_selectable(tmp_path):
-    bag = _run_bag(tmp_path / "bag", actual_topic="/odom", stamped_cmd=True)
+    bag = circle_run_bag(tmp_path / "bag", actual_topic="/odom", stamped_cmd=True)
     result = analyze_bag(bag)
     assert result.actual_topic == "/odom"
     assert result.command is not None and result.command.twist[-1] == pytest.approx([0.5, 0.1, 0.6])
@@ -138,7 +77,7 @@ def test_actual_topic_falls_back_to_odom_and_is_selectable(tmp_path):
 
 
 def test_commands_on_another_clock_are_left_out(tmp_path):
-    bag = _run_bag(tmp_path / "bag", stamped_cmd=True)
+    bag = circle_run_bag(tmp_path / "bag", stamped_cmd=True)
     with_stop = tmp_path / "with_stop"
     messages = []
     with Reader(bag) as reader:

@@ -16,6 +16,22 @@ from rosbags.typesys import Stores, get_typestore
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 ODOM = "nav_msgs/msg/Odometry"
+T0_NS = 50 * 1_000_000_000
+"""Bag time of the first message of :func:`circle_run_bag`, ns."""
+
+SUMMARY_KEYS = {
+    "trajectory",
+    "heading",
+    "odom_source",
+    "sim_duration_s",
+    "wall_duration_s",
+    "mean_error_m",
+    "max_error_m",
+    "rmse_m",
+    "cross_track_mean_m",
+    "bag",
+}
+"""Keys every ``summary.json`` has."""
 
 
 def odom_msg(
@@ -164,3 +180,48 @@ def independent_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
 def odom_x(data: bytes) -> float:
     """``pose.pose.position.x`` of a serialized Odometry."""
     return float(STORE.deserialize_cdr(data, ODOM).pose.pose.position.x)
+
+
+def circle_run_bag(
+    path: Path,
+    *,
+    seconds: float = 20.0,
+    offset=lambda t: (0.01, 0.0),
+    actual_topic: str = "/ground_truth/odom",
+    actual_rate_hz: float = 200.0,
+    actual_shift_s: float = 0.0,
+    lap_s: float | None = None,
+    laps: int | None = None,
+    stamped_cmd: bool = False,
+    storage: str = "mcap",
+) -> Path:
+    """A run as the runner records it: a circle at 50 Hz on the reference.
+
+    The actual pose is the reference + ``offset(t)``, at its own rate, on ``actual_topic``.
+    """
+    msgs = []
+    for i in range(int(seconds * 50) + 1):
+        t = i / 50
+        x, y, yaw = circle(t)
+        t_ns = T0_NS + round(t * 1e9)
+        msgs.append(
+            ("/trajectory/reference", ODOM, t_ns, odom_msg(t_ns, x, y, yaw, v=(0.6, 0, 0.6)))
+        )
+        cmd_type = "geometry_msgs/msg/TwistStamped" if stamped_cmd else "geometry_msgs/msg/Twist"
+        cmd = twist_stamped_msg(t_ns, 0.5, 0.1, 0.6) if stamped_cmd else twist_msg(0.5, 0.1, 0.6)
+        msgs.append(("/cmd_vel", cmd_type, t_ns, cmd))
+        if i % 25 == 0:
+            status = {"state": "running", "t_s": t, "trajectory": "circle", "heading": "tangent"}
+            if lap_s is not None:
+                status.update(lap_duration_s=lap_s, laps=laps, lap=int(t // lap_s) + 1)
+            msgs.append(("/trajectory/status", "std_msgs/msg/String", t_ns, status_msg(**status)))
+    for i in range(int(seconds * actual_rate_hz) + 1):
+        t = i / actual_rate_hz + actual_shift_s
+        x, y, yaw = circle(t)
+        dx, dy = offset(t)
+        t_ns = T0_NS + round(t * 1e9)
+        msgs.append(
+            (actual_topic, ODOM, t_ns, odom_msg(t_ns, x + dx, y + dy, yaw, v=(0.61, 0, 0.6)))
+        )
+    msgs.sort(key=lambda m: m[2])
+    return write_bag(path, msgs, storage=storage)
