@@ -154,7 +154,7 @@ def test_sigkill_mid_run_leaves_a_bag_that_mecanum_analyze_reads(tmp_path, capsy
     """Kill -9 at a seeded random moment: what an observer saw over 1 s before is in the bag."""
     import random  # noqa: PLC0415
 
-    import ros_helpers  # noqa: PLC0415
+    import helpers.ros as ros_helpers  # noqa: PLC0415
     from helpers.bags import independent_messages  # noqa: PLC0415
     from nav_msgs.msg import Odometry  # noqa: PLC0415
     from rclpy.qos import QoSProfile  # noqa: PLC0415

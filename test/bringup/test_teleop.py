@@ -157,7 +157,7 @@ def robot_in_sim(tmp_path):
 def test_a_person_strafes_the_robot_left_then_stops_it(robot_in_sim, tmp_path):
     if shutil.which("tmux") is None:
         pytest.fail("tmux is not installed (apt-get install tmux; .ci/run installs it)")
-    import ros_helpers  # noqa: PLC0415
+    import helpers.ros as ros_helpers  # noqa: PLC0415
     from geometry_msgs.msg import Twist  # noqa: PLC0415
     from nav_msgs.msg import Odometry  # noqa: PLC0415
 

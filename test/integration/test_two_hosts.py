@@ -42,7 +42,7 @@ from mecanum_description import DEFAULT_ROBOT
 _WHY_NOT = netns_available()
 pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or "")
 
-HERE = Path(__file__).resolve().parent
+HELPERS = Path(__file__).resolve().parents[1] / "helpers"
 CMD_TIMEOUT_S = 0.5  # mecanum_drive's and the sim's default
 ODOM_TIMEOUT_S = 0.5  # the tracker's default
 CIRCLE = {
@@ -143,7 +143,7 @@ def circle_run(
         if isinstance(hosts, TwoHosts):
             capture = graph.start_command(
                 "rtps_capture",
-                [sys.executable, str(HERE / "rtps_capture.py"), robot.interface],
+                [sys.executable, str(HELPERS / "rtps_capture.py"), robot.interface],
                 host=robot,
             )
             assert capture.wait_for_log("capture up", 10.0), capture.log()
