@@ -188,7 +188,7 @@ ROSDEP_KEYS = {
     "threadpoolctl": "python3-threadpoolctl",
 }  # fmt: skip
 # The suite's packages and the tests' own helper modules (they import one another).
-OWN = {*PYTHON_PACKAGES, *(p.stem for p in (ROOT / "test").rglob("*.py"))}
+OWN = {*PYTHON_PACKAGES, "helpers", *(p.stem for p in (ROOT / "test").rglob("*.py"))}
 
 
 def _third_party_imports(paths: list[Path]) -> set[str]:
