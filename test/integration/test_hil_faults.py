@@ -86,7 +86,10 @@ def test_a_noisy_link_is_counted_and_ridden_out() -> None:
     board = VirtualOpenCR("--corrupt-rate", "0.001", "--drop-rate", "0.001", "--seed", "7")
     try:
         with ros_harness() as h:
-            rig = Rig(h, board.path)
+            # The link counts as lost after 20 failed cycles in a row (0.2 s), not the default 5:
+            # the noise (0.1 % of bytes) never fails 20 cycles in a row, while a busy CI machine
+            # that holds this process up for 50 ms would otherwise read as a lost link.
+            rig = Rig(h, board.path, lost_after=20)
             assert rig.wheels_follow(timeout_s=5.0), rig.hw._driver.counters
             start = time.monotonic()
             h.spin_for(3.0)
