@@ -86,6 +86,45 @@ class OdometrySample:
     pose_covariance: FloatArray
     twist_covariance: FloatArray
 
+    @classmethod
+    def of(
+        cls,
+        state: PlanarEstimate,
+        stamp_s: float,
+        result: OdometryUpdate,
+        heading: HeadingSource | None = None,
+    ) -> OdometrySample:
+        """The current estimate of a wheel odometry or a fusion filter, as a sample."""
+        return cls(
+            stamp_s=stamp_s,
+            result=result,
+            heading=heading if heading is not None else HeadingSource.WHEELS,
+            pose=state.pose,
+            twist=state.twist,
+            pose_covariance=state.pose_covariance,
+            twist_covariance=state.twist_covariance,
+        )
+
+
+class PlanarEstimate(Protocol):
+    """A planar pose and body twist with their covariances (what a sample is made of)."""
+
+    @property
+    def pose(self) -> Pose2D:
+        """The pose."""
+
+    @property
+    def twist(self) -> FloatArray:
+        """Body twist ``(vx, vy, wz)``, shape (3,)."""
+
+    @property
+    def pose_covariance(self) -> FloatArray:
+        """Covariance of ``(x, y, yaw)``, shape (3, 3)."""
+
+    @property
+    def twist_covariance(self) -> FloatArray:
+        """Covariance of the twist, shape (3, 3)."""
+
 
 class OdometryEstimator(Protocol):
     """An odometry the drive node can run: wheel samples and IMU samples in, samples out.

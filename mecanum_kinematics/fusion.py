@@ -154,15 +154,7 @@ class FusionFilter:
         self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
     ) -> OdometrySample:
         """The current estimate as an :class:`OdometrySample`."""
-        return OdometrySample(
-            stamp_s=stamp_s,
-            result=result,
-            heading=heading if heading is not None else HeadingSource.WHEELS,
-            pose=self.pose,
-            twist=self.twist,
-            pose_covariance=self.pose_covariance,
-            twist_covariance=self.twist_covariance,
-        )
+        return OdometrySample.of(self, stamp_s, result, heading)
 
     def update(
         self,

@@ -137,15 +137,7 @@ class WheelOdometry:
         self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
     ) -> OdometrySample:
         """The current state as an :class:`OdometrySample` (to publish after an update)."""
-        return OdometrySample(
-            stamp_s=stamp_s,
-            result=result,
-            heading=heading if heading is not None else HeadingSource.WHEELS,
-            pose=self.pose,
-            twist=self.twist,
-            pose_covariance=self.pose_covariance,
-            twist_covariance=self.twist_covariance,
-        )
+        return OdometrySample.of(self, stamp_s, result, heading)
 
     def update(
         self,
