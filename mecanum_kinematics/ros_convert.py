@@ -332,31 +332,65 @@ def contract_subscription(
     )
 
 
+#: Nodes that subscribe to commands to record them, not to act on them (rosbag2's and ours).
+COMMAND_OBSERVERS = frozenset({"mecanum_record", "rosbag2_recorder"})
+
+
+def is_command_consumer(node_name: str) -> bool:
+    """True for a subscriber that may act on commands: a named node that is not a recorder.
+
+    Hidden nodes (``_ros2cli_*`` of ``ros2 topic echo``) and endpoints whose node is not known
+    yet (rmw reports ``_NODE_NAME_UNKNOWN_`` until the node's discovery data arrives) are not.
+    """
+    return bool(node_name) and not node_name.startswith("_") and node_name not in COMMAND_OBSERVERS
+
+
 class CommandHandshake:
-    """Whether the subscribers of a reliable command publisher hear it: one acknowledged probe.
+    """Whether a consumer of a reliable command publisher hears it: one acknowledged probe.
 
     Seeing a subscriber means this end matched it; over a lossy link the subscriber may not
     have matched this publisher yet (its discovery data lost, resent about a second later) and
-    drops every command meanwhile. :meth:`check` publishes one zero command (the probe) once a
-    subscriber is seen, then is true once it is acknowledged: a reliable subscriber
-    acknowledges only a publisher it has matched, and the probe is resent until it does.
+    drops every command meanwhile. A recorder on this host does not count: it matches at once
+    and would acknowledge for a drive that cannot hear us yet. :meth:`check` publishes one zero
+    command (the probe) once a consumer (:func:`is_command_consumer`) is matched, then is true
+    once every matched subscriber acknowledged it: a reliable subscriber acknowledges only a
+    publisher it has matched, and the probe is resent until it does.
 
     Args:
+        node: The node of the publisher (its graph tells who subscribes).
         publisher: The command publisher (reliable).
         probe: The probe, a zero command of the publisher's type.
         done: Start as heard (no probe), e.g. in lockstep where each command answers a state.
     """
 
-    def __init__(self, publisher: Publisher, probe: Any, *, done: bool = False) -> None:
+    def __init__(self, node: Node, publisher: Publisher, probe: Any, *, done: bool = False) -> None:
+        self._node = node
         self._publisher = publisher
         self._probe = probe
         self._sent = False
         self.heard = done
 
+    def consumer_matched(self) -> bool:
+        """True when the graph shows a consumer and this publisher matched every subscriber."""
+        subscribers = self._node.get_subscriptions_info_by_topic(self._publisher.topic_name)
+        if not any(is_command_consumer(info.node_name) for info in subscribers):
+            return False
+        return self._publisher.get_subscription_count() >= len(subscribers)
+
     def check(self) -> bool:
-        """True once a subscriber acknowledged the probe (call as often as needed)."""
-        if self.heard or self._publisher.get_subscription_count() == 0:
-            return self.heard
+        """True once a consumer acknowledged the probe (call as often as needed)."""
+        if self.heard:
+            return True
+        if not self._sent:
+            # A probe sent before the consumer matched would never reach it (volatile), and an
+            # acknowledgement by the others alone would say nothing about it.
+            if not self.consumer_matched():
+                return False
+            self._publisher.publish(self._probe)
+            self._sent = True
+            return False
+        self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
+        return self.heard
         if not self._sent:
             self._publisher.publish(self._probe)
             self._sent = True

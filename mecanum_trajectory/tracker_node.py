@@ -48,7 +48,9 @@ class TrajectoryTrackerNode(Node):
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)  # lockstep: stall watch only
         self.create_timer(0.5, self._publish_status)
         # Lockstep: each command answers a state, no probe.
-        self._handshake = rc.CommandHandshake(self._cmd_pub, cmd_type(), done=p.command_on_odometry)
+        self._handshake = rc.CommandHandshake(
+            self, self._cmd_pub, cmd_type(), done=p.command_on_odometry
+        )
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -80,7 +82,10 @@ class TrajectoryTrackerNode(Node):
         self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
         if first and not self._handshake.check():  # starting now would leave the robot behind
-            waiting = "odometry arrives but no /cmd_vel subscriber acknowledged a command: waiting"
+            waiting = (
+                "odometry arrives but no consumer of /cmd_vel (a drive; recorders do not count) "
+                "acknowledged a command yet: waiting"
+            )
             self.get_logger().info(waiting, throttle_duration_sec=2.0)
             return
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())

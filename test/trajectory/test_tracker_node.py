@@ -176,6 +176,41 @@ def test_stops_the_robot_when_odometry_stops():
         assert tracker.done_future.result() == "aborted"
 
 
+def test_a_recorder_alone_does_not_start_the_run_a_drive_does():
+    """The start waits for a subscriber that acts on /cmd_vel: a recorder on the PC matches at
+    once and acknowledges, while the robot's drive across the link may not hear the tracker
+    yet; starting then leaves the robot a second behind a moving reference (issue 19)."""
+    with ros_harness() as ros:
+        tracker = ros.add(TrajectoryTrackerNode(context=ros.context, parameter_overrides=params()))
+        sim = ros.node("sim")
+        odom_pub = sim.create_publisher(Odometry, "/odom", 10)
+        recorded, driven = [], []
+        recorder = ros.node("mecanum_record")
+        recorder.create_subscription(Twist, "/cmd_vel", recorded.append, qos_profile(CMD_VEL.qos))
+
+        def publish_odometry():
+            odom_pub.publish(
+                fill_odometry(
+                    Odometry(),
+                    stamp=sim.get_clock().now().to_msg(),
+                    frame_id="odom",
+                    child_frame_id="base_link",
+                    pose_xyyaw=[0, 0, 0],
+                    twist_body=[0, 0, 0],
+                )
+            )
+
+        sim.create_timer(0.02, publish_odometry)
+        ros.spin_for(2.0)
+        assert not tracker.core.has_odometry, "started with only a recorder listening"
+        assert recorded == [], "commanded with only a recorder listening"
+        drive = ros.node("mecanum_drive")
+        drive.create_subscription(Twist, "/cmd_vel", driven.append, qos_profile(CMD_VEL.qos))
+        assert ros.spin_until(lambda: tracker.core.has_odometry, timeout_s=10.0)
+        assert ros.spin_until(lambda: bool(driven), timeout_s=5.0), "the drive never heard us"
+        assert ros.spin_until(lambda: tracker.core.state.value == "running", timeout_s=10.0)
+
+
 def test_bad_parameter_fails_at_start_up_with_a_clear_message():
     with ros_harness() as ros, pytest.raises(MecanumError, match="unknown trajectory 'eight'"):
         TrajectoryTrackerNode(context=ros.context, parameter_overrides=params(trajectory="eight"))
