@@ -23,7 +23,6 @@ import tty
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from rclpy.task import Future
@@ -33,7 +32,7 @@ from mecanum_bringup import teleop
 from mecanum_bringup.run_plan import robot_description, usable_wheel_speed_rad_s
 from mecanum_description.interfaces import CMD_VEL, JOY
 from mecanum_kinematics.ros_convert import qos_profile
-from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_main import spin_node, spin_until_done
 from mecanum_kinematics.ros_params import declare_parameters
 
 
@@ -137,7 +136,7 @@ class TeleopNode(Node):
 
 
 def _run(node: TeleopNode) -> int:
-    rclpy.spin_until_future_complete(node, node.done)
+    spin_until_done(node, node.done)
     return int(node.done.result() or 0)
 
 

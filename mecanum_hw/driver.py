@@ -101,10 +101,36 @@ class HwConfig(NodeParams):
     diagnostics_period_s: float = param(
         1.0, "period of /diagnostics, s", 0.05, 60.0, name="diagnostics_period"
     )
+    battery_period_s: float = param(
+        0.5,
+        "period of /battery_state, s (a change of the low-battery flag is published at once)",
+        0.01,
+        60.0,
+        name="battery_period",
+    )
 
 
 HW_PARAMS: tuple[ParamSpec, ...] = HwConfig.specs()
 """The ``mecanum_hw`` node's parameters (derived from :class:`HwConfig`)."""
+
+
+class BatteryGate:
+    """When ``/battery_state`` is due: every ``period_s``, and at once when the low flag changes.
+
+    A battery changes over minutes; the board's state comes at the poll rate (100 Hz).
+    """
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._sent_s = -math.inf
+        self._low = False
+
+    def due(self, now_s: float, *, low: bool) -> bool:
+        """True when a message is due now (and counts it as sent)."""
+        if now_s - self._sent_s < self.period_s and low == self._low:
+            return False
+        self._sent_s, self._low = now_s, low
+        return True
 
 
 @dataclass(frozen=True)

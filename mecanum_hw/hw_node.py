@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, Imu, JointState
@@ -54,6 +55,7 @@ class MecanumHwNode(Node):
         self._joint_pub = contract_publisher(self, JointState, JOINT_STATES)
         self._imu_pub = contract_publisher(self, Imu, IMU)
         self._battery_pub = contract_publisher(self, BatteryState, BATTERY_STATE)
+        self._battery_gate = hw.BatteryGate(self._config.battery_period_s)
         self._diag_pub = contract_publisher(self, DiagnosticArray, DIAGNOSTICS)
         contract_subscription(self, JointState, WHEEL_COMMANDS, self._on_command)
         self.create_service(SetBool, MOTOR_POWER.name, self._on_motor_power)
@@ -86,34 +88,27 @@ class MecanumHwNode(Node):
 
     def _publish_state(self, state: ct.BoardState) -> None:
         stamp = self.get_clock().now().to_msg()
-        self._joint_pub.publish(
-            joint_state_message(
-                stamp=stamp,
-                names=self._config.joint_names,
-                position_rad=state.wheel_position_rad,
-                velocity_rad_s=state.wheel_velocity_rad_s,
-                effort_nm=[v * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load],
-            )
-        )
+        self._joint_pub.publish(joint_state_message(
+            stamp=stamp, names=self._config.joint_names, position_rad=state.wheel_position_rad,
+            velocity_rad_s=state.wheel_velocity_rad_s,
+            effort_nm=[v * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load],
+        ))  # fmt: skip
         w, x, y, z = (float(v) for v in state.orientation_wxyz)
-        imu = fill_imu(
-            Imu(header=Header(frame_id=self._config.imu_frame)),
-            stamp=stamp,
-            orientation_xyzw=(x, y, z, w),
-            gyro_rad_s=state.gyro_rad_s,
-            accel_m_s2=state.accel_m_s2,
-            gyro_var=self._gyro_var,
-        )
-        self._imu_pub.publish(imu)
-        self._battery_pub.publish(
-            battery_message(
-                stamp=stamp,
-                voltage_v=state.battery_v,
-                fraction=ct.battery_fraction(state.battery_v),
-                low=bool(state.status & ct.BoardStatus.LOW_BATTERY),
+        self._imu_pub.publish(fill_imu(
+            Imu(header=Header(frame_id=self._config.imu_frame)), stamp=stamp,
+            orientation_xyzw=(x, y, z, w), gyro_rad_s=state.gyro_rad_s,
+            accel_m_s2=state.accel_m_s2, gyro_var=self._gyro_var,
+        ))  # fmt: skip
+        self._publish_battery(state, stamp)
+
+    def _publish_battery(self, state: ct.BoardState, stamp: Time) -> None:
+        low = bool(state.status & ct.BoardStatus.LOW_BATTERY)
+        if self._battery_gate.due(self._now_s(), low=low):
+            voltage, fraction = state.battery_v, ct.battery_fraction(state.battery_v)
+            self._battery_pub.publish(battery_message(
+                stamp=stamp, voltage_v=voltage, fraction=fraction, low=low,
                 design_capacity_ah=hw.LIPO_3S_DESIGN_CAPACITY_AH,
-            )
-        )
+            ))  # fmt: skip
 
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(

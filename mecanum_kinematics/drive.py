@@ -111,7 +111,7 @@ class DriveConfig(NodeParams):
     )
     command_rate_hz: float = param(
         50.0,
-        "rate of repeating the wheel command, Hz (0: publish only on a new command)",
+        "repeat the wheel command when no new one came for 1/rate, Hz (0: only new ones)",
         0.0,
         1000.0,
         name="command_rate",

@@ -65,8 +65,9 @@ class MecanumDriveNode(Node):
             # Wall clock: simulated time stands still while a lockstep simulation waits.
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(0.05, imu_timeout / 2.0), self._poll_imu, clock=steady)
-        if c.command_rate_hz > 0.0:
-            self.create_timer(1.0 / c.command_rate_hz, self._publish_wheels)
+        # Repeats the command when none came for 1/command_rate (reset at each new one).
+        rate = c.command_rate_hz
+        self._repeat = self.create_timer(1.0 / rate, self._publish_wheels) if rate > 0 else None
         self._tf = None
         if c.publish_tf and TransformBroadcaster is None:
             self.get_logger().info(f"TF odom -> base_link is off: tf2_ros missing ({_TF_MISSING})")
@@ -88,6 +89,8 @@ class MecanumDriveNode(Node):
             )
             return
         self._publish_wheels()
+        if self._repeat is not None:
+            self._repeat.reset()
 
     def _publish_wheels(self) -> None:
         command = self._core.command(self._now_s())

@@ -363,7 +363,7 @@ class CommandHandshake:
         done: Start as heard (no probe), e.g. in lockstep where each command answers a state.
     """
 
-    def __init__(self, node: Node, publisher: Publisher, probe: Any, *, done: bool = False) -> None:
+    def __init__(self, node: Node, publisher: Publisher, probe: Any, done: bool = False) -> None:
         self._node = node
         self._publisher = publisher
         self._probe = probe

@@ -1,16 +1,20 @@
-"""The one entry-point shape every node of the suite shares (Jazzy style)."""
+"""The one entry-point shape every node of the suite shares (Jazzy style), and its executor."""
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
 from mecanum_description.dds import use_profile
@@ -19,9 +23,69 @@ from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
+#: Environment variable that picks the executor of every node process: ``events`` (default)
+#: or ``single``.
+EXECUTOR_VARIABLE = "MECANUM_EXECUTOR"
+EXECUTORS = ("events", "single")
+
+
+def make_executor(context: Context | None = None) -> Executor:
+    """The executor of a node process: rclpy's ``EventsExecutor``, or ``SingleThreadedExecutor``.
+
+    ``$MECANUM_EXECUTOR=single`` picks the classic ``SingleThreadedExecutor``.
+
+    The events executor hands each message to its callback without rebuilding a wait set: on
+    the robot side (``mecanum_hw``, ``mecanum_drive``, ``trajectory_tracker`` at 100 Hz) it
+    takes a fraction of the CPU of the classic one (``bench/robot_cpu.py``), which matters on a
+    Raspberry Pi. It is rclpy's ``experimental`` module in Jazzy; ``single`` is the way back.
+
+    Raises:
+        MecanumError: ``$MECANUM_EXECUTOR`` names no executor.
+    """
+    choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower() or "events"
+    if choice not in EXECUTORS:
+        msg = f"{EXECUTOR_VARIABLE}={choice!r}: expected one of {', '.join(EXECUTORS)}"
+        raise MecanumError(msg)
+    if choice == "single":
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]  # noqa: PLC0415
+
+    executor: Executor = EventsExecutor(context=context)
+    return executor
+
+
+@contextmanager
+def node_executor(node: Node) -> Iterator[Executor]:
+    """:func:`make_executor`'s executor with ``node`` added; shut down after the block."""
+    executor = make_executor(node.context)
+    executor.add_node(node)
+    try:
+        yield executor
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def spin_while(executor: Executor, context: Context, keep_going: Callable[[], bool]) -> None:
+    """Run callbacks one at a time while ``keep_going()`` holds and ``context`` is up.
+
+    One ``spin_once`` at a time, on either executor: Jazzy's ``EventsExecutor.spin()`` and
+    ``spin_until_future_complete()`` hold the interpreter and run no callback (measured: a
+    full core, no timer fired), while its ``spin_once`` works.
+    """
+    while context.ok() and keep_going():
+        executor.spin_once(timeout_sec=0.1)
+
+
+def spin_until_done(node: Node, done: Future) -> None:
+    """Spin ``node`` until ``done`` completes (or the context shuts down)."""
+    with node_executor(node) as executor:
+        spin_while(executor, node.context, lambda: not done.done())
+
 
 def _spin_forever(node: Node) -> int:
-    rclpy.spin(node)
+    with node_executor(node) as executor:
+        spin_while(executor, node.context, lambda: True)
     return 0
 
 

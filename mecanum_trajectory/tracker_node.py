@@ -11,7 +11,6 @@ import sys
 import time
 from typing import Any
 
-import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock
@@ -23,7 +22,7 @@ from std_msgs.msg import String
 from mecanum_description import interfaces as api
 from mecanum_kinematics import ros_convert as rc
 from mecanum_kinematics.odometry import Pose2D
-from mecanum_kinematics.ros_main import spin_node
+from mecanum_kinematics.ros_main import node_executor, spin_node, spin_while
 from mecanum_kinematics.ros_params import declare_node_params
 from mecanum_trajectory.odometry_watch import LogLines, OdometryWatch
 from mecanum_trajectory.tracker import TrackerCore, TrackerParams, TrackerState, TrackerStep
@@ -47,10 +46,8 @@ class TrajectoryTrackerNode(Node):
         self.create_subscription(Odometry, p.odom_topic, self._on_odometry, qos)
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)  # lockstep: stall watch only
         self.create_timer(0.5, self._publish_status)
-        # Lockstep: each command answers a state, no probe.
-        self._handshake = rc.CommandHandshake(
-            self, self._cmd_pub, cmd_type(), done=p.command_on_odometry
-        )
+        lockstep = p.command_on_odometry  # each command answers a state: no probe
+        self._handshake = rc.CommandHandshake(self, self._cmd_pub, cmd_type(), lockstep)
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()
@@ -82,10 +79,7 @@ class TrajectoryTrackerNode(Node):
         self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
         if first and not self._handshake.check():  # starting now would leave the robot behind
-            waiting = (
-                "odometry arrives but no consumer of /cmd_vel (a drive; recorders do not count) "
-                "acknowledged a command yet: waiting"
-            )
+            waiting = "odometry arrives; no /cmd_vel consumer (not a recorder) acknowledged yet"
             self.get_logger().info(waiting, throttle_duration_sec=2.0)
             return
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())
@@ -133,12 +127,13 @@ class TrajectoryTrackerNode(Node):
 
 
 def _run_until_done(node: TrajectoryTrackerNode) -> int:
-    if not node.params.exit_when_done:
-        rclpy.spin(node)
-        return 0
-    rclpy.spin_until_future_complete(node, node.done_future)
-    for _ in range(4):  # let the final zero command and status go out
-        rclpy.spin_once(node, timeout_sec=0.05)
+    with node_executor(node) as executor:
+        if not node.params.exit_when_done:
+            spin_while(executor, node.context, lambda: True)
+            return 0
+        spin_while(executor, node.context, lambda: not node.done)
+        for _ in range(4):  # let the final zero command and status go out
+            executor.spin_once(timeout_sec=0.05)
     return 2 if node.core.state is TrackerState.ABORTED else 0
 
 

@@ -16,6 +16,7 @@ from mecanum_hw import control_table as ct
 from mecanum_hw.diagnostics import Level, servo_error_text
 from mecanum_hw.driver import (
     HW_PARAMS,
+    BatteryGate,
     CommandVerdict,
     HwConfig,
     HwDriver,
@@ -278,3 +279,12 @@ def test_an_old_firmware_is_refused_with_what_to_do(board: FakeOpenCR) -> None:
     result = driver.step(time.monotonic())
     assert not driver.connected
     assert any("firmware version 1" in e.message and "flash" in e.message for e in result.events)
+
+
+def test_battery_state_is_throttled_but_a_low_battery_is_said_at_once():
+    gate = BatteryGate(period_s=0.5)
+    sent = [t for t in np.arange(0.0, 2.0, 0.01) if gate.due(float(t), low=False)]
+    assert len(sent) == 4  # 0.0, 0.5, 1.0, 1.5: two a second, not a hundred
+    assert gate.due(2.001, low=True)  # the flag rose: at once
+    assert not gate.due(2.01, low=True)
+    assert gate.due(2.02, low=False)  # and fell: at once
