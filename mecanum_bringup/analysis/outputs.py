@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from mecanum_bringup.analysis.result import BagAnalysis
-from mecanum_bringup.analysis.textfmt import format_rows
+from mecanum_bringup.textfmt import TextTable, write_tables
 
 
 @dataclass(frozen=True)
@@ -71,13 +71,15 @@ def write_outputs(
         "t_s,ref_x_m,ref_y_m,ref_yaw_rad,actual_x_m,actual_y_m,actual_yaw_rad,"
         "error_m,heading_error_rad,lap"
     )
-    # What np.savetxt would write with these formats, byte for byte, built column-wise.
-    fmt = ["%.6f"] + ["%.9g"] * 8 + ["%d"]
-    csv_path.write_bytes(header.encode() + b"\n" + format_rows(columns, fmt, ","))
+    # What np.savetxt would write with these formats, byte for byte.
+    fmt = ("%.6f",) + ("%.9g",) * 8 + ("%d",)
     ref_tum, act_tum = out / "reference.tum", out / "actual.tum"
-    tum_fmt = ["%.9f"] + ["%.9g"] * 7
-    ref_tum.write_bytes(format_rows(result.reference_tum, tum_fmt, " "))
-    act_tum.write_bytes(format_rows(result.actual_tum, tum_fmt, " "))
+    tum_fmt = ("%.9f",) + ("%.9g",) * 7
+    write_tables([
+        TextTable(csv_path, columns, fmt, ",", header),
+        TextTable(ref_tum, result.reference_tum, tum_fmt, " "),
+        TextTable(act_tum, result.actual_tum, tum_fmt, " "),
+    ])  # fmt: skip
     if result.odom_nees.size:
         # The NEES time series of /odom against the true pose (mean 3 when honest).
         nees = np.column_stack([result.odom_nees_t_s, result.odom_nees])

@@ -1,4 +1,4 @@
-"""format_rows writes what np.savetxt writes, byte for byte (analysis.textfmt)."""
+"""format_rows writes what np.savetxt writes, byte for byte (mecanum_bringup.textfmt)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import io
 import numpy as np
 import pytest
 
-from mecanum_bringup.analysis.textfmt import format_rows
+from mecanum_bringup import textfmt
+from mecanum_bringup.textfmt import TextTable, format_rows, write_tables
 
 
 @pytest.mark.parametrize(
@@ -29,3 +30,23 @@ def test_same_bytes_as_savetxt(formats, delimiter):
 def test_column_count_must_match():
     with pytest.raises(ValueError, match="2 formats"):
         format_rows(np.zeros((3, 3)), ["%d", "%d"], ",")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_tables_in_worker_processes_are_the_same_files(tmp_path, monkeypatch, workers):
+    """A big table is formatted in blocks by worker processes: the same bytes, in order."""
+    monkeypatch.setattr(textfmt, "PARALLEL_MIN_ROWS", 1000)
+    monkeypatch.setattr(textfmt, "_BLOCK_ROWS", 777)  # blocks that do not divide the rows
+    rng = np.random.default_rng(5)
+    tables = [
+        TextTable(tmp_path / "a.csv", rng.normal(size=(5000, 3)), ("%.6f", "%.9g", "%.9g"), ",",
+                  "t_s,x,y"),
+        TextTable(tmp_path / "b.tum", rng.normal(size=(3001, 2)), ("%.9f", "%.9g"), " "),
+        TextTable(tmp_path / "empty.tum", np.zeros((0, 2)), ("%.9f", "%.9g"), " "),
+    ]  # fmt: skip
+    write_tables(tables, workers=workers)
+    for table in tables:
+        expected = io.BytesIO()
+        np.savetxt(expected, table.columns, fmt=list(table.formats), delimiter=table.delimiter,
+                   header=table.header, comments="")  # fmt: skip
+        assert table.path.read_bytes() == expected.getvalue(), table.path.name
