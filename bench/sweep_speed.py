@@ -9,10 +9,11 @@ runs three times through ``mecanum-bringup sweep``'s own function:
 3. a two-node Ray cluster on this machine (``ray.cluster_utils.Cluster``, one CPU per node),
    joined by address as a real cluster would be: the runs must spread over both nodes.
 
-Runs per hour count from the first submission to the last result (Ray's own start, a one-time
-cost, is printed apart). Ray's per-run overhead is, with 1 worker (runs one after another),
-(sweep wall - Ray start - sum of the runs' own wall times in their workers) / N: submission,
-scheduling, the worker process's start, result return. Target: under 5 % of a circle run.
+Runs per hour count from the first submission to the last result (Ray's own start and stop,
+one-time costs, are printed apart). Ray's per-run overhead is, with 1 worker (runs one after
+another), (sweep wall - Ray start - Ray stop - sum of the runs' own wall times in their
+workers) / N: submission, scheduling, the worker process's start, result return. Target:
+under 5 % of a circle run.
 
 Usage: python bench/sweep_speed.py [--runs N] [--keep DIR]
 """
@@ -59,8 +60,12 @@ def one_sweep(
 
 
 def per_hour(outcome: SweepOutcome) -> float:
-    busy_s = outcome.report.wall_s - outcome.report.ray_start_s
-    return 3600.0 * len(outcome.rows) / busy_s
+    return 3600.0 * len(outcome.rows) / busy_s(outcome)
+
+
+def busy_s(outcome: SweepOutcome) -> float:
+    """The sweep's wall time without Ray's start and stop (one-time costs, printed apart)."""
+    return outcome.report.wall_s - outcome.report.ray_start_s - outcome.report.ray_stop_s
 
 
 def main() -> int:
@@ -93,8 +98,7 @@ def main() -> int:
     run_s = [float(r["task_wall_s"]) for r in one.rows]
     graph_s = [float(r["wall_duration_s"]) for r in one.rows]
     mean_run_s = sum(run_s) / len(run_s)
-    busy_s = one.report.wall_s - one.report.ray_start_s
-    overhead_s = (busy_s - sum(run_s)) / len(run_s)
+    overhead_s = (busy_s(one) - sum(run_s)) / len(run_s)
     per_node: dict[str, int] = {}
     for r in nodes.rows:
         per_node[r["node_id"][:8]] = per_node.get(r["node_id"][:8], 0) + 1
@@ -105,11 +109,12 @@ def main() -> int:
         f"load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs "
         "(a loaded machine distorts the scaling figures)"
     )
-    print(f"{'sweep':<14}{'workers':>8}{'runs/hour':>11}{'wall [s]':>10}{'Ray start [s]':>15}")
+    header = f"{'sweep':<14}{'workers':>8}{'runs/hour':>11}{'wall [s]':>10}"
+    print(f"{header}{'Ray start [s]':>15}{'Ray stop [s]':>14}")
     for name, o in (("local", one), ("local", two), ("2-node cluster", nodes)):
         print(
             f"{name:<14}{o.report.workers:>8}{per_hour(o):>11.0f}{o.report.wall_s:>10.1f}"
-            f"{o.report.ray_start_s:>15.1f}"
+            f"{o.report.ray_start_s:>15.1f}{o.report.ray_stop_s:>14.1f}"
         )
     print()
     print(

@@ -291,6 +291,7 @@ def run_sweep_runs(
             "interrupted": report.interrupted,
             "wall_s": report.wall_s,
             "ray_start_s": report.ray_start_s,
+            "ray_stop_s": report.ray_stop_s,
             "timeout_s": settings.engine.timeout_s,
             "retries": settings.engine.retries,
             "nodes": list(report.nodes),

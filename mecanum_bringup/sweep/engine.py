@@ -70,6 +70,7 @@ class EngineReport:
         interrupted: Ctrl-C (or SIGTERM) ended the sweep early.
         wall_s: Wall time of this invocation from Ray's start, s.
         ray_start_s: Wall time Ray took to start or join, s.
+        ray_stop_s: Wall time Ray took to shut down (or leave the cluster), s; in ``wall_s``.
         nodes: Ray node ids that ran at least one run.
     """
 
@@ -81,6 +82,7 @@ class EngineReport:
     interrupted: bool
     wall_s: float
     ray_start_s: float
+    ray_stop_s: float
     nodes: tuple[str, ...]
 
 
@@ -117,11 +119,16 @@ def _failure_reason(err: BaseException) -> str:
     return f"{type(err).__name__}: {first}"[:500]
 
 
+#: Tasks submitted beyond the free slots: a finished worker finds its next run already queued
+#: at Ray's scheduler instead of waiting for this loop to see the result and submit.
+QUEUED_AHEAD = 1
+
+
 @dataclass
 class _InFlight:
     run: SweepRun
     attempt: int
-    started: float
+    started: float | None  # None: queued behind busy workers (its time-out has not begun)
     reasons: list[str]
 
 
@@ -147,13 +154,28 @@ class _Driver:
         self.row_of = row_of
         self.on_row = on_row
         self.in_flight: dict[Any, _InFlight] = {}
+        self.slots = 1
         self.ran = 0
         self.failed = 0
         self.nodes: dict[str, None] = {}
 
+    @property
+    def running(self) -> int:
+        """Attempts on a worker (the others are queued)."""
+        return sum(entry.started is not None for entry in self.in_flight.values())
+
     def submit(self, run: SweepRun, attempt: int = 1, reasons: list[str] | None = None) -> None:
         ref = self.task.remote(self.requests[run.run_id])
-        self.in_flight[ref] = _InFlight(run, attempt, time.monotonic(), reasons or [])
+        started = time.monotonic() if self.running < self.slots else None
+        self.in_flight[ref] = _InFlight(run, attempt, started, reasons or [])
+
+    def _start_queued(self) -> None:
+        """A worker is free: the oldest queued attempt is now running (its time-out starts)."""
+        for entry in self.in_flight.values():  # in submission order
+            if self.running >= self.slots:
+                return
+            if entry.started is None:
+                entry.started = time.monotonic()
 
     def settle(self, entry: _InFlight, outcome: RunOutcome | None, reason: str) -> None:
         """One attempt ended: retry it, or journal its final outcome."""
@@ -185,6 +207,7 @@ class _Driver:
 
         for ref in ready:
             entry = self.in_flight.pop(ref)
+            self._start_queued()
             try:
                 outcome: RunOutcome = ray.get(ref)
             except ray.exceptions.RayError as err:  # a crashed or lost worker
@@ -198,9 +221,10 @@ class _Driver:
 
         now = time.monotonic()
         for ref, entry in list(self.in_flight.items()):
-            if now - entry.started > self.options.timeout_s:
+            if entry.started is not None and now - entry.started > self.options.timeout_s:
                 ray.cancel(ref, force=True)  # ends the worker process: stuck C code too
                 del self.in_flight[ref]
+                self._start_queued()
                 self.settle(entry, None, f"timed out after {self.options.timeout_s:g} s")
 
 
@@ -247,13 +271,14 @@ def run_sweep(
     driver = _Driver(
         task, requests, journal, options=options, progress=progress, row_of=row_of, on_row=on_row
     )
+    driver.slots = slots
     pending = deque(r for r in runs if r.run_id not in skip)
     interrupted = False
     try:
         while pending or driver.in_flight:
-            while pending and len(driver.in_flight) < slots:
+            while pending and len(driver.in_flight) < slots + QUEUED_AHEAD:
                 driver.submit(pending.popleft())
-            progress.started(len(driver.in_flight))
+            progress.started(driver.running)
             ready, _ = ray.wait(list(driver.in_flight), num_returns=1, timeout=0.5)
             driver.collect(ready)
             driver.expire()
@@ -263,7 +288,9 @@ def run_sweep(
             ray.cancel(ref, force=True)
     finally:
         progress.close()
+        stopping = time.monotonic()
         ray.shutdown()
+        ray_stop_s = time.monotonic() - stopping
     return EngineReport(
         ray_version=ray.__version__,
         workers=slots,
@@ -273,6 +300,7 @@ def run_sweep(
         interrupted=interrupted,
         wall_s=time.monotonic() - t0,
         ray_start_s=ray_start_s,
+        ray_stop_s=ray_stop_s,
         nodes=tuple(driver.nodes),
     )
 
