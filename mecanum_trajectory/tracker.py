@@ -43,6 +43,7 @@ RESUME_SEARCH_STEP_S = 0.002
 
 _ROBOT = DEFAULT_ROBOT
 _LIMITS = _ROBOT.limits
+_MPC = MpcConfig()  # the MPC's default weights
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,27 @@ class TrackerParams(NodeParams):
         1e4,
         name="max_wheel_accel",
     )
+    mpc_position_weight: float = param(
+        _MPC.position_weight_1_m2, "MPC weight Q of the position error, 1/m^2", 1e-6, 1e12
+    )
+    mpc_yaw_weight: float = param(
+        _MPC.yaw_weight_1_rad2, "MPC weight of the heading error, 1/rad^2", 0.0, 1e12
+    )
+    mpc_input_weight: float = param(
+        _MPC.input_weight, "MPC weight r of wheel speeds off the reference's, 1/(rad/s)^2", 0.0, 1e9
+    )
+    mpc_rate_weight: float = param(
+        _MPC.rate_weight, "MPC weight s of wheel-speed changes per period, 1/(rad/s)^2", 0.0, 1e9
+    )
+    mpc_terminal_factor: float = param(
+        _MPC.terminal_factor, "MPC weight of the last predicted pose, times Q", 1e-6, 1e6
+    )
+    mpc_disturbance_gain: float = param(
+        _MPC.disturbance_gain,
+        "MPC share of each prediction error added to its slip estimate (0: no integral action)",
+        0.0,
+        1.0,
+    )
     mpc_time_limit_s: float = param(
         0.015,
         "wall-clock limit of one MPC solve, s (0: none, as lockstep runs need to be deterministic)",
@@ -247,6 +269,12 @@ class TrackerParams(NodeParams):
             max_wheel_accel_rad_s2=self.max_wheel_accel_rad_s2,
             max_linear_speed_m_s=self.max_linear_speed_m_s,
             max_angular_speed_rad_s=self.max_angular_speed_rad_s,
+            position_weight_1_m2=self.mpc_position_weight,
+            yaw_weight_1_rad2=self.mpc_yaw_weight,
+            input_weight=self.mpc_input_weight,
+            rate_weight=self.mpc_rate_weight,
+            terminal_factor=self.mpc_terminal_factor,
+            disturbance_gain=self.mpc_disturbance_gain,
             time_limit_s=self.mpc_time_limit_s,
         )
 

@@ -135,3 +135,26 @@ def test_bad_config_is_refused():
         MpcConfig(geometry=GEOMETRY, horizon_steps=0)
     with pytest.raises(ControllerError, match="max_wheel_accel_rad_s2"):
         MpcConfig(geometry=GEOMETRY, max_wheel_accel_rad_s2=-1.0)
+
+
+def test_the_mpc_weights_are_tracker_parameters():
+    """Tuning the MPC needs no code: its weights are trajectory_tracker parameters."""
+    from mecanum_description.errors import MecanumError  # noqa: PLC0415
+    from mecanum_trajectory.tracker import TrackerParams  # noqa: PLC0415
+
+    defaults = TrackerParams.from_values({}).mpc_config()
+    assert defaults == MpcConfig(geometry=defaults.geometry, control_rate_hz=50.0,
+                                 latency_s=defaults.latency_s, time_limit_s=0.015)  # fmt: skip
+    tuned = TrackerParams.from_values({
+        "controller": "mpc", "mpc_position_weight": 2e5, "mpc_yaw_weight": 3e4,
+        "mpc_input_weight": 0.5, "mpc_rate_weight": 0.25, "mpc_terminal_factor": 4.0,
+        "mpc_disturbance_gain": 0.0,
+    }).mpc_config()  # fmt: skip
+    assert (tuned.position_weight_1_m2, tuned.yaw_weight_1_rad2, tuned.input_weight) == (
+        2e5,
+        3e4,
+        0.5,
+    )
+    assert (tuned.rate_weight, tuned.terminal_factor, tuned.disturbance_gain) == (0.25, 4.0, 0.0)
+    with pytest.raises(MecanumError, match="mpc_rate_weight"):
+        TrackerParams.from_values({"mpc_rate_weight": -1.0})
