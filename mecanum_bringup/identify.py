@@ -15,12 +15,16 @@ pose (``/ground_truth/odom`` in simulation, an external pose on the robot) and t
 - servo velocity response: a first-order lag with dead time from the commanded to the measured
   wheel speeds; the dead time is the command-to-motion latency as the host sees it (from
   sending a command to the wheels moving in ``/joint_states``: link, board cycle, state age).
+
+Without a pose topic (a real robot with no motion capture), the radii, ``L`` and the odometry
+factors come from whole runs between measured start and end poses (:func:`body_increment`,
+:func:`identify_increments`; ``identify --poses``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -391,10 +395,7 @@ def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyR
         IdentifyError: The run lacks what a fit needs (one line naming it).
     """
     body, wheels = _windows(inputs, window_s)
-    _check_excitation(body)
-    radii, length = fit_geometry(body, wheels)
-    mean_radius = float(np.mean([e.value for e in radii]))
-    scale = fit_odometry_scale(body, wheels, mean_radius, length.value)
+    geometry = identify_increments(body, wheels)
     gyro_bias = gyro_scale = None
     twist = inputs.reference_twist
     if inputs.gyro_z is not None and twist is not None:
@@ -406,17 +407,58 @@ def identify(inputs: IdentifyInputs, *, window_s: float = WINDOW_S) -> IdentifyR
         # reads (link, servo cycle, and the age of the state). The reference pose cannot split
         # it further: the body lags the wheels by its own contact dynamics.
         latency = dead
-    return IdentifyResult(
-        wheel_radius_m=tuple(radii),
-        lx_plus_ly_m=length,
-        odometry_scale=scale,
+    return replace(
+        geometry,
         gyro_bias_rad_s=gyro_bias,
         gyro_scale=gyro_scale,
         servo_time_constant_s=tau,
         servo_dead_time_s=dead,
         latency_s=latency,
+    )
+
+
+def identify_increments(body: FloatArray, wheels: FloatArray) -> IdentifyResult:
+    """Wheel radii, ``lx + ly`` and the odometry factors from increments alone.
+
+    Args:
+        body: Reference body-frame increments ``(dx, dy, dyaw)``, (W, 3): windows of a run
+            against a pose topic, or whole runs between measured poses.
+        wheels: Wheel-angle increments over the same spans, rad, (W, 4).
+
+    Raises:
+        IdentifyError: Too little motion along an axis (one line naming it).
+    """
+    _check_excitation(body)
+    radii, length = fit_geometry(body, wheels)
+    mean_radius = float(np.mean([e.value for e in radii]))
+    scale = fit_odometry_scale(body, wheels, mean_radius, length.value)
+    return IdentifyResult(
+        wheel_radius_m=tuple(radii),
+        lx_plus_ly_m=length,
+        odometry_scale=scale,
+        gyro_bias_rad_s=None,
+        gyro_scale=None,
+        servo_time_constant_s=None,
+        servo_dead_time_s=None,
+        latency_s=None,
         windows=int(body.shape[0]),
     )
+
+
+def body_increment(
+    start: tuple[float, float, float], end: tuple[float, float, float]
+) -> FloatArray:
+    """Body-frame motion ``(dx, dy, dyaw)`` from a measured start pose to a measured end pose.
+
+    Seen from the mid heading, as the windows are: exact for a straight run at constant
+    heading and for a turn on the spot, the runs a measured-pose identification uses. Yaw is
+    unwrapped (a full turn left ends at ``start + 2 pi``).
+    """
+    (x0, y0, yaw0), (x1, y1, yaw1) = start, end
+    mid = 0.5 * (yaw0 + yaw1)
+    c, s = math.cos(mid), math.sin(mid)
+    dx, dy = x1 - x0, y1 - y0
+    return np.array([c * dx + s * dy, -s * dx + c * dy, yaw1 - yaw0])
 
 
 def format_identified(
@@ -452,10 +494,12 @@ __all__ = [
     "IdentifyInputs",
     "IdentifyResult",
     "Series",
+    "body_increment",
     "fit_geometry",
     "fit_gyro",
     "fit_odometry_scale",
     "fit_response",
     "format_identified",
     "identify",
+    "identify_increments",
 ]

@@ -1,5 +1,9 @@
 """``mecanum-bringup identify BAG``: read a run's bag, fit the robot, write ``identified.json``.
 
+``identify --poses POSES.yaml`` fits the radii, ``lx + ly`` and the odometry factors from whole
+runs between measured start and end poses instead of a pose topic (a robot without motion
+capture); :func:`load_pose_runs` documents the file.
+
 No rclpy: the bag is read with rosbags (:mod:`mecanum_bringup.bagio`); the fit is
 :func:`mecanum_bringup.identify.identify`. ``--write CONFIG`` stores the mean wheel radius,
 ``lx``/``ly`` (scaled to the identified ``lx + ly``) and the odometry factors in the robot YAML,
@@ -24,8 +28,10 @@ from mecanum_bringup.identify import (
     IdentifyInputs,
     IdentifyResult,
     Series,
+    body_increment,
     format_identified,
     identify,
+    identify_increments,
 )
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, IMU, JOINT_STATES, WHEEL_COMMANDS
 from mecanum_description.robot import RobotConfig, load_robot_config
@@ -211,10 +217,142 @@ def run_identify(
     return IdentifyOutputs(result, json_path, write)
 
 
+@dataclass(frozen=True)
+class PoseRun:
+    """One documented run: its bag and the robot's measured poses (x m, y m, yaw rad)."""
+
+    bag: Path
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+
+
+def _pose(entry: object, where: str) -> tuple[float, float, float]:
+    keys = ("x_m", "y_m", "yaw_deg")
+    if not isinstance(entry, dict) or set(entry) != set(keys):
+        msg = f"{where}: expected a mapping with exactly {', '.join(keys)}, got {entry!r}"
+        raise IdentifyError(msg)
+    values = []
+    for key in keys:
+        value = entry[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            msg = f"{where}.{key}: expected a finite number, got {value!r}"
+            raise IdentifyError(msg)
+        values.append(float(value))
+    return values[0], values[1], float(np.radians(values[2]))
+
+
+def load_pose_runs(path: Path) -> list[PoseRun]:
+    """The runs of a poses file.
+
+    The file (YAML)::
+
+        runs:                      # straight runs at constant heading, and turns on the spot
+          - bag: forward_1m        # the run's bag, relative to this file
+            start: {x_m: 0.0, y_m: 0.0, yaw_deg: 0.0}
+            end: {x_m: 1.004, y_m: 0.003, yaw_deg: 0.3}
+          - bag: turn_left_360
+            start: {x_m: 0.0, y_m: 0.0, yaw_deg: 0.0}
+            end: {x_m: 0.001, y_m: -0.002, yaw_deg: 359.1}   # unwrapped: a full turn is 360
+
+    The robot stands still when each bag starts and ends (its encoders' first and last
+    positions are compared with the two poses).
+
+    Raises:
+        IdentifyError: The file is missing or malformed (one line saying where).
+    """
+    import yaml  # noqa: PLC0415
+
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as err:
+        msg = f"cannot read the poses file {path}: {err.strerror or err}"
+        raise IdentifyError(msg) from err
+    except yaml.YAMLError as err:
+        msg = f"{path} is not YAML: {err}"
+        raise IdentifyError(msg) from err
+    runs = document.get("runs") if isinstance(document, dict) else None
+    if not isinstance(runs, list) or not runs:
+        msg = f"{path}: expected a non-empty list 'runs:' of {{bag, start, end}}"
+        raise IdentifyError(msg)
+    out = []
+    for i, run in enumerate(runs):
+        where = f"{path.name}: runs[{i}]"
+        if not isinstance(run, dict) or not isinstance(run.get("bag"), str):
+            msg = f"{where}: expected bag (a path), start and end"
+            raise IdentifyError(msg)
+        bag = (path.parent / run["bag"]).resolve()
+        if not bag.exists():
+            msg = f"{where}: no bag at {bag}"
+            raise IdentifyError(msg)
+        out.append(PoseRun(bag, _pose(run.get("start"), f"{where}.start"),
+                           _pose(run.get("end"), f"{where}.end")))  # fmt: skip
+    return out
+
+
+def read_pose_increments(runs: list[PoseRun]) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame increments (W, 3) between the measured poses, wheel increments (W, 4), rad.
+
+    Raises:
+        BagError: A bag cannot be read.
+        IdentifyError: A bag has no usable ``/joint_states``.
+    """
+    body, wheels = [], []
+    for run in runs:
+        with bagio.open_bag(run.bag) as reader:
+            topics = bagio.list_topics(reader)
+            info = topics.get(JOINT_STATES.absolute)
+            if info is None or info.count == 0:
+                msg = f"{run.bag}: no {JOINT_STATES.absolute} (the wheel encoders)"
+                raise IdentifyError(msg)
+            _, positions = _joint_series(
+                reader, JOINT_STATES.absolute, names=tuple(JOINT_NAMES_DEFAULT), positions=True
+            )
+        assert positions is not None
+        wheels.append(positions.values[-1] - positions.values[0])
+        body.append(body_increment(run.start, run.end))
+    return np.array(body), np.array(wheels)
+
+
+def run_identify_poses(
+    poses: Path,
+    *,
+    config_path: Path | None = None,
+    write: Path | None = None,
+    out_dir: Path | None = None,
+    out: TextIO,
+) -> IdentifyOutputs:
+    """``identify --poses``: the geometry and odometry fit from runs between measured poses.
+
+    Raises:
+        BagError, IdentifyError, RunError: With one line saying what is wrong.
+    """
+    config = load_robot_config(write if write is not None and config_path is None else config_path)
+    runs = load_pose_runs(poses)
+    body, wheels = read_pose_increments(runs)
+    result = identify_increments(body, wheels)
+    nominal_l = config.chassis.lx_m + config.chassis.ly_m
+    table = format_identified(result, nominal_radius_m=config.wheel.radius_m, nominal_l_m=nominal_l)
+    print(table, file=out)
+    folder = out_dir if out_dir is not None else poses.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    json_path = folder / "identified.json"
+    document = {"poses": str(poses), "bags": [str(r.bag) for r in runs], **result.to_json()}
+    json_path.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+    print(f"identified from {len(runs)} runs between measured poses: {json_path}", file=out)
+    if write is not None:
+        write_identified(write, result)
+        print(f"wrote the wheel, chassis and odometry sections of {write}", file=out)
+    return IdentifyOutputs(result, json_path, write)
+
+
 __all__ = [
     "DEFAULT_REFERENCE_TOPIC",
     "IdentifyOutputs",
+    "PoseRun",
+    "load_pose_runs",
     "read_inputs",
+    "read_pose_increments",
     "run_identify",
+    "run_identify_poses",
     "write_identified",
 ]

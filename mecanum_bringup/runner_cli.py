@@ -209,7 +209,14 @@ def build_parser() -> argparse.ArgumentParser:
         "that decide odometry and tracking, each with its uncertainty; print a table and write "
         "DIR/identified.json; --write stores them in a robot YAML.",
     )
-    ident.add_argument("bag", type=Path, help="the run's bag folder (or file)")
+    ident.add_argument("bag", type=Path, nargs="?", help="the run's bag folder (or file)")
+    ident.add_argument(
+        "--poses",
+        type=Path,
+        metavar="POSES.yaml",
+        help="instead of a bag with a pose topic: runs between measured start and end poses "
+        "(radii, lx + ly, odometry factors; README, identify)",
+    )
     ident.add_argument(
         "--reference-topic",
         default=GROUND_TRUTH_ODOM.absolute,
@@ -306,8 +313,17 @@ def _offline(args: argparse.Namespace, out: TextIO) -> int:
             print(check.line(), file=out)
         return 0 if all(c.ok for c in checks) else 1
     if args.command == "identify":
-        from mecanum_bringup.identify_cli import run_identify  # noqa: PLC0415
+        from mecanum_bringup.identify_cli import run_identify, run_identify_poses  # noqa: PLC0415
 
+        if (args.bag is None) == (args.poses is None):
+            why = "error: identify takes a BAG or --poses POSES.yaml (one of them)"
+            print(why, file=sys.stderr)
+            return 2
+        if args.poses is not None:
+            run_identify_poses(
+                args.poses, config_path=args.config, write=args.write, out_dir=args.out, out=out
+            )
+            return 0
         run_identify(
             args.bag,
             reference_topic=args.reference_topic,
