@@ -35,6 +35,7 @@ from mecanum_bringup.identify import (
 )
 from mecanum_description.interfaces import GROUND_TRUTH_ODOM, IMU, JOINT_STATES, WHEEL_COMMANDS
 from mecanum_description.robot import RobotConfig, load_robot_config
+from mecanum_description.yaml_file import load_yaml
 from mecanum_kinematics.drive import JOINT_NAMES_DEFAULT
 from mecanum_kinematics.odometry import OdometryCalibration
 
@@ -196,21 +197,33 @@ def run_identify(
         msg = f"no bag at {bag}"
         raise BagError(msg)
     inputs = read_inputs(bag, reference_topic=reference_topic, config=config)
-    result = identify(inputs)
-    print(
-        format_identified(
-            result,
-            nominal_radius_m=inputs.nominal_radius_m,
-            nominal_l_m=inputs.nominal_lx_plus_ly_m,
-        ),
-        file=out,
-    )
     folder = out_dir if out_dir is not None else (bag if bag.is_dir() else bag.parent).parent
+    source = {"bag": str(bag), "reference_topic": reference_topic}
+    return _report(
+        identify(inputs), config=config, source=source, folder=folder, write=write,
+        label="identified", out=out,
+    )  # fmt: skip
+
+
+def _report(
+    result: IdentifyResult,
+    *,
+    config: RobotConfig,
+    source: dict[str, Any],
+    folder: Path,
+    write: Path | None,
+    label: str,
+    out: TextIO,
+) -> IdentifyOutputs:
+    """Print the table, write ``identified.json`` (``source`` first), with ``write`` the YAML."""
+    nominal_l = config.chassis.lx_m + config.chassis.ly_m
+    table = format_identified(result, nominal_radius_m=config.wheel.radius_m, nominal_l_m=nominal_l)
+    print(table, file=out)
     folder.mkdir(parents=True, exist_ok=True)
     json_path = folder / "identified.json"
-    document = {"bag": str(bag), "reference_topic": reference_topic, **result.to_json()}
+    document = {**source, **result.to_json()}
     json_path.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
-    print(f"identified: {json_path}", file=out)
+    print(f"{label}: {json_path}", file=out)
     if write is not None:
         write_identified(write, result)
         print(f"wrote the wheel, chassis and odometry sections of {write}", file=out)
@@ -260,16 +273,7 @@ def load_pose_runs(path: Path) -> list[PoseRun]:
     Raises:
         IdentifyError: The file is missing or malformed (one line saying where).
     """
-    import yaml  # noqa: PLC0415
-
-    try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        msg = f"cannot read the poses file {path}: {err.strerror or err}"
-        raise IdentifyError(msg) from err
-    except yaml.YAMLError as err:
-        msg = f"{path} is not YAML: {err}"
-        raise IdentifyError(msg) from err
+    document = load_yaml(path, "poses file", IdentifyError)
     runs = document.get("runs") if isinstance(document, dict) else None
     if not isinstance(runs, list) or not runs:
         msg = f"{path}: expected a non-empty list 'runs:' of {{bag, start, end}}"
@@ -329,20 +333,13 @@ def run_identify_poses(
     config = load_robot_config(write if write is not None and config_path is None else config_path)
     runs = load_pose_runs(poses)
     body, wheels = read_pose_increments(runs)
-    result = identify_increments(body, wheels)
-    nominal_l = config.chassis.lx_m + config.chassis.ly_m
-    table = format_identified(result, nominal_radius_m=config.wheel.radius_m, nominal_l_m=nominal_l)
-    print(table, file=out)
     folder = out_dir if out_dir is not None else poses.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    json_path = folder / "identified.json"
-    document = {"poses": str(poses), "bags": [str(r.bag) for r in runs], **result.to_json()}
-    json_path.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
-    print(f"identified from {len(runs)} runs between measured poses: {json_path}", file=out)
-    if write is not None:
-        write_identified(write, result)
-        print(f"wrote the wheel, chassis and odometry sections of {write}", file=out)
-    return IdentifyOutputs(result, json_path, write)
+    source = {"poses": str(poses), "bags": [str(r.bag) for r in runs]}
+    label = f"identified from {len(runs)} runs between measured poses"
+    return _report(
+        identify_increments(body, wheels), config=config, source=source, folder=folder,
+        write=write, label=label, out=out,
+    )  # fmt: skip
 
 
 __all__ = [

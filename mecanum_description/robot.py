@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mecanum_description.errors import RobotConfigError
 from mecanum_description.realism import RealismProfile, realism_section
+from mecanum_description.yaml_file import load_yaml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_ROBOT_CONFIG = PACKAGE_DIR / "config" / "robot.yaml"
@@ -265,14 +264,7 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             type or out of range; the message names the file and the field.
     """
     file = Path(path) if path is not None else DEFAULT_ROBOT_CONFIG
-    try:
-        data = yaml.safe_load(file.read_text(encoding="utf-8"))
-    except OSError as err:
-        msg = f"cannot read robot config {file}: {err}"
-        raise RobotConfigError(msg) from err
-    except yaml.YAMLError as err:
-        msg = f"robot config {file} is not valid YAML: {err}"
-        raise RobotConfigError(msg) from err
+    data = load_yaml(file, "robot config", RobotConfigError)
     root = _Reader(data, "", file)
     c = root.section_reader("chassis")
     chassis = ChassisConfig(

@@ -24,9 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mecanum_bringup.errors import BringupError
+from mecanum_description.yaml_file import load_yaml
 
 SET_KEY = "set"
 """The grid entry holding ``--set`` keys."""
@@ -278,14 +277,7 @@ def load_spec_file(path: Path) -> dict[str, Any]:
     Raises:
         SweepError: It cannot be read, is not YAML, or is not a mapping.
     """
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        msg = f"cannot read sweep file {path}: {err}"
-        raise SweepError(msg) from err
-    except yaml.YAMLError as err:
-        msg = f"sweep file {path} is not valid YAML: {err}"
-        raise SweepError(msg) from err
+    data = load_yaml(path, "sweep file", SweepError)
     if not isinstance(data, dict):
         msg = f"sweep file {path} must be a mapping with a 'grid' entry"
         raise SweepError(msg)

@@ -118,7 +118,7 @@ def test_exact_poses_give_the_exact_robot(tmp_path):
          "    end: {x_m: 1, y_m: 0, yaw_deg: 0}\n", r"runs\[0\]\.start: expected a mapping"),
         ("runs:\n  - bag: forward\n    start: {x_m: 0, y_m: .nan, yaw_deg: 0}\n"
          "    end: {x_m: 1, y_m: 0, yaw_deg: 0}\n", "y_m: expected a finite number"),
-        ("runs: [unclosed\n", "is not YAML"),
+        ("runs: [unclosed\n", "is not valid YAML"),
     ],
 )  # fmt: skip
 def test_a_bad_poses_file_is_one_line_naming_the_place(tmp_path, text, complaint):
