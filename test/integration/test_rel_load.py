@@ -42,6 +42,7 @@ from helpers.ros import ros_harness
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
+from mecanum_description.interfaces import CMD_VEL
 from mecanum_trajectory.tracker import TrackerParams
 
 BIN = Path(sys.executable).parent
@@ -49,7 +50,9 @@ LOAD_SECONDS = float(os.environ.get("MECANUM_LOAD_SECONDS", "60"))
 LOAD_RATE_HZ = 1000.0
 WARM_UP_S = min(5.0, LOAD_SECONDS / 4)
 MAX_RSS_GROWTH_MB = 10.0
-MAX_P99_LATENCY_MS = 100.0  # the drive's queue: 0.1 s at 1 kHz; beyond it commands back up
+QUEUE_DEPTH = CMD_VEL.qos.depth  # of the drive's /cmd_vel subscription
+MAX_P99_LATENCY_MS = 1e3 * QUEUE_DEPTH / LOAD_RATE_HZ  # the queue: beyond it commands back up
+MAX_LOST_FRACTION = 5e-3  # what scheduler stalls longer than the queue may drop (CI: 26 of 60000)
 MAX_SENDER_LAG_S = 0.01
 SOAK_SIM_SECONDS = float(os.environ.get("MECANUM_SOAK_SIM_SECONDS", "600"))
 SOAK_RATE_HZ = 100
@@ -70,18 +73,56 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def describe_gaps(sent_ns: list[int], lost_ns: np.ndarray) -> str:
+STAMP_TOLERANCE_NS = 1_000
+"""The drive carries a command's stamp through a float of seconds: about 0.24 us of rounding."""
+
+
+def lost_commands(sent_ns: list[int], received_ns: list[int]) -> np.ndarray:
+    """Indices of the sent commands whose stamp came back on no wheel command."""
+    sent = np.asarray(sent_ns, dtype=np.int64)
+    got = np.sort(np.asarray(received_ns, dtype=np.int64))
+    if got.size == 0:
+        return np.arange(sent.size)
+    right = np.clip(np.searchsorted(got, sent), 0, got.size - 1)
+    left = np.clip(right - 1, 0, got.size - 1)
+    nearest = np.minimum(np.abs(got[right] - sent), np.abs(got[left] - sent))
+    return np.flatnonzero(nearest > STAMP_TOLERANCE_NS)
+
+
+def describe_gaps(sent_ns: list[int], lost: np.ndarray) -> str:
     """Where the lost commands were: how many runs of consecutive ones, the longest, when."""
-    index = np.searchsorted(np.asarray(sent_ns), lost_ns)
-    if index.size == 0:
+    if lost.size == 0:
         return "none"
-    breaks = np.flatnonzero(np.diff(index) > 1)
-    runs = np.split(index, breaks + 1)
+    breaks = np.flatnonzero(np.diff(lost) > 1)
+    runs = np.split(lost, breaks + 1)
     longest = max(runs, key=len)
     return (
         f"{len(runs)} runs, longest {len(longest)} commands from "
         f"{(sent_ns[longest[0]] - sent_ns[0]) * 1e-9:.2f} s"
     )
+
+
+def overflow_waits_ms(
+    sent_ns: list[int], lost: np.ndarray, received_ns: list[int], latencies_ns: list[int]
+) -> np.ndarray:
+    """For each run of lost commands, the latency of the first command the drive took after it.
+
+    The drive's ``/cmd_vel`` queue keeps the last :data:`QUEUE_DEPTH` commands (the contract's
+    ``COMMANDS`` QoS): command i is dropped only when command i + depth arrives before the drive
+    took i, i.e. when the drive took nothing for depth periods. The command after a lost run
+    then waited about that long (0.1 s at 1 kHz): a loss with a short wait would be a real one.
+    """
+    if lost.size == 0:
+        return np.zeros(0)
+    order = np.argsort(np.asarray(received_ns, dtype=np.int64))
+    got = np.asarray(received_ns, dtype=np.int64)[order]
+    latency_ms = np.asarray(latencies_ns, dtype=np.float64)[order] * 1e-6
+    ends = np.concatenate([lost[np.flatnonzero(np.diff(lost) > 1)], lost[-1:]])
+    waits = []
+    for end in ends:
+        after = np.searchsorted(got, sent_ns[end] + STAMP_TOLERANCE_NS)
+        waits.append(latency_ms[after] if after < got.size else np.inf)
+    return np.asarray(waits)
 
 
 class Publisher(threading.Thread):
@@ -215,11 +256,19 @@ def test_drive_keeps_up_with_1khz_commands_with_bounded_latency_and_memory() -> 
         "load drive CPU",
         f"{100 * cpu_s / LOAD_SECONDS:.0f} % of one core at {LOAD_RATE_HZ:g} commands/s",
     )
-    lost = np.setdiff1d(np.asarray(sender.sent_ns), np.asarray(received_ns))
-    assert received == sent, (
-        f"lost {sent - received} of {sent} ({describe_gaps(sender.sent_ns, lost)}); "
+    lost = lost_commands(sender.sent_ns, received_ns)
+    waits = overflow_waits_ms(sender.sent_ns, lost, received_ns, latencies_ns)
+    where = f"{describe_gaps(sender.sent_ns, lost)}; waits after them {np.round(waits, 1)} ms"
+    report("load commands lost to the drive's queue", f"{lost.size} of {sent} ({where})")
+    assert lost.size == sent - received, f"lost {lost.size}, but {sent - received} missing"
+    # A 2-core CI machine now and then stalls a process longer than the queue (0.1 s at
+    # 1 kHz): the queue then drops the oldest commands, as its QoS says. Any other loss fails.
+    queue_s = QUEUE_DEPTH / LOAD_RATE_HZ
+    assert np.all(waits >= 0.9 * 1e3 * queue_s), (
+        f"lost commands without a stall of the drive's {queue_s:g} s queue: {where}; "
         f"drive stderr:\n{err[-2000:]}"
     )
+    assert lost.size <= MAX_LOST_FRACTION * sent, f"lost {lost.size} of {sent}: {where}"
     assert rate > 0.9 * LOAD_RATE_HZ, f"the test only managed {rate:.0f} commands/s"
     assert p99 < MAX_P99_LATENCY_MS, f"p99 latency {p99:.1f} ms"
     assert growth < MAX_RSS_GROWTH_MB, f"RSS grew {growth:.1f} MB"
