@@ -23,26 +23,26 @@ from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
-#: Environment variable that picks the executor of every node process: ``events`` (default)
-#: or ``single``.
+#: Environment variable that picks the executor of every node process: ``single`` (default)
+#: or ``events``.
 EXECUTOR_VARIABLE = "MECANUM_EXECUTOR"
-EXECUTORS = ("events", "single")
+EXECUTORS = ("single", "events")
 
 
 def make_executor(context: Context | None = None) -> Executor:
-    """The executor of a node process: rclpy's ``EventsExecutor``, or ``SingleThreadedExecutor``.
+    """The executor of a node process: rclpy's ``SingleThreadedExecutor``, or ``EventsExecutor``.
 
-    ``$MECANUM_EXECUTOR=single`` picks the classic ``SingleThreadedExecutor``.
-
-    The events executor hands each message to its callback without rebuilding a wait set: on
-    the robot side (``mecanum_hw``, ``mecanum_drive``, ``trajectory_tracker`` at 100 Hz) it
-    takes a fraction of the CPU of the classic one (``bench/robot_cpu.py``), which matters on a
-    Raspberry Pi. It is rclpy's ``experimental`` module in Jazzy; ``single`` is the way back.
+    ``$MECANUM_EXECUTOR=events`` picks rclpy's ``EventsExecutor``, which hands each message to
+    its callback without rebuilding a wait set: on the robot side (``mecanum_hw``,
+    ``mecanum_drive``, ``trajectory_tracker`` at 100 Hz) it takes 0.6x the CPU of the classic
+    one (``bench/robot_cpu.py``), which matters on a Raspberry Pi. It is not the default yet:
+    with it, paced and lockstep ``ros2 launch`` runs were spoilt now and then (a robot
+    lagging its reference by centimetres; cause not found), which the classic one never did.
 
     Raises:
         MecanumError: ``$MECANUM_EXECUTOR`` names no executor.
     """
-    choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower() or "events"
+    choice = os.environ.get(EXECUTOR_VARIABLE, "single").strip().lower() or "single"
     if choice not in EXECUTORS:
         msg = f"{EXECUTOR_VARIABLE}={choice!r}: expected one of {', '.join(EXECUTORS)}"
         raise MecanumError(msg)
@@ -70,8 +70,8 @@ def spin_while(executor: Executor, context: Context, keep_going: Callable[[], bo
     """Run callbacks one at a time while ``keep_going()`` holds and ``context`` is up.
 
     One ``spin_once`` at a time, on either executor: Jazzy's ``EventsExecutor.spin()`` and
-    ``spin_until_future_complete()`` hold the interpreter and run no callback (measured: a
-    full core, no timer fired), while its ``spin_once`` works.
+    ``spin_until_future_complete()`` busy-loop and run no callback (measured with the PyPI
+    wheels: a full core, no timer fired in 3 s), while its ``spin_once`` works.
     """
     while context.ok() and keep_going():
         executor.spin_once(timeout_sec=0.1)

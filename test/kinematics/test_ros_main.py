@@ -35,7 +35,7 @@ def context():
 
 
 @pytest.mark.parametrize(
-    ("value", "kind"), [("", "EventsExecutor"), ("events", "EventsExecutor"), ("single", "Single")]
+    ("value", "kind"), [("", "Single"), ("events", "EventsExecutor"), ("single", "Single")]
 )
 def test_the_executor_is_chosen_by_the_environment(monkeypatch, context, value, kind):
     monkeypatch.setenv(EXECUTOR_VARIABLE, value)
@@ -48,11 +48,11 @@ def test_the_executor_is_chosen_by_the_environment(monkeypatch, context, value, 
 
 def test_an_unknown_executor_is_a_clear_error(monkeypatch, context):
     monkeypatch.setenv(EXECUTOR_VARIABLE, "multi")
-    with pytest.raises(MecanumError, match="expected one of events, single"):
+    with pytest.raises(MecanumError, match="expected one of single, events"):
         make_executor(context)
     monkeypatch.delenv(EXECUTOR_VARIABLE)
     executor = make_executor(context)
-    assert not isinstance(executor, SingleThreadedExecutor)
+    assert isinstance(executor, SingleThreadedExecutor)  # the default
     executor.shutdown()
 
 
