@@ -391,9 +391,3 @@ class CommandHandshake:
             return False
         self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
         return self.heard
-        if not self._sent:
-            self._publisher.publish(self._probe)
-            self._sent = True
-            return False
-        self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
-        return self.heard
