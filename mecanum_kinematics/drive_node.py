@@ -22,24 +22,11 @@ from std_srvs.srv import Trigger
 
 from mecanum_description.interfaces import CMD_VEL, IMU, JOINT_STATES, ODOM, RESET_ODOMETRY
 from mecanum_description.interfaces import WHEEL_COMMANDS as WHEELS
+from mecanum_kinematics import ros_convert as rc
 from mecanum_kinematics.drive import CommandVerdict, DriveConfig, DriveCore, build_odometry
 from mecanum_kinematics.estimator import OdometrySample
-from mecanum_kinematics.ros_convert import (
-    imu_sample_from_msg,
-    odometry_from_sample,
-    qos_profile,
-    seconds_to_stamp,
-    stamp_to_seconds,
-    transform_from_odometry,
-)
 from mecanum_kinematics.ros_main import spin_node
 from mecanum_kinematics.ros_params import declare_node_params
-
-try:  # tf2_ros comes with a full ROS 2 install, not with the PyPI wheels
-    from tf2_ros import TransformBroadcaster
-except ImportError as _tf_import_error:
-    TransformBroadcaster = None
-    _TF_MISSING = str(_tf_import_error)
 
 
 class MecanumDriveNode(Node):
@@ -51,35 +38,35 @@ class MecanumDriveNode(Node):
         self._core = DriveCore(c)
         self._odometry = build_odometry(c)
         self._joint_names = list(c.joint_names)
-        self._wheel_pub = self.create_publisher(JointState, WHEELS.name, qos_profile(WHEELS.qos))
-        self._odom_pub = self.create_publisher(Odometry, ODOM.name, qos_profile(ODOM.qos))
+        self._wheel_pub = rc.contract_publisher(self, JointState, WHEELS)
+        self._odom_pub = rc.contract_publisher(self, Odometry, ODOM)
         cmd_type = TwistStamped if c.use_stamped_cmd_vel else Twist
-        self.create_subscription(cmd_type, CMD_VEL.name, self._on_cmd_vel, qos_profile(CMD_VEL.qos))
-        self.create_subscription(
-            JointState, JOINT_STATES.name, self._on_joint_states, qos_profile(JOINT_STATES.qos)
+        # /cmd_vel only once the wheels' consumer hears us (see subscribe_once_heard).
+        rc.subscribe_once_heard(
+            self,
+            rc.CommandHandshake(self, self._wheel_pub, self._wheels_message()),
+            lambda: rc.contract_subscription(self, cmd_type, CMD_VEL, self._on_cmd_vel),
+            waiting=f"not taking {CMD_VEL.name} yet: no consumer of {WHEELS.name} heard us",
         )
+        rc.contract_subscription(self, JointState, JOINT_STATES, self._on_joint_states)
         self.create_service(Trigger, RESET_ODOMETRY.name, self._on_reset)
         imu_timeout = self._odometry.imu_timeout_s
         if imu_timeout is not None:
-            self.create_subscription(Imu, c.imu_topic, self._on_imu, qos_profile(IMU.qos))
+            self.create_subscription(Imu, c.imu_topic, self._on_imu, rc.qos_profile(IMU.qos))
             # Wall clock: simulated time stands still while a lockstep simulation waits.
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(0.05, imu_timeout / 2.0), self._poll_imu, clock=steady)
         # Repeats the command when none came for 1/command_rate (reset at each new one).
         rate = c.command_rate_hz
         self._repeat = self.create_timer(1.0 / rate, self._publish_wheels) if rate > 0 else None
-        self._tf = None
-        if c.publish_tf and TransformBroadcaster is None:
-            self.get_logger().info(f"TF odom -> base_link is off: tf2_ros missing ({_TF_MISSING})")
-        elif c.publish_tf:
-            self._tf = TransformBroadcaster(self)
+        self._tf = rc.tf_broadcaster(self) if c.publish_tf else None
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_cmd_vel(self, msg: Twist | TwistStamped) -> None:
         twist = msg.twist if isinstance(msg, TwistStamped) else msg
-        stamp = stamp_to_seconds(msg.header.stamp) if isinstance(msg, TwistStamped) else None
+        stamp = rc.stamp_to_seconds(msg.header.stamp) if isinstance(msg, TwistStamped) else None
         values = (twist.linear.x, twist.linear.y, twist.angular.z)
         verdict = self._core.on_twist(values, now_s=self._now_s(), stamp_s=stamp or None)
         if verdict is not CommandVerdict.ACCEPTED:
@@ -92,13 +79,15 @@ class MecanumDriveNode(Node):
         if self._repeat is not None:
             self._repeat.reset()
 
-    def _publish_wheels(self) -> None:
+    def _wheels_message(self) -> JointState:
         command = self._core.command(self._now_s())
-        msg = JointState()
-        msg.header.stamp = seconds_to_stamp(command.stamp_s)
-        msg.name = self._joint_names
+        msg = JointState(name=self._joint_names)
+        msg.header.stamp = rc.seconds_to_stamp(command.stamp_s)
         msg.velocity = [float(v) for v in command.wheel_speeds_rad_s]
-        self._wheel_pub.publish(msg)
+        return msg
+
+    def _publish_wheels(self) -> None:
+        self._wheel_pub.publish(self._wheels_message())
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -109,11 +98,11 @@ class MecanumDriveNode(Node):
                 throttle_duration_sec=5.0,
             )
             return
-        stamp = stamp_to_seconds(msg.header.stamp) or self._now_s()
+        stamp = rc.stamp_to_seconds(msg.header.stamp) or self._now_s()
         self._publish(self._odometry.on_wheels(positions, stamp, now_s=time.monotonic()))
 
     def _on_imu(self, msg: Imu) -> None:
-        sample = imu_sample_from_msg(msg, fallback_stamp_s=self._now_s())
+        sample = rc.imu_sample_from_msg(msg, fallback_stamp_s=self._now_s())
         self._publish(self._odometry.on_imu(sample, now_s=time.monotonic()))
 
     def _poll_imu(self) -> None:
@@ -128,10 +117,12 @@ class MecanumDriveNode(Node):
                 self.get_logger().warning(
                     f"odometry sample skipped: {sample.result.value}", throttle_duration_sec=1.0
                 )
-            odom = odometry_from_sample(sample, frame_id=c.odom_frame, child_frame_id=c.base_frame)
+            odom = rc.odometry_from_sample(
+                sample, frame_id=c.odom_frame, child_frame_id=c.base_frame
+            )
             self._odom_pub.publish(odom)
             if self._tf is not None:
-                self._tf.sendTransform(transform_from_odometry(odom))
+                self._tf.sendTransform(rc.transform_from_odometry(odom))
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         pose = self._config.initial_pose

@@ -24,6 +24,8 @@ from geometry_msgs.msg import (
 )
 from nav_msgs.msg import Odometry, Path
 from numpy.typing import NDArray
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -318,6 +320,19 @@ def joint_state_message(
     return msg
 
 
+def tf_broadcaster(node: Node) -> Any | None:
+    """A ``tf2_ros.TransformBroadcaster`` of the node, or None (logged) where tf2_ros is missing.
+
+    tf2_ros comes with a full ROS 2 install, not with the PyPI wheels.
+    """
+    try:
+        from tf2_ros import TransformBroadcaster  # noqa: PLC0415
+    except ImportError as missing:
+        node.get_logger().info(f"TF is off: tf2_ros missing ({missing})")
+        return None
+    return TransformBroadcaster(node)
+
+
 def contract_publisher(node: Node, msg_type: Any, topic: Topic, **kwargs: Any) -> Publisher:
     """A publisher on a contract topic, with its name and its QoS (the contract's)."""
     return node.create_publisher(msg_type, topic.name, qos_profile(topic.qos), **kwargs)
@@ -348,27 +363,29 @@ def is_command_consumer(node_name: str) -> bool:
 class CommandHandshake:
     """Whether a consumer of a reliable command publisher hears it: one acknowledged probe.
 
-    Seeing a subscriber means this end matched it; over a lossy link the subscriber may not
-    have matched this publisher yet (its discovery data lost, resent about a second later) and
-    drops every command meanwhile. A recorder on this host does not count: it matches at once
-    and would acknowledge for a drive that cannot hear us yet. :meth:`check` publishes one zero
-    command (the probe) once a consumer (:func:`is_command_consumer`) is matched, then is true
-    once every matched subscriber acknowledged it: a reliable subscriber acknowledges only a
-    publisher it has matched, and the probe is resent until it does.
+    Seeing a subscriber means this end matched it; over a lossy link, or when a participant's
+    discovery data is lost on a loaded machine (resent up to 3 s later), the subscriber may not
+    have matched this publisher yet and drops every command meanwhile. A recorder on this host
+    does not count: it matches at once and would acknowledge for a drive that cannot hear us
+    yet. :meth:`check` publishes one zero command (the probe) once a consumer
+    (:func:`is_command_consumer`) is matched, then is true once every matched subscriber
+    acknowledged it: a reliable subscriber acknowledges only a publisher it has matched, and the
+    probe is resent until it does.
 
     Args:
         node: The node of the publisher (its graph tells who subscribes).
         publisher: The command publisher (reliable).
-        probe: The probe, a zero command of the publisher's type.
-        done: Start as heard (no probe), e.g. in lockstep where each command answers a state.
+        probe: The probe, a zero command of the publisher's type. None: no probe, heard once a
+            consumer is matched (lockstep, where each command answers a state and a reliable
+            writer resends what the consumer missed).
     """
 
-    def __init__(self, node: Node, publisher: Publisher, probe: Any, done: bool = False) -> None:
+    def __init__(self, node: Node, publisher: Publisher, probe: Any | None) -> None:
         self._node = node
         self._publisher = publisher
         self._probe = probe
         self._sent = False
-        self.heard = done
+        self.heard = False
 
     def consumer_matched(self) -> bool:
         """True when the graph shows a consumer and this publisher matched every subscriber."""
@@ -386,8 +403,40 @@ class CommandHandshake:
             # acknowledgement by the others alone would say nothing about it.
             if not self.consumer_matched():
                 return False
+            if self._probe is None:
+                self.heard = True
+                return True
             self._publisher.publish(self._probe)
             self._sent = True
             return False
         self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
         return self.heard
+
+
+def subscribe_once_heard(
+    node: Node,
+    handshake: CommandHandshake,
+    subscribe: Callable[[], Subscription],
+    *,
+    waiting: str,
+    period_s: float = 0.02,
+) -> None:
+    """Create a subscription only once ``handshake`` is heard: readiness passed up a chain.
+
+    ``mecanum_drive`` takes ``/cmd_vel`` only once the consumer of its ``/wheel_commands`` (the
+    simulator, ``mecanum_hw``) acknowledged a probe, so a tracker that waits for a consumer of
+    ``/cmd_vel`` starts only when the whole chain to the wheels hears it. Until then commands
+    would move nothing while the reference moved on (a simulator whose discovery of the drive
+    came 2.3 s late left a paced run 50 mm behind). Polled on the steady clock (simulated time
+    may not run yet); ``waiting`` is logged every few seconds meanwhile.
+    """
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+    def poll() -> None:
+        if not handshake.check():
+            node.get_logger().info(waiting, throttle_duration_sec=3.0)
+            return
+        timer.cancel()
+        subscribe()
+
+    timer = node.create_timer(period_s, poll, clock=steady)

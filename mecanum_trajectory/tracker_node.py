@@ -47,7 +47,7 @@ class TrajectoryTrackerNode(Node):
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)  # lockstep: stall watch only
         self.create_timer(0.5, self._publish_status)
         lockstep = p.command_on_odometry  # each command answers a state: no probe
-        self._handshake = rc.CommandHandshake(self, self._cmd_pub, cmd_type(), lockstep)
+        self._handshake = rc.CommandHandshake(self, self._cmd_pub, None if lockstep else cmd_type())
         self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_path()
         self._publish_status()

@@ -50,11 +50,16 @@ class Probe:
         self.joints = self.node.create_publisher(JointState, "/joint_states", 10)
 
     def wait_connected(self, h: Any) -> None:
+        # The drive takes /cmd_vel once a consumer of its wheel commands acknowledged its
+        # start-up zero command (the probe); that one is dropped here.
         assert h.spin_until(
             lambda: (
-                self.cmd.get_subscription_count() > 0 and self.joints.get_subscription_count() > 0
+                self.cmd.get_subscription_count() > 0
+                and self.joints.get_subscription_count() > 0
+                and len(self.wheels) > 0
             )
         )
+        self.wheels.clear()
 
 
 def test_twist_in_expected_wheel_commands_out() -> None:
@@ -81,6 +86,31 @@ def test_twist_in_expected_wheel_commands_out() -> None:
         assert back[2] == pytest.approx(0.0, abs=1e-12)
 
 
+def test_cmd_vel_is_taken_only_once_a_wheel_consumer_hears_the_drive() -> None:
+    """Readiness passes up the chain: a tracker waiting for a /cmd_vel consumer must not start
+    while the simulator (or mecanum_hw) has not matched the drive's wheel commands; a paced run
+    started so stood still for 2.3 s and ended 50 mm off. A recorder alone does not count."""
+    with ros_harness() as h:
+        drive = h.add(MecanumDriveNode(context=h.context))
+        tracker = h.node("trajectory_tracker")
+        cmd = tracker.create_publisher(Twist, "/cmd_vel", 10)
+        recorded: list[JointState] = []
+        recorder = h.node("mecanum_record")
+        recorder.create_subscription(JointState, "/wheel_commands", recorded.append, 50)
+        assert h.spin_until(lambda: bool(recorded), timeout_s=5.0)  # the drive's repeated zeros
+        h.spin_for(1.0)
+        assert cmd.get_subscription_count() == 0, "took /cmd_vel with only a recorder listening"
+        driven: list[JointState] = []
+        sim = h.node("mecanum_sim")
+        sim.create_subscription(JointState, "/wheel_commands", driven.append, 50)
+        assert h.spin_until(lambda: cmd.get_subscription_count() > 0, timeout_s=10.0)
+        assert driven, "the probe (a zero command) reached the consumer before /cmd_vel was taken"
+        assert max(abs(v) for v in driven[0].velocity) == 0.0
+        cmd.publish(twist(0.1, 0.0, 0.0))
+        assert h.spin_until(lambda: any(max(m.velocity) > 0 for m in driven), timeout_s=5.0)
+        assert drive.count_subscribers("/wheel_commands") == 2
+
+
 def test_stamped_commands_keep_their_stamp() -> None:
     with ros_harness() as h:
         h.add(
@@ -91,7 +121,7 @@ def test_stamped_commands_keep_their_stamp() -> None:
         )
         probe = Probe(h, TwistStamped)
         pub = probe.cmd
-        assert h.spin_until(lambda: pub.get_subscription_count() > 0)
+        probe.wait_connected(h)
         msg = TwistStamped()
         msg.header.stamp = seconds_to_stamp(123.45)
         msg.twist.linear.x = 0.1
