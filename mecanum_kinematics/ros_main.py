@@ -77,10 +77,15 @@ def spin_while(executor: Executor, context: Context, keep_going: Callable[[], bo
         executor.spin_once(timeout_sec=0.1)
 
 
-def spin_until_done(node: Node, done: Future) -> None:
-    """Spin ``node`` until ``done`` completes (or the context shuts down)."""
+def spin_until_done(node: Node, done: Future, *, settle_spins: int = 0) -> None:
+    """Spin ``node`` until ``done`` completes (or the context shuts down).
+
+    Then ``settle_spins`` more spins of up to 50 ms each, to let the last messages go out.
+    """
     with node_executor(node) as executor:
         spin_while(executor, node.context, lambda: not done.done())
+        for _ in range(settle_spins if node.context.ok() else 0):
+            executor.spin_once(timeout_sec=0.05)
 
 
 def _spin_forever(node: Node) -> int:

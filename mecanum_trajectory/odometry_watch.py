@@ -8,7 +8,20 @@ waiting for, when the stream comes back, and when its stamps go back (its source
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Generic, NamedTuple, Protocol, TypeVar
+
+Sample = TypeVar("Sample")
+
+
+class Logger(Protocol):
+    """What :meth:`LogLines.emit` needs of a logger (an rclpy node's has it)."""
+
+    def info(self, message: str, /) -> object:
+        """Log at info level."""
+
+    def warning(self, message: str, /) -> object:
+        """Log at warning level."""
 
 
 class LogLines(NamedTuple):
@@ -16,6 +29,13 @@ class LogLines(NamedTuple):
 
     info: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+
+    def emit(self, logger: Logger) -> None:
+        """Log them: ``info`` at info level, ``warnings`` at warning level."""
+        for line in self.info:
+            logger.info(line)
+        for line in self.warnings:
+            logger.warning(line)
 
 
 class OdometryWatch:
@@ -58,3 +78,36 @@ class OdometryWatch:
             return LogLines()
         self._silent = True
         return LogLines(warnings=(f"no odometry on {self.topic} for {age:.1f} s: waiting for it",))
+
+
+class StartGate(Generic[Sample]):
+    """Holds the odometry until the robot hears the tracker's commands, then lets all through.
+
+    Until ``ready()`` (the command handshake) is true the newest sample is held, not dropped:
+    in lockstep no other state comes until the simulator's time-out, so answering the held one
+    once ready keeps the run in step (a dropped first state was resent, twice in the bag).
+
+    Args:
+        ready: True once the commands are heard (called until it is, then no more).
+    """
+
+    def __init__(self, ready: Callable[[], bool]) -> None:
+        self._ready = ready
+        self.open = False
+        self._held: Sample | None = None
+
+    def offer(self, sample: Sample) -> bool:
+        """True: take ``sample`` now; False: it is held (the newest only) until ready."""
+        if not self.open and self._ready():
+            self.open, self._held = True, None
+        if not self.open:
+            self._held = sample
+        return self.open
+
+    def poll(self) -> Sample | None:
+        """The held sample, once ready (call on a steady clock until :attr:`open`)."""
+        if self.open or self._held is None or not self._ready():
+            return None
+        self.open = True
+        held, self._held = self._held, None
+        return held

@@ -22,10 +22,12 @@ from std_msgs.msg import String
 from mecanum_description import interfaces as api
 from mecanum_kinematics import ros_convert as rc
 from mecanum_kinematics.odometry import Pose2D
-from mecanum_kinematics.ros_main import node_executor, spin_node, spin_while
+from mecanum_kinematics.ros_main import spin_node, spin_until_done
 from mecanum_kinematics.ros_params import declare_node_params
-from mecanum_trajectory.odometry_watch import LogLines, OdometryWatch
+from mecanum_trajectory.odometry_watch import LogLines, OdometryWatch, StartGate
 from mecanum_trajectory.tracker import TrackerCore, TrackerParams, TrackerState, TrackerStep
+
+WAITING_FOR_CONSUMER = "odometry arrives; no /cmd_vel consumer (not a recorder) heard us yet"
 
 
 class TrajectoryTrackerNode(Node):
@@ -38,17 +40,20 @@ class TrajectoryTrackerNode(Node):
         self._watch = OdometryWatch(p.odom_topic, p.odom_timeout_s, now_s=time.monotonic())
         self.done_future = Future()
         cmd_type = TwistStamped if p.use_stamped_cmd_vel else Twist
-        self._cmd_pub = self._publisher(cmd_type, api.CMD_VEL)
-        self._ref_pub = self._publisher(Odometry, api.TRAJECTORY_REFERENCE)
-        self._path_pub = self._publisher(Path, api.TRAJECTORY_PATH)
-        self._status_pub = self._publisher(String, api.TRAJECTORY_STATUS)
+        self._cmd_pub = rc.contract_publisher(self, cmd_type, api.CMD_VEL)
+        self._ref_pub = rc.contract_publisher(self, Odometry, api.TRAJECTORY_REFERENCE)
+        self._path_pub = rc.contract_publisher(self, Path, api.TRAJECTORY_PATH)
+        self._status_pub = rc.contract_publisher(self, String, api.TRAJECTORY_STATUS)
         qos = rc.qos_profile(api.ODOM.qos)
-        self.create_subscription(Odometry, p.odom_topic, self._on_odometry, qos)
+        self.create_subscription(Odometry, p.odom_topic, self._on_message, qos)
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)  # lockstep: stall watch only
         self.create_timer(0.5, self._publish_status)
-        lockstep = p.command_on_odometry  # each command answers a state: no probe
-        self._handshake = rc.CommandHandshake(self, self._cmd_pub, None if lockstep else cmd_type())
-        self.create_timer(0.5, self._report_silence, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        probe = None if p.command_on_odometry else cmd_type()  # lockstep: each command answers
+        handshake = rc.CommandHandshake(self, self._cmd_pub, probe)
+        self._gate: StartGate[Odometry] = StartGate(handshake.check)  # not before it is heard
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._gate_timer = self.create_timer(0.02, self._poll_gate, clock=steady)
+        self.create_timer(0.5, self._report_silence, clock=steady)
         self._publish_path()
         self._publish_status()
         self.get_logger().info(self.core.waiting_message())
@@ -58,17 +63,22 @@ class TrajectoryTrackerNode(Node):
         """True once the run is done or aborted and the final zero command was sent."""
         return self.done_future.done()
 
-    def _publisher(self, kind: Any, topic: api.Topic) -> Any:
-        return self.create_publisher(kind, topic.name, rc.qos_profile(topic.qos))
-
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _log(self, lines: LogLines) -> None:
-        for line in lines.info:
-            self.get_logger().info(line)
-        for line in lines.warnings:
-            self.get_logger().warning(line)
+    def _on_message(self, msg: Odometry) -> None:
+        stamp = rc.stamp_to_seconds(msg.header.stamp)
+        self._watch.on_message(stamp, now_s=time.monotonic()).emit(self.get_logger())
+        if self._gate.offer(msg):  # starting before would leave the robot behind
+            self._on_odometry(msg)
+        else:
+            self.get_logger().info(WAITING_FOR_CONSUMER, throttle_duration_sec=2.0)
+
+    def _poll_gate(self) -> None:
+        if (held := self._gate.poll()) is not None:
+            self._on_odometry(held)
+        if self._gate.open:
+            self._gate_timer.cancel()
 
     def _on_odometry(self, msg: Odometry) -> None:
         pose = Pose2D(*rc.planar_pose(msg.pose.pose))
@@ -76,14 +86,9 @@ class TrajectoryTrackerNode(Node):
             self.get_logger().warning("ignored a non-finite pose", throttle_duration_sec=1.0)
             return
         stamp = rc.stamp_to_seconds(msg.header.stamp)
-        self._log(self._watch.on_message(stamp, now_s=time.monotonic()))
         first = not self.core.has_odometry
-        if first and not self._handshake.check():  # starting now would leave the robot behind
-            waiting = "odometry arrives; no /cmd_vel consumer (not a recorder) acknowledged yet"
-            self.get_logger().info(waiting, throttle_duration_sec=2.0)
-            return
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())
-        self._log(LogLines(warnings=warnings))
+        LogLines(warnings=warnings).emit(self.get_logger())
         if first:
             self.get_logger().info(f"first odometry at {stamp:.3f} s")
             if self.params.relative_to_start_pose:
@@ -93,7 +98,7 @@ class TrajectoryTrackerNode(Node):
 
     def _report_silence(self) -> None:
         expecting = self.core.has_odometry and not self.core.finished
-        self._log(self._watch.check(now_s=time.monotonic(), expecting=expecting))
+        self._watch.check(now_s=time.monotonic(), expecting=expecting).emit(self.get_logger())
 
     def _on_timer(self) -> None:
         now = self._now_s()
@@ -102,10 +107,9 @@ class TrajectoryTrackerNode(Node):
             self._handle(step)
 
     def _handle(self, step: TrackerStep) -> None:
-        self._log(LogLines(step.messages, step.warnings))
-        stamp = rc.seconds_to_stamp(step.stamp_s)
+        LogLines(step.messages, step.warnings).emit(self.get_logger())
         if step.twist is not None:
-            stamped = self.params.use_stamped_cmd_vel
+            stamp, stamped = rc.seconds_to_stamp(step.stamp_s), self.params.use_stamped_cmd_vel
             self._cmd_pub.publish(rc.twist_message(step.twist, stamp=stamp, stamped=stamped))
         if step.reference is not None and step.reference_stamp_s is not None:
             self._ref_pub.publish(rc.fill_odometry(
@@ -127,14 +131,9 @@ class TrajectoryTrackerNode(Node):
 
 
 def _run_until_done(node: TrajectoryTrackerNode) -> int:
-    with node_executor(node) as executor:
-        if not node.params.exit_when_done:
-            spin_while(executor, node.context, lambda: True)
-            return 0
-        spin_while(executor, node.context, lambda: not node.done)
-        for _ in range(4):  # let the final zero command and status go out
-            executor.spin_once(timeout_sec=0.05)
-    return 2 if node.core.state is TrackerState.ABORTED else 0
+    exits = node.params.exit_when_done  # else until shut down
+    spin_until_done(node, node.done_future if exits else Future(), settle_spins=4)
+    return 2 if exits and node.core.state is TrackerState.ABORTED else 0
 
 
 def main(args: list[str] | None = None) -> int:

@@ -166,6 +166,10 @@ def test_random_cmd_vel_through_the_live_drive_gives_only_finite_limited_wheel_c
         probe = DriveProbe(h)
         assert h.spin_until(lambda: probe.pub.get_subscription_count() > 0)
         assert h.spin_until(lambda: probe.node.count_publishers(WHEELS) > 0)
+        # The drive's start-up probe: one zero command, before it takes /cmd_vel at all.
+        assert h.spin_until(lambda: bool(probe.answers))
+        assert list(probe.answers.values()) == [[0.0, 0.0, 0.0, 0.0]]
+        probe.answers.clear()
 
         @settings(
             max_examples=BATCHES,

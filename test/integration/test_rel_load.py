@@ -198,12 +198,15 @@ def test_drive_keeps_up_with_1khz_commands_with_bounded_latency_and_memory() -> 
 
             probe.create_subscription(JointState, wheel_topic, on_wheels, 1000)
             pub = probe.create_publisher(TwistStamped, cmd_topic, 1000)
-            # Discovery is done when a command comes back as a wheel command: seeing the other
-            # side in the graph is not yet being matched with it.
+            # Discovery is done when a command comes back as a wheel command (stamped like it):
+            # seeing the other side in the graph is not yet being matched with it, and the
+            # drive's start-up probe (a zero command) comes before it takes /cmd_vel at all.
             ping = TwistStamped()
+            pings: set[int] = set()
             deadline = time.monotonic() + 30.0
-            while not latencies_ns and time.monotonic() < deadline:
+            while not pings.intersection(received_ns) and time.monotonic() < deadline:
                 ping.header.stamp = probe.get_clock().now().to_msg()
+                pings.add(ping.header.stamp.sec * 1_000_000_000 + ping.header.stamp.nanosec)
                 pub.publish(ping)
                 h.spin_for(0.05)
             assert latencies_ns, f"mecanum_drive did not answer within 30 s: {drive.poll()}"
@@ -377,6 +380,12 @@ def test_ten_minute_recorded_run_holds_every_published_message(tmp_path: Path) -
     commands = stamps["/cmd_vel"]
     last_answered = published_states[-1] in commands
     compare("/cmd_vel", published_states if last_answered else published_states[:-1])
+    # The drive's start-up probe: one zero command, stamped when it started, sent before it
+    # took /cmd_vel (so answering no command); recorded when the recorder had joined by then.
+    wheels = stamps["/wheel_commands"]
+    first = wheels == wheels.min()
+    if np.count_nonzero(first) > np.count_nonzero(commands == wheels.min()):
+        stamps["/wheel_commands"] = np.delete(wheels, np.flatnonzero(first)[0])
     compare("/wheel_commands", commands)
     reference = stamps["/trajectory/reference"]
     compare("/trajectory/reference", np.arange(reference.min(), reference.max() + 1, dt_ns))

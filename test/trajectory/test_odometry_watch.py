@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mecanum_trajectory.odometry_watch import OdometryWatch
+from mecanum_trajectory.odometry_watch import OdometryWatch, StartGate
 
 
 def test_silence_is_reported_once_and_its_end_with_the_gap():
@@ -26,3 +26,24 @@ def test_stamps_going_back_are_a_restarted_source():
     watch.on_message(5.0, now_s=0.1)
     lines = watch.on_message(1.0, now_s=0.2)
     assert "went back from 5.000 s to 1.000 s" in lines.warnings[0]
+
+
+def test_start_gate_holds_the_newest_sample_until_ready_then_lets_all_through():
+    """In lockstep the simulator sends no new state until its time-out: the sample that came
+    while the command chain was not heard yet must be answered once it is, not dropped."""
+    ready = False
+    gate: StartGate[str] = StartGate(lambda: ready)
+    assert not gate.offer("state 0")
+    assert not gate.offer("state 0 again")
+    assert gate.poll() is None  # not ready: still held
+    ready = True
+    assert gate.poll() == "state 0 again"  # the newest
+    assert gate.open
+    assert gate.poll() is None  # given once
+    assert gate.offer("state 1")
+
+
+def test_start_gate_ready_on_the_first_sample_takes_it_at_once():
+    gate: StartGate[int] = StartGate(lambda: True)
+    assert gate.offer(1)
+    assert gate.poll() is None
