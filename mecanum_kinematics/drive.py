@@ -13,6 +13,7 @@ command at all, so the wheels never see a non-finite value; with no valid comman
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
@@ -274,11 +275,15 @@ class WheelCommand:
 
 
 class DriveCore:
-    """Holds the last valid command and turns it into wheel speeds."""
+    """Holds the last valid command and turns it into wheel speeds.
+
+    One command at a time, in plain floats: numpy's per-call overhead on 3- and 4-element
+    vectors would cost more than the arithmetic (the drive runs at the control rate).
+    """
 
     def __init__(self, config: DriveConfig) -> None:
         self.config = config
-        self._wheels = np.zeros(4)
+        self._wheels_rad_s: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
         self._received_s: float | None = None
         self._stamp_s = 0.0
         self.rejected_count = 0
@@ -297,27 +302,34 @@ class DriveCore:
             Whether the command was taken; a refused command leaves the previous one in force
             until its time-out.
         """
-        t = np.asarray(twist, dtype=np.float64).reshape(-1)
-        if t.shape != (3,):
+        c = self.config
+        values = _three_floats(twist)
+        if values is None:
             self.rejected_count += 1
             return CommandVerdict.REJECTED_MALFORMED
-        if not np.all(np.isfinite(t)):
+        vx, vy, wz = values
+        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
             self.rejected_count += 1
             return CommandVerdict.REJECTED_NON_FINITE
-        if np.max(np.abs(t)) > self.config.max_abs_component:
+        if max(abs(vx), abs(vy), abs(wz)) > c.max_abs_component:
             self.rejected_count += 1
             return CommandVerdict.REJECTED_ABSURD
-        c = self.config
-        limited = c.geometry.limit_twist(
-            t,
+        scale = c.geometry.limit_scale_of(
+            vx,
+            vy,
+            wz,
             max_wheel_speed=c.max_wheel_speed_rad_s,
             max_linear_speed=c.max_linear_speed_m_s,
             max_angular_speed=c.max_angular_speed_rad_s,
         )
-        wheels = c.geometry.wheel_speeds_from_twist(limited)
+        if scale < 1.0:
+            vx, vy, wz = vx * scale, vy * scale, wz * scale
         # Rounding in the scale can leave a wheel a few ulps over the limit; the scale has already
         # kept the direction, so this clip only removes those ulps.
-        self._wheels = np.clip(wheels, -c.max_wheel_speed_rad_s, c.max_wheel_speed_rad_s)
+        limit = c.max_wheel_speed_rad_s
+        self._wheels_rad_s = tuple(
+            min(max(w, -limit), limit) for w in c.geometry.wheel_speeds_of(vx, vy, wz)
+        )
         self._received_s = now_s
         self._stamp_s = now_s if stamp_s is None else stamp_s
         return CommandVerdict.ACCEPTED
@@ -330,4 +342,20 @@ class DriveCore:
         received = self._received_s
         if received is None or not (0.0 <= now_s - received <= self.config.cmd_timeout_s):
             return WheelCommand(np.zeros(4), now_s, timed_out=True)
-        return WheelCommand(self._wheels.copy(), self._stamp_s, timed_out=False)
+        return WheelCommand(np.array(self._wheels_rad_s), self._stamp_s, timed_out=False)
+
+
+_NUMBER = (float, int)
+
+
+def _three_floats(values: ArrayLike) -> tuple[float, float, float] | None:
+    """Three numbers as floats (any shape that flattens to three); None if not three."""
+    if isinstance(values, tuple) and len(values) == 3:
+        x, y, z = values
+        if isinstance(x, _NUMBER) and isinstance(y, _NUMBER) and isinstance(z, _NUMBER):
+            return float(x), float(y), float(z)
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    if flat.shape != (3,):
+        return None
+    x, y, z = flat.tolist()
+    return x, y, z

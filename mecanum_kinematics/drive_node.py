@@ -11,7 +11,6 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
@@ -40,11 +39,13 @@ class MecanumDriveNode(Node):
         self._joint_names = list(c.joint_names)
         self._wheel_pub = rc.contract_publisher(self, JointState, WHEELS)
         self._odom_pub = rc.contract_publisher(self, Odometry, ODOM)
+        # Filled again for each publication (publish copies): building them costs more.
+        self._wheels_msg, self._odom_msg = JointState(name=self._joint_names), Odometry()
         cmd_type = TwistStamped if c.use_stamped_cmd_vel else Twist
         # /cmd_vel only once the wheels' consumer hears us (see subscribe_once_heard).
         rc.subscribe_once_heard(
             self,
-            rc.CommandHandshake(self, self._wheel_pub, self._wheels_message()),
+            rc.CommandHandshake(self, self._wheel_pub, self._wheels_message(self._now_s())),
             lambda: rc.contract_subscription(self, cmd_type, CMD_VEL, self._on_cmd_vel),
             waiting=f"not taking {CMD_VEL.name} yet: no consumer of {WHEELS.name} heard us",
         )
@@ -68,30 +69,32 @@ class MecanumDriveNode(Node):
         twist = msg.twist if isinstance(msg, TwistStamped) else msg
         stamp = rc.stamp_to_seconds(msg.header.stamp) if isinstance(msg, TwistStamped) else None
         values = (twist.linear.x, twist.linear.y, twist.angular.z)
-        verdict = self._core.on_twist(values, now_s=self._now_s(), stamp_s=stamp or None)
+        now = self._now_s()
+        verdict = self._core.on_twist(values, now_s=now, stamp_s=stamp or None)
         if verdict is not CommandVerdict.ACCEPTED:
             self.get_logger().warning(
                 f"refused /cmd_vel {values}: {verdict.value} ({self._core.rejected_count} so far)",
                 throttle_duration_sec=1.0,
             )
             return
-        self._publish_wheels()
+        self._publish_wheels(now)
         if self._repeat is not None:
             self._repeat.reset()
 
-    def _wheels_message(self) -> JointState:
-        command = self._core.command(self._now_s())
-        msg = JointState(name=self._joint_names)
+    def _wheels_message(self, now_s: float, msg: JointState | None = None) -> JointState:
+        command = self._core.command(now_s)
+        msg = JointState(name=self._joint_names) if msg is None else msg
         msg.header.stamp = rc.seconds_to_stamp(command.stamp_s)
-        msg.velocity = [float(v) for v in command.wheel_speeds_rad_s]
+        msg.velocity = command.wheel_speeds_rad_s.tolist()
         return msg
 
-    def _publish_wheels(self) -> None:
-        self._wheel_pub.publish(self._wheels_message())
+    def _publish_wheels(self, now_s: float | None = None) -> None:
+        now = self._now_s() if now_s is None else now_s
+        self._wheel_pub.publish(self._wheels_message(now, self._wheels_msg))
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
-            positions = np.array([msg.position[msg.name.index(n)] for n in self._joint_names])
+            positions = [msg.position[msg.name.index(n)] for n in self._joint_names]
         except (ValueError, IndexError):
             self.get_logger().warning(
                 f"{JOINT_STATES.name} lacks positions for {self._joint_names}",
@@ -118,7 +121,7 @@ class MecanumDriveNode(Node):
                     f"odometry sample skipped: {sample.result.value}", throttle_duration_sec=1.0
                 )
             odom = rc.odometry_from_sample(
-                sample, frame_id=c.odom_frame, child_frame_id=c.base_frame
+                sample, frame_id=c.odom_frame, child_frame_id=c.base_frame, msg=self._odom_msg
             )
             self._odom_pub.publish(odom)
             if self._tf is not None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -12,6 +14,11 @@ def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
     """Wrap angles to [-pi, pi)."""
     a = np.asarray(angle_rad, dtype=np.float64)
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def wrap_angle_of(angle_rad: float) -> float:
+    """:func:`wrap_angle` of one float (the same formula; Python's % is numpy's on floats)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def world_from_body(velocity_body: ArrayLike, yaw_rad: ArrayLike) -> FloatArray:

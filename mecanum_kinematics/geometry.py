@@ -16,15 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_kinematics.errors import GeometryError
-
-if TYPE_CHECKING:
-    pass
 
 FloatArray = NDArray[np.float64]
 
@@ -84,8 +81,7 @@ class MecanumGeometry:
     @property
     def jacobian(self) -> FloatArray:
         """Wheel speeds from twist: ``w = J @ twist``, shape (4, 3), units 1/m and 1."""
-        scale = np.array([1.0, 1.0, self.l_sum]) / self.wheel_radius
-        return _WHEEL_SIGNS * scale
+        return self._jacobian.copy()
 
     @property
     def inverse_jacobian(self) -> FloatArray:
@@ -94,8 +90,44 @@ class MecanumGeometry:
         ``J.T @ J = diag(4, 4, 4 L^2) / R^2``, so the pseudo-inverse is exactly
         ``R/4 * [[1, 1, 1, 1], [-1, 1, 1, -1], [-1/L, 1/L, -1/L, 1/L]]``.
         """
+        return self._inverse_jacobian.copy(order="K")  # the transpose's layout, as it always had
+
+    @cached_property
+    def twist_variance_gains(self) -> tuple[float, float, float]:
+        """Variance of ``(vx, vy, wz)`` per unit variance of independent wheel-speed noise.
+
+        The diagonal of ``J_pinv @ J_pinv.T``, which is all of it: the rows of ``J_pinv`` are
+        orthogonal. ``(R^2/4, R^2/4, R^2/(4 L^2))``; (m/s)^2 and (rad/s)^2 per (rad/s)^2.
+        """
+        gram = self._inverse_jacobian @ self._inverse_jacobian.T
+        return float(gram[0, 0]), float(gram[1, 1]), float(gram[2, 2])
+
+    # The matrices are computed once per geometry (read-only; the properties above hand out
+    # copies), and so are their entries as floats for the scalar forms (``*_of``), which skip
+    # numpy's per-call overhead on 3- and 4-element vectors.
+
+    @cached_property
+    def _jacobian(self) -> FloatArray:
+        jacobian = _WHEEL_SIGNS * (np.array([1.0, 1.0, self.l_sum]) / self.wheel_radius)
+        jacobian.setflags(write=False)
+        return jacobian
+
+    @cached_property
+    def _inverse_jacobian(self) -> FloatArray:
         scale = np.array([1.0, 1.0, 1.0 / self.l_sum]) * self.wheel_radius / 4.0
-        return (_WHEEL_SIGNS * scale).T
+        inverse = (_WHEEL_SIGNS * scale).T
+        inverse.setflags(write=False)
+        return inverse
+
+    @cached_property
+    def _jacobian_entries(self) -> tuple[float, float]:
+        """``(1/R, L/R)``: the magnitudes of the Jacobian's entries (its FR row is all +)."""
+        return float(self._jacobian[1, 0]), float(self._jacobian[1, 2])
+
+    @cached_property
+    def _inverse_jacobian_entries(self) -> tuple[float, float]:
+        """``(R/4, R/(4 L))``: the magnitudes of the pseudo-inverse's entries (FR column)."""
+        return float(self._inverse_jacobian[0, 1]), float(self._inverse_jacobian[2, 1])
 
     def wheel_speeds_from_twist(self, twist: ArrayLike) -> FloatArray:
         """Wheel angular velocities for a body twist (thesis eqs 6-10).
@@ -107,7 +139,18 @@ class MecanumGeometry:
             Wheel speeds in rad/s, order FL, FR, RL, RR; shape (4,) or (N, 4).
         """
         t = _as_stack(twist, 3, "twist")
-        return t @ self.jacobian.T
+        return t @ self._jacobian.T
+
+    def wheel_speeds_of(
+        self, vx_m_s: float, vy_m_s: float, wz_rad_s: float
+    ) -> tuple[float, float, float, float]:
+        """:meth:`wheel_speeds_from_twist` of one twist as floats: ``(FL, FR, RL, RR)``, rad/s.
+
+        Plain floats, no arrays: the form for one command at a time (the drive at 100 Hz).
+        """
+        inv_r, l_over_r = self._jacobian_entries
+        x, y, w = vx_m_s * inv_r, vy_m_s * inv_r, wz_rad_s * l_over_r
+        return (x - y - w, x + y + w, x + y - w, x - y + w)
 
     def twist_from_wheel_speeds(self, wheel_speeds: ArrayLike) -> FloatArray:
         """Body twist that best explains the wheel speeds (exact least-squares inverse).
@@ -120,7 +163,21 @@ class MecanumGeometry:
             ``(vx, vy, wz)`` in m/s, m/s, rad/s; shape (3,) or (N, 3).
         """
         w = _as_stack(wheel_speeds, 4, "wheel_speeds")
-        return w @ self.inverse_jacobian.T
+        return w @ self._inverse_jacobian.T
+
+    def twist_of(self, fl: float, fr: float, rl: float, rr: float) -> tuple[float, float, float]:
+        """:meth:`twist_from_wheel_speeds` of one set of four floats: ``(vx, vy, wz)``.
+
+        Wheel speeds in rad/s give m/s, m/s, rad/s; wheel increments in rad give m, m, rad.
+        Plain floats, no arrays: the form for one sample at a time (the odometry at 100 Hz).
+        """
+        c, d = self._inverse_jacobian_entries
+        fl_c, fr_c, rl_c, rr_c = fl * c, fr * c, rl * c, rr * c
+        return (
+            fl_c + fr_c + rl_c + rr_c,
+            -fl_c + fr_c + rl_c - rr_c,
+            -fl * d + fr * d - rl * d + rr * d,
+        )
 
     def limit_scale(
         self,
@@ -144,15 +201,10 @@ class MecanumGeometry:
         Raises:
             ValueError: The twist is not finite or a limit is not a positive number.
         """
-        for name, limit in (
-            ("max_wheel_speed", max_wheel_speed),
-            ("max_linear_speed", max_linear_speed),
-            ("max_angular_speed", max_angular_speed),
-        ):
-            if not limit > 0.0:  # also rejects NaN
-                msg = f"{name} must be > 0, got {limit!r}"
-                raise ValueError(msg)
+        limits = _checked_limits(max_wheel_speed, max_linear_speed, max_angular_speed)
         t = _as_stack(twist, 3, "twist")
+        if t.ndim == 1:
+            return np.asarray(self._scale_of(_finite_floats(t), limits), dtype=np.float64)
         if not np.all(np.isfinite(t)):
             msg = f"twist must be finite, got {t!r}"
             raise ValueError(msg)
@@ -169,6 +221,45 @@ class MecanumGeometry:
                 ]
             )
         return np.asarray(scale, dtype=np.float64)
+
+    def limit_scale_of(
+        self,
+        vx_m_s: float,
+        vy_m_s: float,
+        wz_rad_s: float,
+        *,
+        max_wheel_speed: float = math.inf,
+        max_linear_speed: float = math.inf,
+        max_angular_speed: float = math.inf,
+    ) -> float:
+        """:meth:`limit_scale` of one twist given as floats (no arrays: one command at a time).
+
+        Raises:
+            ValueError: The twist is not finite or a limit is not a positive number.
+        """
+        limits = _checked_limits(max_wheel_speed, max_linear_speed, max_angular_speed)
+        twist = (vx_m_s, vy_m_s, wz_rad_s)
+        if not (math.isfinite(vx_m_s) and math.isfinite(vy_m_s) and math.isfinite(wz_rad_s)):
+            msg = f"twist must be finite, got {twist!r}"
+            raise ValueError(msg)
+        return self._scale_of(twist, limits)
+
+    def _scale_of(
+        self, twist: tuple[float, float, float], limits: tuple[float, float, float]
+    ) -> float:
+        """The formula of :meth:`limit_scale` on floats (twist and limits already checked)."""
+        vx, vy, wz = twist
+        max_wheel_speed, max_linear_speed, max_angular_speed = limits
+        fl, fr, rl, rr = self.wheel_speeds_of(vx, vy, wz)
+        peak = max(abs(fl), abs(fr), abs(rl), abs(rr))
+        if math.isnan(fl + fr + rl + rr):
+            peak = math.inf  # a twist so large that a wheel speed overflows (inf - inf)
+        return min(
+            1.0,
+            _ratio(max_wheel_speed, peak),
+            _ratio(max_linear_speed, math.hypot(vx, vy)),
+            _ratio(max_angular_speed, abs(wz)),
+        )
 
     def limit_twist(
         self,
@@ -191,9 +282,13 @@ class MecanumGeometry:
             max_angular_speed: Largest allowed |wz|, rad/s.
 
         Returns:
-            The limited twist, same shape as ``twist``.
+            The limited twist, same shape as ``twist`` (a new array).
         """
         t = _as_stack(twist, 3, "twist")
+        if t.ndim == 1:
+            limits = _checked_limits(max_wheel_speed, max_linear_speed, max_angular_speed)
+            factor = self._scale_of(_finite_floats(t), limits)
+            return t * factor if factor < 1.0 else t.copy()
         scale = self.limit_scale(
             t,
             max_wheel_speed=max_wheel_speed,
@@ -201,6 +296,36 @@ class MecanumGeometry:
             max_angular_speed=max_angular_speed,
         )
         return np.where(np.asarray(scale)[..., None] < 1.0, t * np.asarray(scale)[..., None], t)
+
+
+def _checked_limits(
+    max_wheel_speed: float, max_linear_speed: float, max_angular_speed: float
+) -> tuple[float, float, float]:
+    limits = (max_wheel_speed, max_linear_speed, max_angular_speed)
+    if not (max_wheel_speed > 0.0 and max_linear_speed > 0.0 and max_angular_speed > 0.0):
+        names = ("max_wheel_speed", "max_linear_speed", "max_angular_speed")
+        for name, limit in zip(names, limits, strict=True):
+            if not limit > 0.0:  # also rejects NaN
+                msg = f"{name} must be > 0, got {limit!r}"
+                raise ValueError(msg)
+    return limits
+
+
+def _finite_floats(twist: FloatArray) -> tuple[float, float, float]:
+    """A twist of shape (3,) as floats; ValueError if not finite."""
+    vx, vy, wz = twist.tolist()
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
+        msg = f"twist must be finite, got {twist!r}"
+        raise ValueError(msg)
+    return vx, vy, wz
+
+
+def _ratio(limit: float, value: float) -> float:
+    """``limit / value``, with ``limit / 0 = inf`` as numpy divides (limits are > 0).
+
+    An infinite limit over an infinite value gives NaN, which ``min(1.0, ...)`` passes over.
+    """
+    return limit / value if value != 0.0 else math.inf
 
 
 def _as_stack(values: ArrayLike, width: int, name: str) -> FloatArray:

@@ -9,7 +9,9 @@ change. It is an :class:`~mecanum_kinematics.estimator.OdometryEstimator`.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections import deque
+from itertools import islice
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -110,11 +112,17 @@ class _StampedTrack:
         """Whether the samples span ``[start_s, end_s]``."""
         return bool(self._stamps) and self._stamps[0] <= start_s and end_s <= self._stamps[-1]
 
-    def _arrays(self) -> tuple[FloatArray, FloatArray]:
-        return (
-            np.fromiter(self._stamps, dtype=np.float64),
-            np.fromiter(self._values, dtype=np.float64),
-        )
+    def _value_at(self, stamp_s: float) -> float:
+        """The value at a covered stamp, linear between samples (``np.interp``'s formula).
+
+        Plain floats over the few samples kept: numpy's per-call overhead would cost more.
+        """
+        stamps, values = self._stamps, self._values
+        j = bisect_right(stamps, stamp_s) - 1  # stamps[j] <= stamp_s < stamps[j + 1]
+        if j == len(stamps) - 1 or stamps[j] == stamp_s:
+            return values[j]
+        slope = (values[j + 1] - values[j]) / (stamps[j + 1] - stamps[j])
+        return slope * (stamp_s - stamps[j]) + values[j]
 
     def discard_before(self, stamp_s: float) -> None:
         """Drop samples no longer needed for intervals starting at ``stamp_s`` or later."""
@@ -150,11 +158,20 @@ class GyroIntegrator(_StampedTrack):
         """Heading change over ``[start_s, end_s]``, rad; None if the samples do not cover it."""
         if not self.covers(start_s, end_s) or end_s < start_s:
             return None
-        stamps, rates = self._arrays()
-        inside = stamps[(stamps > start_s) & (stamps < end_s)]
-        t = np.concatenate(([start_s], inside, [end_s]))
-        w = np.interp(t, stamps, rates)
-        return float(np.sum(0.5 * (w[1:] + w[:-1]) * np.diff(t)))
+        # The samples strictly inside the interval, between its two interpolated ends.
+        inside = islice(
+            zip(self._stamps, self._values, strict=True),
+            bisect_right(self._stamps, start_s),
+            None,
+        )
+        t0, w0 = start_s, self._value_at(start_s)
+        total = 0.0
+        for t1, w1 in inside:
+            if t1 >= end_s:
+                break
+            total += 0.5 * (w1 + w0) * (t1 - t0)
+            t0, w0 = t1, w1
+        return total + 0.5 * (self._value_at(end_s) + w0) * (end_s - t0)
 
 
 class ImuYawTrack(_StampedTrack):
@@ -185,9 +202,7 @@ class ImuYawTrack(_StampedTrack):
         """Heading change over ``[start_s, end_s]``, rad; None if the samples do not cover it."""
         if not self.covers(start_s, end_s) or end_s < start_s:
             return None
-        stamps, yaws = self._arrays()
-        ends = np.interp([start_s, end_s], stamps, yaws)
-        return float(ends[1] - ends[0])
+        return self._value_at(end_s) - self._value_at(start_s)
 
 
 class _Pending(NamedTuple):

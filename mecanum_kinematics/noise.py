@@ -94,19 +94,45 @@ class OdometryNoise:
             dt_s: Sample interval, s.
 
         Returns:
-            Shape (3, 3), (m/s)^2 and (rad/s)^2; scale errors excluded (they are states).
+            Shape (3, 3), (m/s)^2 and (rad/s)^2; scale errors excluded (they are states). It is
+            diagonal (:meth:`velocity_variances`).
+        """
+        cx, cy, cw = np.asarray(calibration, dtype=np.float64).tolist()
+        vx, vy, wz = np.asarray(twist, dtype=np.float64).tolist()
+        variances = self.velocity_variances(
+            geometry, (cx, cy, cw), (vx, vy, wz), accel_m_s2=accel_m_s2, dt_s=dt_s
+        )
+        return np.diag(variances)
+
+    def velocity_variances(
+        self,
+        geometry: MecanumGeometry,
+        calibration: tuple[float, float, float],
+        twist: tuple[float, float, float],
+        *,
+        accel_m_s2: float,
+        dt_s: float,
+    ) -> tuple[float, float, float]:
+        """The diagonal of :meth:`velocity_covariance`, in floats (the odometry's 100 Hz path).
+
+        The covariance is diagonal: the encoders' noise, independent per wheel, maps through
+        the pseudo-inverse, whose rows are orthogonal; the slip terms are per axis.
         """
         # Quantisation: both ends of the increment are rounded, uniform over one tick.
         wheel_var = 2.0 * self.encoder_resolution_rad**2 / 12.0 / dt_s**2
-        jp = calibration[:, None] * geometry.inverse_jacobian
-        cov = wheel_var * (jp @ jp.T)
+        gain_x, gain_y, gain_yaw = geometry.twist_variance_gains
+        scale_x, scale_y, scale_yaw = calibration
         lever = geometry.lx + geometry.ly
-        surface = abs(twist[0]) + abs(twist[1]) + lever * abs(twist[2])
+        vx, vy, wz = twist
+        surface = abs(vx) + abs(vy) + lever * abs(wz)
         slip_std = self.slip_fraction * surface + self.slip_per_accel_s * accel_m_s2
         # A slip correlated over tau integrates like white noise of variance 2 sigma^2 tau / dt.
         slip_var = 2.0 * slip_std**2 * self.slip_correlation_s / dt_s
-        cov += np.diag([slip_var, slip_var, slip_var / lever**2])
-        return np.asarray(cov, dtype=np.float64)
+        return (
+            wheel_var * (scale_x * scale_x * gain_x) + slip_var,
+            wheel_var * (scale_y * scale_y * gain_y) + slip_var,
+            wheel_var * (scale_yaw * scale_yaw * gain_yaw) + slip_var / lever**2,
+        )
 
 
 @dataclass(frozen=True)

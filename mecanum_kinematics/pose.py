@@ -44,9 +44,16 @@ def arc_displacement(delta_body: ArrayLike, yaw_rad: float) -> FloatArray:
     Returns:
         ``(dx, dy, dyaw)`` in the world frame.
     """
-    dx, dy, dyaw = (float(v) for v in np.asarray(delta_body, dtype=np.float64))
-    s_over, c_over = arc_coefficients(dyaw)
-    local_x = s_over * dx - c_over * dy
-    local_y = c_over * dx + s_over * dy
+    dx, dy, dyaw = np.asarray(delta_body, dtype=np.float64).reshape(3).tolist()
+    return np.array(arc_displacement_of(dx, dy, dyaw, yaw_rad))
+
+
+def arc_displacement_of(
+    dx_m: float, dy_m: float, dyaw_rad: float, yaw_rad: float
+) -> tuple[float, float, float]:
+    """:func:`arc_displacement` of one step given as floats (no arrays: one sample at a time)."""
+    s_over, c_over = arc_coefficients(dyaw_rad)
+    local_x = s_over * dx_m - c_over * dy_m
+    local_y = c_over * dx_m + s_over * dy_m
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([c * local_x - s * local_y, s * local_x + c * local_y, dyaw])
+    return (c * local_x - s * local_y, s * local_x + c * local_y, dyaw_rad)

@@ -64,12 +64,20 @@ def planar_covariance_6x6(cov3: NDArray[np.float64], *, fixed_var: float = 1e-9)
 
     z, roll and pitch of a ground robot are fixed, so they get a tiny variance, not "unknown".
     """
-    full = np.diag([0.0, 0.0, fixed_var, fixed_var, fixed_var, 0.0])
-    index = [0, 1, 5]
-    for i, fi in enumerate(index):
-        for j, fj in enumerate(index):
-            full[fi, fj] = cov3[i, j]
-    return [float(v) for v in full.reshape(36)]
+    return _planar_covariance_36(cov3, fixed_var).tolist()
+
+
+# Row-major indices of (x, y, yaw) x (x, y, yaw) in the 6x6, and of z, roll and pitch.
+_PLANAR_INDEX = np.array([0, 1, 5, 6, 7, 11, 30, 31, 35])
+_FIXED_INDEX = np.array([14, 21, 28])
+
+
+def _planar_covariance_36(cov3: NDArray[np.float64], fixed_var: float) -> NDArray[np.float64]:
+    """:func:`planar_covariance_6x6` as an array (what a message's covariance field holds)."""
+    full = np.zeros(36)
+    full[_FIXED_INDEX] = fixed_var
+    full[_PLANAR_INDEX] = np.asarray(cov3, dtype=np.float64).reshape(9)
+    return full
 
 
 def fill_odometry(
@@ -92,25 +100,31 @@ def fill_odometry(
     msg.pose.pose.position.y = y
     msg.pose.pose.position.z = 0.0
     msg.pose.pose.orientation = quaternion_from_yaw(yaw)
-    vx, vy, wz = (float(v) for v in twist_body)
+    vx, vy, wz = np.asarray(twist_body, dtype=np.float64).tolist()
     msg.twist.twist.linear.x = vx
     msg.twist.twist.linear.y = vy
     msg.twist.twist.angular.z = wz
     if pose_covariance is not None:
-        msg.pose.covariance = planar_covariance_6x6(pose_covariance)
+        msg.pose.covariance = _planar_covariance_36(pose_covariance, 1e-9)
     if twist_covariance is not None:
-        msg.twist.covariance = planar_covariance_6x6(twist_covariance)
+        msg.twist.covariance = _planar_covariance_36(twist_covariance, 1e-9)
     return msg
 
 
-def odometry_from_sample(sample: OdometrySample, *, frame_id: str, child_frame_id: str) -> Odometry:
-    """A ``nav_msgs/Odometry`` of one odometry sample, with its pose and twist covariance."""
+def odometry_from_sample(
+    sample: OdometrySample, *, frame_id: str, child_frame_id: str, msg: Odometry | None = None
+) -> Odometry:
+    """A ``nav_msgs/Odometry`` of one odometry sample, with its pose and twist covariance.
+
+    ``msg``: a message to fill (every field this function sets is set again), e.g. one a
+    publisher reuses; building a new one costs more than filling it. None: a new message.
+    """
     return fill_odometry(
-        Odometry(),
+        Odometry() if msg is None else msg,
         stamp=seconds_to_stamp(sample.stamp_s),
         frame_id=frame_id,
         child_frame_id=child_frame_id,
-        pose_xyyaw=sample.pose.as_array(),
+        pose_xyyaw=sample.pose,
         twist_body=sample.twist,
         pose_covariance=sample.pose_covariance,
         twist_covariance=sample.twist_covariance,

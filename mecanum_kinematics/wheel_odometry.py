@@ -25,10 +25,10 @@ from mecanum_kinematics.estimator import (
     OdometrySample,
     OdometryUpdate,
 )
-from mecanum_kinematics.frames import wrap_angle
+from mecanum_kinematics.frames import wrap_angle_of
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.noise import OdometryNoise
-from mecanum_kinematics.pose import Pose2D, arc_displacement
+from mecanum_kinematics.pose import Pose2D, arc_displacement_of
 
 FloatArray = NDArray[np.float64]
 
@@ -67,6 +67,9 @@ class OdometryCalibration:
 class WheelOdometry:
     """Integrates wheel encoder positions into a planar pose.
 
+    One sample at a time in plain floats, except the 6x6 covariance: numpy's per-call overhead
+    on 3- and 4-element vectors would cost more than the arithmetic (it runs at the wheel rate).
+
     Args:
         geometry: Wheel radius and spacing.
         max_wheel_speed: Speed above which a wheel's increment is treated as an encoder jump, rad/s.
@@ -78,11 +81,12 @@ class WheelOdometry:
     max_wheel_speed: float = 20.0
     noise: OdometryNoise = field(default_factory=OdometryNoise)
     calibration: OdometryCalibration = field(default_factory=OdometryCalibration)
-    _pose: FloatArray = field(init=False, repr=False)
+    _pose: tuple[float, float, float] = field(init=False, repr=False)
     _cov: FloatArray = field(init=False, repr=False)
+    _transition: FloatArray = field(init=False, repr=False)
     _twist_cov: FloatArray = field(init=False, repr=False)
     _twist_seen: bool = field(init=False, default=False, repr=False)
-    _twist: FloatArray = field(init=False, repr=False)
+    _twist: tuple[float, float, float] = field(init=False, repr=False)
     _last_positions: FloatArray | None = field(init=False, default=None, repr=False)
     _last_stamp_s: float | None = field(init=False, default=None, repr=False)
     distance_m: float = field(init=False, default=0.0)
@@ -96,12 +100,13 @@ class WheelOdometry:
     def reset(self, pose: Pose2D | None = None) -> None:
         """Set the pose (default: origin), zero the covariance and forget the wheel baseline."""
         start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
-        self._pose = np.array([start.x, start.y, float(wrap_angle(start.yaw))])
+        self._pose = (float(start.x), float(start.y), wrap_angle_of(float(start.yaw)))
         # Covariance of (x, y, yaw) and the robot's per-axis scale errors, which are constant:
         # their share of the position error grows with the distance, as it does on a real robot.
         self._cov = np.zeros((6, 6))
         self._cov[3:, 3:] = self.noise.scale_covariance()
-        self._twist = np.zeros(3)
+        self._transition = np.eye(6)  # filled in by each step (_propagate_covariance)
+        self._twist = (0.0, 0.0, 0.0)
         self._twist_seen = False
         self._twist_cov = np.diag(np.full(3, 1e-6))  # at rest, before any interval
         self._last_positions = None
@@ -116,12 +121,12 @@ class WheelOdometry:
     @property
     def pose(self) -> Pose2D:
         """Current pose in the odometry frame."""
-        return Pose2D(float(self._pose[0]), float(self._pose[1]), float(self._pose[2]))
+        return Pose2D(*self._pose)
 
     @property
     def twist(self) -> FloatArray:
         """Body twist ``(vx, vy, wz)`` over the last accepted sample, m/s and rad/s."""
-        return self._twist.copy()
+        return np.array(self._twist)
 
     @property
     def pose_covariance(self) -> FloatArray:
@@ -160,7 +165,7 @@ class WheelOdometry:
             warning from the caller.
         """
         q = np.asarray(wheel_positions_rad, dtype=np.float64).reshape(4)
-        if not (np.all(np.isfinite(q)) and math.isfinite(stamp_s)):
+        if not (all(map(math.isfinite, q.tolist())) and math.isfinite(stamp_s)):
             return OdometryUpdate.SKIPPED_NON_FINITE
         if self._last_positions is None or self._last_stamp_s is None:
             self._rebase(q, stamp_s)
@@ -169,23 +174,26 @@ class WheelOdometry:
         if dt <= 0.0:
             self._rebase(q, stamp_s)
             return OdometryUpdate.SKIPPED_TIME_NOT_INCREASING
-        dq = q - self._last_positions
+        fl, fr, rl, rr = (q - self._last_positions).tolist()
         # Allow 50 % over the speed limit plus a small absolute slack for timestamp jitter.
-        if np.max(np.abs(dq)) > 1.5 * self.max_wheel_speed * dt + 0.05:
+        if max(abs(fl), abs(fr), abs(rl), abs(rr)) > 1.5 * self.max_wheel_speed * dt + 0.05:
             self._rebase(q, stamp_s)
-            self._twist = np.zeros(3)
+            self._twist = (0.0, 0.0, 0.0)
             self._twist_seen = False
             return OdometryUpdate.SKIPPED_POSITION_JUMP
-        delta_body = self.geometry.twist_from_wheel_speeds(dq) * self.calibration.as_array()
+        bx, by, byaw = self.geometry.twist_of(fl, fr, rl, rr)
+        cal = self.calibration
+        dx, dy, dyaw = bx * cal.scale_x, by * cal.scale_y, byaw * cal.scale_yaw
         gyro = yaw_increment_rad is not None and math.isfinite(yaw_increment_rad)
         if yaw_increment_rad is not None and gyro:
-            delta_body[2] = yaw_increment_rad
-        self._propagate_covariance(delta_body, dt_s=dt, gyro_heading=gyro)
-        step = arc_displacement(delta_body, float(self._pose[2]))
-        self._pose = self._pose + step
-        self._pose[2] = float(wrap_angle(self._pose[2]))
-        self._twist = delta_body / dt
-        self.distance_m += float(math.hypot(delta_body[0], delta_body[1]))
+            dyaw = float(yaw_increment_rad)
+        twist = (dx / dt, dy / dt, dyaw / dt)
+        self._propagate_covariance((dx, dy, dyaw), twist, dt_s=dt, gyro_heading=gyro)
+        x, y, yaw = self._pose
+        step_x, step_y, step_yaw = arc_displacement_of(dx, dy, dyaw, yaw)
+        self._pose = (x + step_x, y + step_y, wrap_angle_of(yaw + step_yaw))
+        self._twist = twist
+        self.distance_m += math.hypot(dx, dy)
         self._rebase(q, stamp_s)
         return OdometryUpdate.UPDATED
 
@@ -222,37 +230,63 @@ class WheelOdometry:
         self._last_stamp_s = stamp_s
 
     def _propagate_covariance(
-        self, delta_body: FloatArray, *, dt_s: float, gyro_heading: bool
+        self,
+        delta_body: tuple[float, float, float],
+        twist: tuple[float, float, float],
+        *,
+        dt_s: float,
+        gyro_heading: bool,
     ) -> None:
-        dx, dy, _ = delta_body
+        dx, dy, dyaw = delta_body
         yaw = self._pose[2]
         c, s = math.cos(yaw), math.sin(yaw)
         n = self.noise
-        twist = delta_body / dt_s
-        accel = math.hypot(twist[0] - self._twist[0], twist[1] - self._twist[1]) / dt_s
-        if not self._twist_seen:
-            accel = 0.0  # the first interval: no previous velocity to compare with
-        rate_cov = n.velocity_covariance(
-            self.geometry, self.calibration.as_array(), twist, accel_m_s2=accel, dt_s=dt_s
+        accel = 0.0  # the first interval: no previous velocity to compare with
+        if self._twist_seen:
+            accel = math.hypot(twist[0] - self._twist[0], twist[1] - self._twist[1]) / dt_s
+        cal = self.calibration
+        # The rate noise is diagonal (OdometryNoise.velocity_variances), and so is its share
+        # of this step, ``q``.
+        rate_x, rate_y, rate_yaw = n.velocity_variances(
+            self.geometry,
+            (cal.scale_x, cal.scale_y, cal.scale_yaw),
+            twist,
+            accel_m_s2=accel,
+            dt_s=dt_s,
         )
-        step_cov = rate_cov * dt_s**2
-        scaled = np.array(delta_body)
+        dt2 = dt_s**2
+        qx, qy, qyaw = rate_x * dt2, rate_y * dt2, rate_yaw * dt2
+        scaled_yaw = dyaw
         if gyro_heading:
             # The gyro does not see wheel slip: its heading error grows with time only.
-            step_cov[2, :] = step_cov[:, 2] = 0.0
-            step_cov[2, 2] = n.gyro_yaw_var_per_s * dt_s
-            scaled[2] = 0.0  # nor the wheels' yaw scale error
-            rate_cov[2, :] = rate_cov[:, 2] = 0.0
-            rate_cov[2, 2] = n.gyro_wz_var
+            qyaw = n.gyro_yaw_var_per_s * dt_s
+            scaled_yaw = 0.0  # nor the wheels' yaw scale error
+            rate_yaw = n.gyro_wz_var
         # State (x, y, yaw, ex, ey, eyaw): pose and the constant per-axis scale errors e, which
-        # enter the body increment as diag(increment) @ e.
-        g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        a = np.eye(6)
+        # enter the body increment as diag(increment) @ e; g is the rotation by the heading.
+        a = self._transition  # identity but for the entries set here
         a[0, 2] = -s * dx - c * dy
         a[1, 2] = c * dx - s * dy
-        a[:3, 3:] = g @ np.diag(scaled)
-        self._cov = a @ self._cov @ a.T
-        self._cov[:3, :3] += g @ step_cov @ g.T
-        scale_part = np.diag(scaled / dt_s) @ self._cov[3:, 3:] @ np.diag(scaled / dt_s)
-        self._twist_cov = rate_cov + scale_part
+        a[0, 3], a[0, 4] = c * dx, -s * dy  # a[:3, 3:] = g @ diag(increment)
+        a[1, 3], a[1, 4] = s * dx, c * dy
+        a[2, 5] = scaled_yaw
+        cov = a @ self._cov @ a.T
+        # + g @ diag(q) @ g.T on the pose block (its x-y part; yaw is not rotated).
+        cqx, sqy, sqx, cqy = c * qx, s * qy, s * qx, c * qy
+        cov[0, 0] += cqx * c + sqy * s
+        cov[0, 1] += cqx * s - sqy * c
+        cov[1, 0] += sqx * c - cqy * s
+        cov[1, 1] += sqx * s + cqy * c
+        cov[2, 2] += qyaw
+        self._cov = cov
+        # Twist: the rate noise plus diag(u) @ cov_e @ diag(u), u the scaled increment per second.
+        ux, uy, uyaw = dx / dt_s, dy / dt_s, scaled_yaw / dt_s
+        (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = cov[3:, 3:].tolist()
+        self._twist_cov = np.array(
+            [
+                [ux * e00 * ux + rate_x, ux * e01 * uy, ux * e02 * uyaw],
+                [uy * e10 * ux, uy * e11 * uy + rate_y, uy * e12 * uyaw],
+                [uyaw * e20 * ux, uyaw * e21 * uy, uyaw * e22 * uyaw + rate_yaw],
+            ]
+        )
         self._twist_seen = True

@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from mecanum_kinematics import body_from_world, world_from_body, wrap_angle
+from mecanum_kinematics.frames import wrap_angle_of
 
 angles = st.floats(-20.0, 20.0)
 values = st.floats(-5.0, 5.0)
@@ -45,3 +46,8 @@ def test_wrap_angle_range_and_equivalence(angle: float) -> None:
     assert -math.pi <= w < math.pi
     assert math.isclose(math.cos(w), math.cos(angle), abs_tol=1e-9)
     assert math.isclose(math.sin(w), math.sin(angle), abs_tol=1e-9)
+
+
+@given(angle=st.floats(-1e3, 1e3) | st.sampled_from([math.pi, -math.pi, 3 * math.pi, 0.0, -0.0]))
+def test_wrap_angle_of_one_float_is_wrap_angle_exactly(angle: float) -> None:
+    assert wrap_angle_of(angle) == float(wrap_angle(angle))

@@ -121,6 +121,37 @@ def test_twist_inside_limits_comes_back_unchanged(twist: np.ndarray) -> None:
     np.testing.assert_array_equal(G.limit_twist(twist, **LIMITS), twist)
 
 
+@settings(max_examples=300)
+@given(geometry=geometries, twist=twists)
+def test_the_float_forms_are_the_array_forms(geometry: MecanumGeometry, twist: np.ndarray) -> None:
+    vx, vy, wz = twist.tolist()
+    wheels = geometry.wheel_speeds_from_twist(twist)
+    tol = 1e-14 * max(1.0, float(np.max(np.abs(wheels))))
+    np.testing.assert_allclose(geometry.wheel_speeds_of(vx, vy, wz), wheels, rtol=0, atol=tol)
+    back = geometry.twist_from_wheel_speeds(wheels)
+    np.testing.assert_allclose(geometry.twist_of(*wheels.tolist()), back, rtol=0, atol=tol)
+    # One twist takes the float path; a stack of one, the vectorised formula.
+    stacked = float(geometry.limit_scale(twist[None, :], **LIMITS)[0])
+    assert geometry.limit_scale_of(vx, vy, wz, **LIMITS) == pytest.approx(stacked, rel=1e-14)
+    assert float(geometry.limit_scale(twist, **LIMITS)) == pytest.approx(stacked, rel=1e-14)
+    limited = geometry.limit_twist(twist, **LIMITS)
+    assert limited is not twist
+    np.testing.assert_allclose(
+        limited, geometry.limit_twist(twist[None, :], **LIMITS)[0], rtol=1e-14
+    )
+
+
+def test_twist_variance_gains_are_the_diagonal_gram_of_the_pseudo_inverse() -> None:
+    jp = G.inverse_jacobian
+    gram = jp @ jp.T
+    np.testing.assert_allclose(gram, np.diag(G.twist_variance_gains), rtol=1e-15, atol=1e-18)
+    assert G.twist_variance_gains == pytest.approx(
+        (0.04**2 / 4, 0.04**2 / 4, 0.04**2 / 4 / 0.22**2)
+    )
+    G.jacobian[0, 0] = 99.0  # a copy: the geometry's own matrices cannot be changed
+    assert G.jacobian[0, 0] == pytest.approx(25.0)
+
+
 def test_limit_twist_scales_rather_than_clips() -> None:
     # A diagonal plus rotation that saturates FR: clipping FR alone would bend the path.
     twist = np.array([0.2, 0.2, 1.0])

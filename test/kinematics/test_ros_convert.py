@@ -57,6 +57,21 @@ def test_an_odometry_sample_becomes_a_message_and_its_transform() -> None:
     assert tf.transform.rotation == odom.pose.pose.orientation
 
 
+def test_an_odometry_message_refilled_equals_a_new_one() -> None:
+    def sample(stamp_s: float, pose: Pose2D, scale: float) -> OdometrySample:
+        cov = scale * np.array([[1.0, 0.1, 0.2], [0.1, 2.0, 0.3], [0.2, 0.3, 3.0]])
+        twist = scale * np.array([0.1, 0.2, 0.3])
+        return OdometrySample(
+            stamp_s, OdometryUpdate.UPDATED, HeadingSource.GYRO, pose, twist, cov, 2 * cov
+        )
+
+    frames = {"frame_id": "odom", "child_frame_id": "base_link"}
+    reused = odometry_from_sample(sample(1.0, Pose2D(1.0, 2.0, 3.0), 1.0), **frames)
+    second = sample(2.5, Pose2D(-1.0, 0.5, -0.2), 0.5)
+    assert odometry_from_sample(second, **frames, msg=reused) is reused
+    assert reused == odometry_from_sample(second, **frames)
+
+
 def test_imu_message_round_trip_with_and_without_orientation() -> None:
     msg = fill_imu(
         Imu(),
