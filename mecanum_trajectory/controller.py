@@ -19,10 +19,13 @@ Control law, once per control period ``dt`` at trajectory time ``t`` (the time o
    the robot along its arc by ``v dt`` while turning by ``wz dt`` (the inverse of the odometry's
    arc integration), not merely rotated by the current yaw.
 4. *Limits:* the change from the previous command is limited to the acceleration limits (one
-   factor for the whole change, so its direction is kept), then the twist is scaled by
-   ``MecanumGeometry.limit_twist`` to the speed and wheel-speed limits (direction preserving, as
-   the drive does too). The integral only integrates while no limit is active (anti-windup) and
-   is clamped to ``max_integral_speed_m_s``.
+   factor for the whole change, so its direction is kept), then the twist is scaled as
+   ``MecanumGeometry.limit_twist`` does to the speed and wheel-speed limits (direction
+   preserving, as the drive does too). The integral only integrates while no limit is active
+   (anti-windup) and is clamped to ``max_integral_speed_m_s``.
+
+A step runs in plain floats (:meth:`Trajectory.sample_at`, ``math``): on 3-vectors numpy's
+per-call overhead costs more than the arithmetic, and this runs at every control period.
 """
 
 from __future__ import annotations
@@ -35,11 +38,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description import DEFAULT_ROBOT
-from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
-from mecanum_kinematics.odometry import Pose2D, arc_displacement
+from mecanum_kinematics.odometry import Pose2D
+from mecanum_kinematics.pose import arc_coefficients
 from mecanum_trajectory.errors import ControllerError
 from mecanum_trajectory.trajectories import Trajectory, TrajectorySample
+from mecanum_trajectory.trajectories.base import Vec3, wrap_angle_rad
 
 FloatArray = NDArray[np.float64]
 
@@ -138,20 +142,21 @@ class TrackingController:
     def __init__(self, trajectory: Trajectory, config: ControllerConfig | None = None) -> None:
         self.trajectory = trajectory
         self.config = config if config is not None else ControllerConfig()
-        self._history: deque[tuple[float, FloatArray]] = deque(maxlen=256)
-        self._last = np.zeros(3)
-        self._integral = np.zeros(3)
+        self._history: deque[tuple[float, Vec3]] = deque(maxlen=256)
+        self._last: Vec3 = (0.0, 0.0, 0.0)
+        self._integral: Vec3 = (0.0, 0.0, 0.0)
+        self._wheel_rows = _wheel_rows(self.config.geometry)
 
     def reset(self) -> None:
         """Forget past commands and the integral (the robot is taken to be at rest)."""
         self._history.clear()
-        self._last = np.zeros(3)
-        self._integral = np.zeros(3)
+        self._last = (0.0, 0.0, 0.0)
+        self._integral = (0.0, 0.0, 0.0)
 
     @property
     def last_twist(self) -> FloatArray:
         """The last command, ``(vx, vy, wz)``."""
-        return self._last.copy()
+        return np.array(self._last)
 
     def predict(self, pose: Pose2D, from_s: float, to_s: float) -> Pose2D:
         """Pose at ``to_s`` from a pose at ``from_s``, moved by the commands in effect then."""
@@ -159,19 +164,21 @@ class TrackingController:
             return pose  # nothing in flight (e.g. lockstep: the command acts at once)
         # Only the newest commands can overlap [from_s, to_s]: walk back from the end (the
         # history is in time order) instead of over all of it at every control step.
-        recent: list[tuple[float, FloatArray]] = []
+        recent: list[tuple[float, Vec3]] = []
         for entry in reversed(self._history):
             recent.append(entry)
             if entry[0] <= from_s:
                 break
         recent.reverse()
-        x = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
-        for i, (start, twist) in enumerate(recent):
+        x, y, yaw = float(pose.x), float(pose.y), float(pose.yaw)
+        for i, (start, (vx, vy, wz)) in enumerate(recent):
             end = recent[i + 1][0] if i + 1 < len(recent) else math.inf
             lo, hi = max(from_s, start), min(to_s, end)
             if hi > lo:
-                x = x + arc_displacement(twist * (hi - lo), float(x[2]))
-        return Pose2D(float(x[0]), float(x[1]), float(x[2]))
+                span = hi - lo
+                dx, dy, dyaw = _arc_step(vx * span, vy * span, wz * span, yaw)
+                x, y, yaw = x + dx, y + dy, yaw + dyaw
+        return Pose2D(x, y, yaw)
 
     def command(
         self, t_s: float, pose: Pose2D, *, pose_time_s: float | None = None
@@ -190,45 +197,35 @@ class TrackingController:
         dt = c.period_s
         measured_s = t_s if pose_time_s is None else pose_time_s
         effect_s = t_s + c.latency_s
-        predicted = self.predict(pose, measured_s, effect_s)
-        # One vectorised sample for the three times needed (a call costs more than a time).
-        refs = self.trajectory.sample(np.array([measured_s, effect_s, effect_s + dt]))
-        now_ref = TrajectorySample(
-            refs.t_s[0], refs.pose[0], refs.velocity[0], refs.acceleration[0]
-        )
-        start_pose, end_pose = refs.pose[1], refs.pose[2]
+        px, py, pyaw = self.predict(pose, measured_s, effect_s)
+        now_ref = self.trajectory.sample_at(measured_s)
+        sx, sy, syaw = self.trajectory.sample_at(effect_s).pose
+        ex, ey, eyaw = self.trajectory.sample_at(effect_s + dt).pose
 
-        error = np.array(
-            [
-                start_pose[0] - predicted.x,
-                start_pose[1] - predicted.y,
-                float(wrap_angle(start_pose[2] - predicted.yaw)),
-            ]
+        error_x, error_y, error_yaw = sx - px, sy - py, wrap_angle_rad(syaw - pyaw)
+        ff_x, ff_y, ff_yaw = (ex - sx) / dt, (ey - sy) / dt, wrap_angle_rad(eyaw - syaw) / dt
+        ix, iy, iyaw = self._integral
+        max_integral_m_s = c.max_integral_speed_m_s
+        integral = (
+            _clamp_integral(ix + error_x * dt, c.ki_1_s2, max_integral_m_s),
+            _clamp_integral(iy + error_y * dt, c.ki_1_s2, max_integral_m_s),
+            _clamp_integral(iyaw + error_yaw * dt, c.ki_yaw_1_s2, max_integral_m_s),
         )
-        feedforward = np.array(
-            [
-                (end_pose[0] - start_pose[0]) / dt,
-                (end_pose[1] - start_pose[1]) / dt,
-                float(wrap_angle(end_pose[2] - start_pose[2])) / dt,
-            ]
-        )
-        gains = np.array([c.kp_1_s, c.kp_1_s, c.k_yaw_1_s])
-        igains = np.array([c.ki_1_s2, c.ki_1_s2, c.ki_yaw_1_s2])
-        integral = self._integral + error * dt
-        with np.errstate(divide="ignore"):
-            bound = np.where(igains > 0.0, c.max_integral_speed_m_s / igains, 0.0)
-        integral = np.clip(integral, -bound, bound)
-        world = feedforward + gains * error + igains * integral
-        twist = body_twist_for_displacement(world * dt, predicted.yaw) / dt
-
-        limited_twist, limited = self._limit(twist)
+        world_x = ff_x + c.kp_1_s * error_x + c.ki_1_s2 * integral[0]
+        world_y = ff_y + c.kp_1_s * error_y + c.ki_1_s2 * integral[1]
+        world_yaw = ff_yaw + c.k_yaw_1_s * error_yaw + c.ki_yaw_1_s2 * integral[2]
+        bx, by, byaw = _body_increment(world_x * dt, world_y * dt, world_yaw * dt, pyaw)
+        limited_twist, limited = self._limit((bx / dt, by / dt, byaw / dt))
         if not limited:
             self._integral = integral
         self._last = limited_twist
-        self._history.append((effect_s, limited_twist.copy()))
-        position_error = math.hypot(now_ref.pose[0] - pose.x, now_ref.pose[1] - pose.y)
-        heading_error = float(wrap_angle(pose.yaw - now_ref.pose[2]))
-        return ControlOutput(limited_twist, now_ref, position_error, heading_error, limited)
+        self._history.append((effect_s, limited_twist))
+        (rx, ry, ryaw) = now_ref.pose
+        position_error = math.hypot(rx - pose.x, ry - pose.y)
+        heading_error = wrap_angle_rad(pose.yaw - ryaw)
+        return ControlOutput(
+            np.array(limited_twist), now_ref.as_sample(), position_error, heading_error, limited
+        )
 
     def record(self, t_s: float, twist: FloatArray) -> None:
         """Note a command another law sent at trajectory time ``t_s`` (a fallback stays current).
@@ -236,35 +233,92 @@ class TrackingController:
         It joins the commands in flight (for the latency prediction) and is the base of the
         next acceleration limit.
         """
-        self._last = np.asarray(twist, dtype=np.float64).copy()
-        self._history.append((t_s + self.config.latency_s, self._last.copy()))
+        vx, vy, wz = (float(v) for v in np.asarray(twist, dtype=np.float64))
+        self._last = (vx, vy, wz)
+        self._history.append((t_s + self.config.latency_s, self._last))
 
     def stop(self, t_s: float) -> FloatArray:
         """Record a zero command (the robot is being stopped) and return it."""
-        self._last = np.zeros(3)
-        self._history.append((t_s + self.config.latency_s, np.zeros(3)))
-        return self._last.copy()
+        self._last = (0.0, 0.0, 0.0)
+        self._history.append((t_s + self.config.latency_s, self._last))
+        return np.zeros(3)
 
-    def _limit(self, twist: FloatArray) -> tuple[FloatArray, bool]:
+    def _limit(self, twist: Vec3) -> tuple[Vec3, bool]:
+        """The acceleration limit, then ``MecanumGeometry.limit_twist``'s, in floats."""
         c = self.config
         dt = c.period_s
-        change = twist - self._last
-        linear = math.hypot(change[0], change[1])
+        (vx, vy, wz), (lx, ly, lz) = twist, self._last
+        cx, cy, cz = vx - lx, vy - ly, wz - lz
+        linear = math.hypot(cx, cy)
         scale = min(
             1.0,
             c.max_linear_accel_m_s2 * dt / linear if linear > 0.0 else 1.0,
-            c.max_angular_accel_rad_s2 * dt / abs(change[2]) if change[2] != 0.0 else 1.0,
+            c.max_angular_accel_rad_s2 * dt / abs(cz) if cz != 0.0 else 1.0,
         )
         limited = scale < 1.0
-        out = self._last + change * scale
-        final = c.geometry.limit_twist(
+        out = (lx + cx * scale, ly + cy * scale, lz + cz * scale)
+        speed_scale = _limit_scale(
             out,
+            self._wheel_rows,
             max_wheel_speed=c.max_wheel_speed_rad_s,
             max_linear_speed=c.max_linear_speed_m_s,
             max_angular_speed=c.max_angular_speed_rad_s,
         )
-        limited = limited or not np.array_equal(final, out)
-        return np.asarray(final, dtype=np.float64), limited
+        final = (
+            out
+            if speed_scale >= 1.0
+            else (out[0] * speed_scale, out[1] * speed_scale, out[2] * speed_scale)
+        )
+        return final, limited or final != out
+
+
+def _wheel_rows(geometry: MecanumGeometry) -> tuple[Vec3, ...]:
+    """The rows of ``geometry.jacobian`` as floats: wheel speed = row . twist, rad/s."""
+    return tuple((float(r[0]), float(r[1]), float(r[2])) for r in geometry.jacobian)
+
+
+def _limit_scale(
+    twist: Vec3,
+    wheel_rows: tuple[Vec3, ...],
+    *,
+    max_wheel_speed: float,
+    max_linear_speed: float,
+    max_angular_speed: float,
+) -> float:
+    """``MecanumGeometry.limit_scale`` of one twist, in floats (limits already checked > 0).
+
+    Raises:
+        ValueError: The twist is not finite.
+    """
+    vx, vy, wz = twist
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
+        msg = f"twist must be finite, got {twist!r}"
+        raise ValueError(msg)
+    wheel_peak = max(abs(r[0] * vx + r[1] * vy + r[2] * wz) for r in wheel_rows)
+    linear, angular = math.hypot(vx, vy), abs(wz)
+    return min(
+        1.0,
+        max_wheel_speed / wheel_peak if wheel_peak > 0.0 else math.inf,
+        max_linear_speed / linear if linear > 0.0 else math.inf,
+        max_angular_speed / angular if angular > 0.0 else math.inf,
+    )
+
+
+def _clamp_integral(value: float, gain: float, max_integral_speed_m_s: float) -> float:
+    """An integral clamped so that ``gain`` times it is at most the speed (0 when the gain is)."""
+    if gain <= 0.0:
+        return 0.0
+    bound = max_integral_speed_m_s / gain
+    return min(max(value, -bound), bound)
+
+
+def _arc_step(dx: float, dy: float, dyaw: float, yaw_rad: float) -> Vec3:
+    """``arc_displacement`` of one body increment, in floats."""
+    s_over, c_over = arc_coefficients(dyaw)
+    local_x = s_over * dx - c_over * dy
+    local_y = c_over * dx + s_over * dy
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return c * local_x - s * local_y, s * local_x + c * local_y, dyaw
 
 
 def body_twist_for_displacement(world_delta: ArrayLike, yaw_rad: float) -> FloatArray:
@@ -282,6 +336,11 @@ def body_twist_for_displacement(world_delta: ArrayLike, yaw_rad: float) -> Float
         Body-frame ``(dx, dy, dyaw)``.
     """
     dx, dy, dyaw = (float(v) for v in np.asarray(world_delta, dtype=np.float64))
+    return np.array(_body_increment(dx, dy, dyaw, yaw_rad))
+
+
+def _body_increment(dx: float, dy: float, dyaw: float, yaw_rad: float) -> Vec3:
+    """:func:`body_twist_for_displacement` in floats."""
     if abs(dyaw) < 1e-6:
         s_over, c_over = 1.0 - dyaw * dyaw / 6.0, dyaw / 2.0
     else:
@@ -290,10 +349,8 @@ def body_twist_for_displacement(world_delta: ArrayLike, yaw_rad: float) -> Float
     local_x = cy * dx + sy * dy
     local_y = -sy * dx + cy * dy
     norm = s_over * s_over + c_over * c_over
-    return np.array(
-        [
-            (s_over * local_x + c_over * local_y) / norm,
-            (-c_over * local_x + s_over * local_y) / norm,
-            dyaw,
-        ]
+    return (
+        (s_over * local_x + c_over * local_y) / norm,
+        (-c_over * local_x + s_over * local_y) / norm,
+        dyaw,
     )

@@ -9,13 +9,14 @@ default limits (speed, acceleration, wheel acceleration), so the tracker follows
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_trajectory.trajectories.base import Trajectory
+from mecanum_trajectory.trajectories.base import Trajectory, Vec3
 
 FloatArray = NDArray[np.float64]
 
@@ -58,6 +59,16 @@ class _Trapezoid:
         sd = np.where(up, a * tau, np.where(down, a * rest, v))
         sdd = np.where(up, a, np.where(down, -a, 0.0))
         return s, sd, sdd
+
+    def evaluate_at(self, tau: float) -> Vec3:
+        """:meth:`evaluate` at one time: distance, speed and acceleration along the move."""
+        v, ta, a, d, dur = self.peak_speed, self.ramp_s, self.accel, self.distance, self.duration_s
+        if tau < ta:
+            return 0.5 * a * (tau * tau), a * tau, a
+        if tau > dur - ta:
+            rest = min(max(dur - tau, 0.0), ta)
+            return d - 0.5 * a * (rest * rest), a * rest, -a
+        return v * (tau - 0.5 * ta), v, 0.0
 
 
 @dataclass(frozen=True)
@@ -115,6 +126,8 @@ class Excitation(Trajectory):
             step = m.profile.distance if m.profile else 0.0
             starts.append(starts[-1] + step * np.asarray(m.direction))
         self._poses = starts
+        self._start_times_s = tuple(float(v) for v in self._starts)  # for the scalar path
+        self._start_poses = tuple((float(p[0]), float(p[1]), float(p[2])) for p in starts)
 
     @property
     def _base_duration_s(self) -> float:
@@ -139,6 +152,17 @@ class Excitation(Trajectory):
             vel[mask] = sd[:, None] * u
             acc[mask] = sdd[:, None] * u
         return pose, vel, acc
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        starts = self._start_times_s
+        i = min(max(bisect.bisect_right(starts, t_s) - 1, 0), len(self._moves) - 1)
+        move, (x0, y0, yaw0) = self._moves[i], self._start_poses[i]
+        if move.profile is None:
+            return (x0, y0, yaw0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        s, sd, sdd = move.profile.evaluate_at(t_s - starts[i])
+        ux, uy, uyaw = move.direction
+        pose = (x0 + s * ux, y0 + s * uy, yaw0 + s * uyaw)
+        return pose, (sd * ux, sd * uy, sd * uyaw), (sdd * ux, sdd * uy, sdd * uyaw)
 
 
 __all__ = ["REACH_M", "Excitation"]

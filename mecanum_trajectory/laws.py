@@ -22,12 +22,12 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_trajectory.controller import ControllerConfig, ControlOutput, TrackingController
 from mecanum_trajectory.mpc import MpcConfig, MpcController
 from mecanum_trajectory.trajectories import Trajectory, TrajectorySample
+from mecanum_trajectory.trajectories.base import wrap_angle_rad
 
 FloatArray = NDArray[np.float64]
 
@@ -81,23 +81,29 @@ class LawStats:
     wheel_speed_excess: int = 0
     wheel_accel_excess: int = 0
     last_fallback: str = ""
-    _last_wheels: FloatArray = field(default_factory=lambda: np.zeros(4))
+    _last_wheels: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    _jacobian_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Floats, not a (4, 3) matrix product: on four wheels numpy's overhead dominates.
+        self._jacobian_rows = tuple(tuple(row) for row in self.geometry.jacobian.tolist())
 
     def note(self, twist: FloatArray, seconds: float) -> None:
         """Count one command and the time it took."""
         self.solve_times_s.append(seconds)
-        wheels = self.geometry.jacobian @ twist
+        vx, vy, wz = twist.tolist()
+        wheels = tuple(r[0] * vx + r[1] * vy + r[2] * wz for r in self._jacobian_rows)
         tolerance = 1.0 + 1e-6
-        if float(np.max(np.abs(wheels))) > self.max_wheel_speed_rad_s * tolerance:
+        if max(abs(w) for w in wheels) > self.max_wheel_speed_rad_s * tolerance:
             self.wheel_speed_excess += 1
-        change = float(np.max(np.abs(wheels - self._last_wheels))) / self.period_s
-        if change > self.max_wheel_accel_rad_s2 * tolerance:
+        change = max(abs(w - last) for w, last in zip(wheels, self._last_wheels, strict=True))
+        if change / self.period_s > self.max_wheel_accel_rad_s2 * tolerance:
             self.wheel_accel_excess += 1
         self._last_wheels = wheels
 
     def note_stop(self) -> None:
         """A zero command (a stop) was sent: later changes count from rest."""
-        self._last_wheels = np.zeros(4)
+        self._last_wheels = (0.0, 0.0, 0.0, 0.0)
 
     def percentile_s(self, q: float) -> float | None:
         """The q-th percentile of the solve times, s (None before the first step)."""
@@ -197,8 +203,9 @@ class MpcTracker:
 def _output(
     twist: FloatArray, reference: TrajectorySample, pose: Pose2D, limited: bool
 ) -> ControlOutput:
-    error = math.hypot(reference.pose[0] - pose.x, reference.pose[1] - pose.y)
-    heading = float(wrap_angle(pose.yaw - reference.pose[2]))
+    x, y, yaw = reference.pose.tolist()
+    error = math.hypot(x - pose.x, y - pose.y)
+    heading = wrap_angle_rad(pose.yaw - yaw)
     return ControlOutput(np.asarray(twist, dtype=np.float64), reference, error, heading, limited)
 
 

@@ -630,8 +630,9 @@ class TrackerCore:
                 f"started '{self.trajectory.name}' ({self.params.heading} heading, "
                 f"{lap_count(self.trajectory)} lap(s), {self.trajectory.duration_s:.2f} s)",
             )
-        self._t_s = min(t, self.trajectory.duration_s)
-        if t >= self.trajectory.duration_s:
+        duration_s = self.trajectory.duration_s
+        self._t_s = min(t, duration_s)
+        if t >= duration_s:
             self.state = TrackerState.DONE
             return self._final(now_s)
         pose_t = self._pose_stamp_s - self._start_s

@@ -40,6 +40,7 @@ class TrajectoryTrackerNode(Node):
         cmd_type = TwistStamped if p.use_stamped_cmd_vel else Twist
         self._cmd_pub = self._publisher(cmd_type, api.CMD_VEL)
         self._ref_pub = self._publisher(Odometry, api.TRAJECTORY_REFERENCE)
+        self._ref_msg = Odometry()  # refilled for each publish: building one costs more
         self._path_pub = self._publisher(Path, api.TRAJECTORY_PATH)
         self._status_pub = self._publisher(String, api.TRAJECTORY_STATUS)
         qos = rc.qos_profile(api.ODOM.qos)
@@ -109,7 +110,7 @@ class TrajectoryTrackerNode(Node):
             self._cmd_pub.publish(rc.twist_message(step.twist, stamp=stamp, stamped=stamped))
         if step.reference is not None and step.reference_stamp_s is not None:
             self._ref_pub.publish(rc.fill_odometry(
-                Odometry(), stamp=rc.seconds_to_stamp(step.reference_stamp_s),
+                self._ref_msg, stamp=rc.seconds_to_stamp(step.reference_stamp_s),
                 frame_id=self.params.frame, child_frame_id=self.params.reference_child_frame,
                 pose_xyyaw=step.reference.pose, twist_body=step.reference.body_twist,
             ))  # fmt: skip

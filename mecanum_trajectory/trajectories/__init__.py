@@ -3,7 +3,8 @@
 One module per concern:
 
 * :mod:`~mecanum_trajectory.trajectories.base`: :class:`TrajectorySample`, :class:`HeadingMode`,
-  the abstract :class:`Trajectory` (``sample(t)`` for a time or an array of times);
+  the abstract :class:`Trajectory` (``sample(t)`` for a time or an array of times; ``sample_at(t)``
+  for one time in plain floats, a :class:`PointSample`);
 * :mod:`~mecanum_trajectory.trajectories.limits`: :class:`TrajectoryLimits`,
   :func:`check_feasibility`, and the uniform slow-down that fits a reference to them;
 * :mod:`~mecanum_trajectory.trajectories.shapes`: the thesis's :class:`Lemniscate` (eqs 19-22)
@@ -27,6 +28,7 @@ from mecanum_trajectory.trajectories.base import (
     FloatArray,
     Heading,
     HeadingMode,
+    PointSample,
     Trajectory,
     TrajectorySample,
     YawFunction,
@@ -52,6 +54,7 @@ __all__ = [
     "Laps",
     "Lemniscate",
     "LimitViolation",
+    "PointSample",
     "SoftStart",
     "Square",
     "Trajectory",

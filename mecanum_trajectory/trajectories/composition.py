@@ -9,7 +9,7 @@ import numpy as np
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_trajectory.errors import TrajectoryError
-from mecanum_trajectory.trajectories.base import FloatArray, Trajectory, positive
+from mecanum_trajectory.trajectories.base import FloatArray, Trajectory, Vec3, positive
 
 
 class Laps(Trajectory):
@@ -51,6 +51,10 @@ class Laps(Trajectory):
         local = np.where(t_s >= self._base_duration_s, d, np.mod(t_s, d))
         s = self.inner.sample(local)
         return s.pose.copy(), s.velocity.copy(), s.acceleration.copy()
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        d = self.inner.duration_s
+        return self.inner._point_at(d if t_s >= self._base_duration_s else t_s % d)
 
 
 class SoftStart(Trajectory):
@@ -97,12 +101,35 @@ class SoftStart(Trajectory):
         )
         return tau, rate, rate_dot
 
+    def warp_at(self, t_s: float) -> Vec3:
+        """:meth:`warp` at one time: ``tau(t)``, ``tau'(t)``, ``tau''(t)``."""
+        r, d = self.ramp_s, self.inner.duration_s
+        total = d + r  # = _base_duration_s
+        if t_s < r:
+            u = min(max(t_s / r, 0.0), 1.0)
+            return r * (u**3 - 0.5 * u**4), 3 * (u * u) - 2 * u**3, 6 * u * (1 - u) / r
+        if t_s > total - r:
+            u = min(max((total - t_s) / r, 0.0), 1.0)
+            return d - r * (u**3 - 0.5 * u**4), 3 * (u * u) - 2 * u**3, -6 * u * (1 - u) / r
+        return t_s - 0.5 * r, 1.0, 0.0
+
     def _evaluate(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         tau, rate, rate_dot = self.warp(t_s)
         s = self.inner.sample(tau)
         vel = s.velocity * rate[:, None]
         acc = s.acceleration * (rate * rate)[:, None] + s.velocity * rate_dot[:, None]
         return s.pose.copy(), vel, acc
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        tau, rate, rate_dot = self.warp_at(t_s)
+        pose, (vx, vy, vyaw), (ax, ay, ayaw) = self.inner._point_at(tau)
+        rate2 = rate * rate
+        acc = (
+            ax * rate2 + vx * rate_dot,
+            ay * rate2 + vy * rate_dot,
+            ayaw * rate2 + vyaw * rate_dot,
+        )
+        return pose, (vx * rate, vy * rate, vyaw * rate), acc
 
 
 class Transformed(Trajectory):
@@ -133,6 +160,17 @@ class Transformed(Trajectory):
         rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
         pose = s.pose @ rot.T + np.array([self.offset.x, self.offset.y, self.offset.yaw])
         return pose, s.velocity @ rot.T, s.acceleration @ rot.T
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        (x, y, yaw), (vx, vy, vyaw), (ax, ay, ayaw) = self.inner._point_at(t_s)
+        ox, oy, oyaw = self.offset
+        c, sn = math.cos(oyaw), math.sin(oyaw)
+        pose = (c * x - sn * y + ox, sn * x + c * y + oy, yaw + oyaw)
+        return (
+            pose,
+            (c * vx - sn * vy, sn * vx + c * vy, vyaw),
+            (c * ax - sn * ay, sn * ax + c * ay, ayaw),
+        )
 
 
 def lap_count(trajectory: Trajectory) -> int:

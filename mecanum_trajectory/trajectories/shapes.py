@@ -12,6 +12,7 @@ By default the curves start at the origin, so a robot that starts at the origin 
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -24,6 +25,8 @@ from mecanum_trajectory.trajectories.base import (
     Heading,
     HeadingMode,
     Trajectory,
+    Vec2,
+    Vec3,
     positive,
     split_heading,
 )
@@ -97,6 +100,16 @@ class Lemniscate(CurveTrajectory):
         jerk = np.column_stack([-a * w**3 * c1, -8.0 * b * w**3 * c2])
         return p, v, acc, jerk
 
+    def _curve_at(self, t_s: float) -> tuple[Vec2, Vec2, Vec2, Vec2]:
+        w, a, b = self.omega_rad_s, self.a_m, self.b_m
+        s1, c1 = math.sin(w * t_s), math.cos(w * t_s)
+        s2, c2 = math.sin(2.0 * w * t_s), math.cos(2.0 * w * t_s)
+        p = (self.center_xy_m[0] + a * s1, self.center_xy_m[1] + b * s2)
+        v = (a * w * c1, 2.0 * b * w * c2)
+        acc = (-a * w**2 * s1, -4.0 * b * w**2 * s2)
+        jerk = (-a * w**3 * c1, -8.0 * b * w**3 * c2)
+        return p, v, acc, jerk
+
 
 class Circle(CurveTrajectory):
     """Circle of the thesis (eqs 23-26): ``x = X0 + r sin(w t)``, ``y = Y0 + s r cos(w t)``.
@@ -153,6 +166,15 @@ class Circle(CurveTrajectory):
         jerk = np.column_stack([-r * w**3 * cs, s * r * w**3 * sn])
         return p, v, acc, jerk
 
+    def _curve_at(self, t_s: float) -> tuple[Vec2, Vec2, Vec2, Vec2]:
+        w, r, s = self.omega_rad_s, self.radius_m, self._sign
+        sn, cs = math.sin(w * t_s), math.cos(w * t_s)
+        p = (self.center_xy_m[0] + r * sn, self.center_xy_m[1] + s * r * cs)
+        v = (r * w * cs, -s * r * w * sn)
+        acc = (-r * w**2 * sn, -s * r * w**2 * cs)
+        jerk = (-r * w**3 * cs, s * r * w**3 * sn)
+        return p, v, acc, jerk
+
 
 @dataclass(frozen=True)
 class _RestToRest:
@@ -200,6 +222,25 @@ class _RestToRest:
         sd = np.where(tau < ta, v_up, np.where(tau > dur - ta, v_dn, v))
         sdd = np.where(tau < ta, a_up, np.where(tau > dur - ta, -a_dn, 0.0))
         return s, sd, sdd
+
+    def evaluate_at(self, tau: float) -> Vec3:
+        """:meth:`evaluate` at one time: distance, speed and acceleration along the move."""
+        v, ta, d, dur = self.peak_speed, self.ramp_s, self.distance, self.duration_s
+        if tau < ta:
+            return self._ramp_at(min(max(tau, 0.0), ta), v, ta)
+        if tau > dur - ta:
+            s_dn, v_dn, a_dn = self._ramp_at(min(max(dur - tau, 0.0), ta), v, ta)
+            return d - s_dn, v_dn, -a_dn
+        return 0.5 * v * ta + v * (tau - ta), v, 0.0
+
+    @staticmethod
+    def _ramp_at(u: float, v: float, ta: float) -> Vec3:
+        phase = math.pi * u / ta
+        return (
+            0.5 * v * (u - ta / math.pi * math.sin(phase)),
+            0.5 * v * (1.0 - math.cos(phase)),
+            0.5 * v * math.pi / ta * math.sin(phase),
+        )
 
 
 @dataclass(frozen=True)
@@ -278,6 +319,7 @@ class Square(Trajectory):
             segments.append(_Segment((x, y, yaw), (0.0, 0.0, sign), turn))
         self._segments = tuple(segments)
         self._starts = np.cumsum([0.0] + [seg.profile.duration_s for seg in segments])
+        self._start_times_s = tuple(float(v) for v in self._starts)  # for the scalar path
         apply_limits(self, limits, fit_to_limits=fit_to_limits)
 
     @property
@@ -300,3 +342,12 @@ class Square(Trajectory):
             vel[mask] = sd[:, None] * u
             acc[mask] = sdd[:, None] * u
         return pose, vel, acc
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        starts = self._start_times_s
+        i = min(max(bisect.bisect_right(starts, t_s) - 1, 0), len(self._segments) - 1)
+        seg = self._segments[i]
+        s, sd, sdd = seg.profile.evaluate_at(t_s - starts[i])
+        (x0, y0, yaw0), (ux, uy, uyaw) = seg.start, seg.direction
+        pose = (x0 + s * ux, y0 + s * uy, yaw0 + s * uyaw)
+        return pose, (sd * ux, sd * uy, sd * uyaw), (sdd * ux, sdd * uy, sdd * uyaw)

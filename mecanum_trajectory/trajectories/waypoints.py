@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import csv
 import math
 from pathlib import Path
@@ -15,9 +16,11 @@ from mecanum_trajectory.trajectories.base import (
     Heading,
     HeadingMode,
     Trajectory,
+    Vec3,
     positive,
     split_heading,
     tangent_heading,
+    tangent_heading_at,
 )
 from mecanum_trajectory.trajectories.limits import TrajectoryLimits, apply_limits
 
@@ -140,6 +143,9 @@ class Waypoints(Trajectory):
         self.points_xy_m = points
         self.times_s = times
         self._coef = _clamped_spline(times, np.hstack(columns))
+        # The scalar path's copy: per interval, (c0, c1, c2, c3) as tuples of floats.
+        self._times_list = tuple(float(v) for v in times)
+        self._coef_rows = tuple(zip(*(c.tolist() for c in self._coef), strict=True))
         apply_limits(self, limits, fit_to_limits=fit_to_limits)
 
     @property
@@ -166,6 +172,23 @@ class Waypoints(Trajectory):
         else:
             pose[:, 2], vel[:, 2], acc[:, 2] = self.yaw_rad, 0.0, 0.0
         return pose, vel, acc
+
+    def _evaluate_at(self, t_s: float) -> tuple[Vec3, Vec3, Vec3]:
+        times = self._times_list
+        i = min(max(bisect.bisect_right(times, t_s) - 1, 0), len(times) - 2)
+        u = t_s - times[i]
+        rows = self._coef_rows[i]
+        p = [c0 + u * (c1 + u * (c2 + u * c3)) for c0, c1, c2, c3 in zip(*rows, strict=True)]
+        v = [c1 + u * (2.0 * c2 + 3.0 * u * c3) for _, c1, c2, c3 in zip(*rows, strict=True)]
+        a = [2.0 * c2 + 6.0 * u * c3 for _, _, c2, c3 in zip(*rows, strict=True)]
+        if self._has_yaw:
+            yaw, rate, accel = p[2], v[2], a[2]
+        elif self.heading_mode is HeadingMode.TANGENT:
+            jerk = (6.0 * rows[3][0], 6.0 * rows[3][1])
+            yaw, rate, accel = tangent_heading_at((v[0], v[1]), (a[0], a[1]), jerk, self.yaw_rad)
+        else:
+            yaw, rate, accel = self.yaw_rad, 0.0, 0.0
+        return (p[0], p[1], yaw), (v[0], v[1], rate), (a[0], a[1], accel)
 
     @classmethod
     def from_file(cls, path: str | Path, **kwargs: object) -> Waypoints:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mecanum_kinematics import MecanumGeometry, Pose2D
 from mecanum_kinematics.odometry import arc_displacement
@@ -11,6 +13,8 @@ from mecanum_trajectory.closed_loop import KinematicPlant, run_closed_loop
 from mecanum_trajectory.controller import (
     ControllerConfig,
     TrackingController,
+    _limit_scale,
+    _wheel_rows,
     body_twist_for_displacement,
 )
 from mecanum_trajectory.errors import ControllerError
@@ -106,3 +110,14 @@ def test_bad_config_is_refused():
         ControllerConfig(kp_1_s=-1.0)
     with pytest.raises(ControllerError, match="above the control rate"):
         ControllerConfig(kp_1_s=80.0, control_rate_hz=50.0)
+
+
+SPEED = st.floats(min_value=-20.0, max_value=20.0)
+
+
+@given(twist=st.tuples(SPEED, SPEED, SPEED), limits=st.tuples(*[st.floats(0.01, 30.0)] * 3))
+def test_the_scalar_speed_limit_scales_as_the_geometry_does(twist, limits):
+    wheel, linear, angular = limits
+    kwargs = {"max_wheel_speed": wheel, "max_linear_speed": linear, "max_angular_speed": angular}
+    scale = _limit_scale(twist, _wheel_rows(GEOMETRY), **kwargs)
+    assert scale == pytest.approx(float(GEOMETRY.limit_scale(np.array(twist), **kwargs)), rel=1e-12)
