@@ -8,6 +8,7 @@ waiting for, when the stream comes back, and when its stamps go back (its source
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from typing import Generic, NamedTuple, Protocol, TypeVar
 
@@ -83,31 +84,36 @@ class OdometryWatch:
 class StartGate(Generic[Sample]):
     """Holds the odometry until the robot hears the tracker's commands, then lets all through.
 
-    Until ``ready()`` (the command handshake) is true the newest sample is held, not dropped:
-    in lockstep no other state comes until the simulator's time-out, so answering the held one
-    once ready keeps the run in step (a dropped first state was resent, twice in the bag).
+    Until ``ready()`` (the command handshake) is true, samples are held, not dropped. Paced:
+    the newest only (the trajectory starts from it). Lockstep (``keep_all``): every one, in
+    order: no new state comes until the simulator's time-out, so the held states must be
+    answered (a dropped one was resent, twice in the bag), and the trajectory must start from
+    the first state whichever way the start-up went (the drive's start-up probe may have
+    answered state 0 already), or two runs would differ.
 
     Args:
         ready: True once the commands are heard (called until it is, then no more).
+        keep_all: Hold every sample (at most :data:`MAX_HELD`, the oldest dropped beyond).
     """
 
-    def __init__(self, ready: Callable[[], bool]) -> None:
+    MAX_HELD = 1000
+
+    def __init__(self, ready: Callable[[], bool], *, keep_all: bool = False) -> None:
         self._ready = ready
+        self._keep_all = keep_all
         self.open = False
-        self._held: Sample | None = None
+        self._held: deque[Sample] = deque(maxlen=self.MAX_HELD if keep_all else 1)
 
-    def offer(self, sample: Sample) -> bool:
-        """True: take ``sample`` now; False: it is held (the newest only) until ready."""
-        if not self.open and self._ready():
-            self.open, self._held = True, None
-        if not self.open:
-            self._held = sample
-        return self.open
+    def offer(self, sample: Sample) -> list[Sample]:
+        """The samples to take now, in order: ``sample`` (after any held ones), or none."""
+        self._held.append(sample)
+        return self.poll()
 
-    def poll(self) -> Sample | None:
-        """The held sample, once ready (call on a steady clock until :attr:`open`)."""
-        if self.open or self._held is None or not self._ready():
-            return None
+    def poll(self) -> list[Sample]:
+        """The held samples to take, once ready (call on a steady clock until :attr:`open`)."""
+        if not self._held or not (self.open or self._ready()):
+            return []
         self.open = True
-        held, self._held = self._held, None
+        held = list(self._held)
+        self._held.clear()
         return held

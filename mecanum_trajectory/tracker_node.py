@@ -51,7 +51,7 @@ class TrajectoryTrackerNode(Node):
         self.create_timer(0.5, self._publish_status)
         probe = None if p.command_on_odometry else cmd_type()  # lockstep: each command answers
         handshake = rc.CommandHandshake(self, self._cmd_pub, probe)
-        self._gate: StartGate[Odometry] = StartGate(handshake.check)  # not before it is heard
+        self._gate: StartGate[Odometry] = StartGate(handshake.check, keep_all=probe is None)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._gate_timer = self.create_timer(0.02, self._poll_gate, clock=steady)
         self.create_timer(0.5, self._report_silence, clock=steady)
@@ -70,13 +70,13 @@ class TrajectoryTrackerNode(Node):
     def _on_message(self, msg: Odometry) -> None:
         stamp = rc.stamp_to_seconds(msg.header.stamp)
         self._watch.on_message(stamp, now_s=time.monotonic()).emit(self.get_logger())
-        if self._gate.offer(msg):  # starting before would leave the robot behind
-            self._on_odometry(msg)
-        else:
+        for taken in self._gate.offer(msg):  # not before the robot hears us: it would lag
+            self._on_odometry(taken)
+        if not self._gate.open:
             self.get_logger().info(WAITING_FOR_CONSUMER, throttle_duration_sec=2.0)
 
     def _poll_gate(self) -> None:
-        if (held := self._gate.poll()) is not None:
+        for held in self._gate.poll():
             self._on_odometry(held)
         if self._gate.open:
             self._gate_timer.cancel()

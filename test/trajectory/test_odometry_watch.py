@@ -29,21 +29,30 @@ def test_stamps_going_back_are_a_restarted_source():
 
 
 def test_start_gate_holds_the_newest_sample_until_ready_then_lets_all_through():
-    """In lockstep the simulator sends no new state until its time-out: the sample that came
-    while the command chain was not heard yet must be answered once it is, not dropped."""
+    """Paced: the trajectory starts from the newest pose once the robot hears the tracker."""
     ready = False
     gate: StartGate[str] = StartGate(lambda: ready)
-    assert not gate.offer("state 0")
-    assert not gate.offer("state 0 again")
-    assert gate.poll() is None  # not ready: still held
+    assert gate.offer("pose 0") == []
+    assert gate.offer("pose 1") == []
+    assert gate.poll() == []  # not ready: still held
     ready = True
-    assert gate.poll() == "state 0 again"  # the newest
+    assert gate.poll() == ["pose 1"]  # the newest
     assert gate.open
-    assert gate.poll() is None  # given once
-    assert gate.offer("state 1")
+    assert gate.poll() == []  # given once
+    assert gate.offer("pose 2") == ["pose 2"]
+
+
+def test_start_gate_in_lockstep_hands_over_every_held_state_in_order():
+    """Lockstep: each held state must be answered, and the run starts from the first."""
+    ready = False
+    gate: StartGate[int] = StartGate(lambda: ready, keep_all=True)
+    assert gate.offer(0) == [] and gate.offer(1) == []
+    ready = True
+    assert gate.offer(2) == [0, 1, 2]  # ready at an arrival: the held ones first
+    assert gate.offer(3) == [3]
 
 
 def test_start_gate_ready_on_the_first_sample_takes_it_at_once():
     gate: StartGate[int] = StartGate(lambda: True)
-    assert gate.offer(1)
-    assert gate.poll() is None
+    assert gate.offer(1) == [1]
+    assert gate.poll() == []
