@@ -16,6 +16,7 @@ from __future__ import annotations
 import enum
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -56,6 +57,10 @@ class ControlLaw(Protocol):
         """Forget the past (the robot is taken to be at rest)."""
 
 
+SOLVE_TIME_WINDOW = 10_000
+"""Solve times kept for the percentiles: 200 s of steps at 50 Hz."""
+
+
 @dataclass
 class LawStats:
     """Per-step figures of a control law.
@@ -65,7 +70,9 @@ class LawStats:
         max_wheel_speed_rad_s: The wheel-speed limit the commands are checked against.
         max_wheel_accel_rad_s2: The wheel-acceleration limit.
         period_s: Control period, s.
-        solve_times_s: Computation time of each step, s.
+        solve_times_s: Computation time of each of the last :data:`SOLVE_TIME_WINDOW` steps, s
+            (bounded: a long run's status would otherwise sort an ever longer list).
+        steps: Steps so far.
         fallbacks: Steps whose MPC solve failed and the feedback law answered.
         wheel_speed_excess: Commands with a wheel speed beyond the limit.
         wheel_accel_excess: Commands whose wheel-speed change exceeds the limit.
@@ -76,7 +83,8 @@ class LawStats:
     max_wheel_speed_rad_s: float
     max_wheel_accel_rad_s2: float
     period_s: float
-    solve_times_s: list[float] = field(default_factory=list)
+    solve_times_s: deque[float] = field(default_factory=lambda: deque(maxlen=SOLVE_TIME_WINDOW))
+    steps: int = 0
     fallbacks: int = 0
     wheel_speed_excess: int = 0
     wheel_accel_excess: int = 0
@@ -91,6 +99,7 @@ class LawStats:
     def note(self, twist: FloatArray, seconds: float) -> None:
         """Count one command and the time it took."""
         self.solve_times_s.append(seconds)
+        self.steps += 1
         vx, vy, wz = twist.tolist()
         wheels = tuple(r[0] * vx + r[1] * vy + r[2] * wz for r in self._jacobian_rows)
         tolerance = 1.0 + 1e-6
@@ -106,7 +115,7 @@ class LawStats:
         self._last_wheels = (0.0, 0.0, 0.0, 0.0)
 
     def percentile_s(self, q: float) -> float | None:
-        """The q-th percentile of the solve times, s (None before the first step)."""
+        """The q-th percentile of the recent solve times, s (None before the first step)."""
         if not self.solve_times_s:
             return None
         return float(np.percentile(np.asarray(self.solve_times_s), q))

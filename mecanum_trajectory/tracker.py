@@ -472,7 +472,7 @@ class TrackerCore:
             "controller_solve_p50_s": stats.percentile_s(50.0) if stats else None,
             "controller_solve_p99_s": stats.percentile_s(99.0) if stats else None,
             "controller_fallbacks": stats.fallbacks if stats else 0,
-            "controller_steps": len(stats.solve_times_s) if stats else 0,
+            "controller_steps": stats.steps if stats else 0,
             "controller_wheel_speed_excess": stats.wheel_speed_excess if stats else 0,
             "controller_wheel_accel_excess": stats.wheel_accel_excess if stats else 0,
         }

@@ -121,3 +121,18 @@ def test_the_scalar_speed_limit_scales_as_the_geometry_does(twist, limits):
     kwargs = {"max_wheel_speed": wheel, "max_linear_speed": linear, "max_angular_speed": angular}
     scale = _limit_scale(twist, _wheel_rows(GEOMETRY), **kwargs)
     assert scale == pytest.approx(float(GEOMETRY.limit_scale(np.array(twist), **kwargs)), rel=1e-12)
+
+
+def test_law_stats_keep_a_bounded_window_of_solve_times_and_count_every_step():
+    """An hour-long run must not grow the list the 2 Hz status takes percentiles over."""
+    import numpy as np  # noqa: PLC0415
+
+    from mecanum_kinematics.geometry import MecanumGeometry  # noqa: PLC0415
+    from mecanum_trajectory.laws import SOLVE_TIME_WINDOW, LawStats  # noqa: PLC0415
+
+    stats = LawStats(MecanumGeometry(0.04, 0.1, 0.12), 6.0, 50.0, 0.02)
+    for k in range(SOLVE_TIME_WINDOW + 500):
+        stats.note(np.zeros(3), 1.0 if k < 500 else 2.0)
+    assert stats.steps == SOLVE_TIME_WINDOW + 500
+    assert len(stats.solve_times_s) == SOLVE_TIME_WINDOW
+    assert stats.percentile_s(0.0) == 2.0  # the oldest 500 have left the window
