@@ -23,8 +23,8 @@ from mecanum_kinematics.params import ParamSpec, node_help, wants_help
 
 N = TypeVar("N", bound=Node)
 
-#: Environment variable that picks the executor of every node process: ``single`` (default)
-#: or ``events``.
+#: Environment variable that picks the executor of every node process: ``events`` (default)
+#: or ``single``.
 EXECUTOR_VARIABLE = "MECANUM_EXECUTOR"
 EXECUTORS = ("single", "events")
 
@@ -32,17 +32,18 @@ EXECUTORS = ("single", "events")
 def make_executor(context: Context | None = None) -> Executor:
     """The executor of a node process: rclpy's ``SingleThreadedExecutor``, or ``EventsExecutor``.
 
-    ``$MECANUM_EXECUTOR=events`` picks rclpy's ``EventsExecutor``, which hands each message to
-    its callback without rebuilding a wait set: on the robot side (``mecanum_hw``,
-    ``mecanum_drive``, ``trajectory_tracker`` at 100 Hz) it takes 0.6x the CPU of the classic
-    one (``bench/robot_cpu.py``), which matters on a Raspberry Pi. It is not the default yet:
-    with it, paced and lockstep ``ros2 launch`` runs were spoilt now and then (a robot
-    lagging its reference by centimetres; cause not found), which the classic one never did.
+    The default is rclpy's ``EventsExecutor`` (``rclpy.experimental`` in Jazzy), which hands
+    each message to its callback without rebuilding a wait set: on the robot side
+    (``mecanum_hw``, ``mecanum_drive``, ``trajectory_tracker`` at 100 Hz) it takes about 0.6x
+    the CPU of the classic one (``bench/robot_cpu.py``), which matters on a Raspberry Pi.
+    ``$MECANUM_EXECUTOR=single`` picks the classic ``SingleThreadedExecutor``. (The spoilt
+    ``ros2 launch`` runs that once held this default back happened on both; their cause was a
+    simulator that had not matched the drive yet, see ``ros_convert.subscribe_once_heard``.)
 
     Raises:
         MecanumError: ``$MECANUM_EXECUTOR`` names no executor.
     """
-    choice = os.environ.get(EXECUTOR_VARIABLE, "single").strip().lower() or "single"
+    choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower() or "events"
     if choice not in EXECUTORS:
         msg = f"{EXECUTOR_VARIABLE}={choice!r}: expected one of {', '.join(EXECUTORS)}"
         raise MecanumError(msg)

@@ -14,7 +14,6 @@ pytest.importorskip("rclpy", reason="needs the ROS 2 Python packages: pip instal
 
 from helpers.ros import ros_harness
 from rcl_interfaces.srv import GetParameters
-from rclpy.executors import SingleThreadedExecutor
 
 from mecanum_description.errors import MecanumError
 from mecanum_kinematics.ros_main import EXECUTOR_VARIABLE, make_executor
@@ -35,7 +34,7 @@ def context():
 
 
 @pytest.mark.parametrize(
-    ("value", "kind"), [("", "Single"), ("events", "EventsExecutor"), ("single", "Single")]
+    ("value", "kind"), [("", "EventsExecutor"), ("events", "EventsExecutor"), ("single", "Single")]
 )
 def test_the_executor_is_chosen_by_the_environment(monkeypatch, context, value, kind):
     monkeypatch.setenv(EXECUTOR_VARIABLE, value)
@@ -52,7 +51,7 @@ def test_an_unknown_executor_is_a_clear_error(monkeypatch, context):
         make_executor(context)
     monkeypatch.delenv(EXECUTOR_VARIABLE)
     executor = make_executor(context)
-    assert isinstance(executor, SingleThreadedExecutor)  # the default
+    assert type(executor).__name__ == "EventsExecutor"  # the default
     executor.shutdown()
 
 
