@@ -43,3 +43,8 @@ def world_from_body(velocity_body: ArrayLike, yaw_rad: ArrayLike) -> FloatArray:
 def body_from_world(velocity_world: ArrayLike, yaw_rad: ArrayLike) -> FloatArray:
     """Rotate world-frame velocities into the body frame: the transpose rotation (eq 5)."""
     return world_from_body(velocity_world, -np.asarray(yaw_rad, dtype=np.float64))
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Heading (rotation about z) of a quaternion, rad."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

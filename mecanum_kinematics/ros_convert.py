@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -30,11 +30,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import BatteryState, Imu, JointState
 
 from mecanum_description.interfaces import Durability, QosSpec, Reliability, Topic
+from mecanum_kinematics.cdr import odometry_planar_pose
 from mecanum_kinematics.estimator import ImuSample, OdometrySample
+from mecanum_kinematics.frames import yaw_from_quaternion
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -48,9 +51,26 @@ def seconds_to_stamp(seconds: float) -> Time:
     return Time(sec=total_ns // 1_000_000_000, nanosec=total_ns % 1_000_000_000)
 
 
-def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Heading (rotation about z) of a quaternion, rad."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+class PlanarSample(NamedTuple):
+    """The stamp and planar pose of an odometry message."""
+
+    stamp_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+def odometry_planar_sample(raw: bytes) -> PlanarSample:
+    """The stamp and planar pose of a serialized ``nav_msgs/Odometry`` (a raw subscription's).
+
+    Read in place (:func:`mecanum_kinematics.cdr.odometry_planar_pose`), which costs a fraction
+    of rclpy's conversion of the whole message; deserialized when it is not little-endian CDR.
+    """
+    fast = odometry_planar_pose(raw)
+    if fast is not None:
+        return PlanarSample(*fast)
+    msg = deserialize_message(raw, Odometry)
+    return PlanarSample(stamp_to_seconds(msg.header.stamp), *planar_pose(msg.pose.pose))
 
 
 def planar_pose(pose: Pose) -> tuple[float, float, float]:

@@ -46,12 +46,13 @@ class TrajectoryTrackerNode(Node):
         self._path_pub = rc.contract_publisher(self, Path, api.TRAJECTORY_PATH)
         self._status_pub = rc.contract_publisher(self, String, api.TRAJECTORY_STATUS)
         qos = rc.qos_profile(api.ODOM.qos)
-        self.create_subscription(Odometry, p.odom_topic, self._on_message, qos)
+        self.create_subscription(Odometry, p.odom_topic, self._on_message, qos, raw=True)
         self.create_timer(1.0 / p.control_rate_hz, self._on_timer)  # lockstep: stall watch only
         self.create_timer(0.5, self._publish_status)
-        probe = None if p.command_on_odometry else cmd_type()  # lockstep: each command answers
+        lockstep = p.command_on_odometry  # each command answers a state: no probe
+        probe = None if lockstep else cmd_type()
         handshake = rc.CommandHandshake(self, self._cmd_pub, probe)
-        self._gate: StartGate[Odometry] = StartGate(handshake.check, keep_all=probe is None)
+        self._gate: StartGate[rc.PlanarSample] = StartGate(handshake.check, keep_all=lockstep)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._gate_timer = self.create_timer(0.02, self._poll_gate, clock=steady)
         self.create_timer(0.5, self._report_silence, clock=steady)
@@ -67,10 +68,10 @@ class TrajectoryTrackerNode(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_message(self, msg: Odometry) -> None:
-        stamp = rc.stamp_to_seconds(msg.header.stamp)
-        self._watch.on_message(stamp, now_s=time.monotonic()).emit(self.get_logger())
-        for taken in self._gate.offer(msg):  # not before the robot hears us: it would lag
+    def _on_message(self, raw: bytes) -> None:
+        sample = rc.odometry_planar_sample(raw)  # stamp and pose only: no message conversion
+        self._watch.on_message(sample.stamp_s, now_s=time.monotonic()).emit(self.get_logger())
+        for taken in self._gate.offer(sample):  # not before the robot hears us: it would lag
             self._on_odometry(taken)
         if not self._gate.open:
             self.get_logger().info(WAITING_FOR_CONSUMER, throttle_duration_sec=2.0)
@@ -81,12 +82,11 @@ class TrajectoryTrackerNode(Node):
         if self._gate.open:
             self._gate_timer.cancel()
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        pose = Pose2D(*rc.planar_pose(msg.pose.pose))
+    def _on_odometry(self, sample: rc.PlanarSample) -> None:
+        stamp, pose = sample.stamp_s, Pose2D(sample.x_m, sample.y_m, sample.yaw_rad)
         if not all(math.isfinite(v) for v in pose):
             self.get_logger().warning("ignored a non-finite pose", throttle_duration_sec=1.0)
             return
-        stamp = rc.stamp_to_seconds(msg.header.stamp)
         first = not self.core.has_odometry
         warnings = self.core.on_odometry(pose, stamp_s=stamp, now_s=self._now_s())
         LogLines(warnings=warnings).emit(self.get_logger())

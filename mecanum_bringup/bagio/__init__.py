@@ -25,13 +25,9 @@ from mecanum_bringup.bagio.messages import (
     gather_bytes,
     typestore,
 )
-from mecanum_bringup.bagio.odometry_cdr import (
-    OdometryArrays,
-    OdometryLayout,
-    decode_odometry,
-    encode_odometry,
-)
+from mecanum_bringup.bagio.odometry_cdr import OdometryArrays, decode_odometry, encode_odometry
 from mecanum_bringup.bagio.reader import Bag, list_topics, open_bag, read_raw
+from mecanum_kinematics.cdr import OdometryLayout
 
 __all__ = [
     "ODOMETRY_TYPE",

@@ -9,7 +9,6 @@ the same as the deserializer's.
 
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,8 +18,8 @@ from rosbags.typesys.store import Typestore
 
 from mecanum_bringup.bagio.messages import ODOMETRY_TYPE, RawMessages, gather_bytes, typestore
 from mecanum_bringup.errors import BagError
-
-_CDR_LE = b"\x00\x01"  # encapsulation kind of little-endian plain CDR (what ROS 2 writes)
+from mecanum_kinematics.cdr import CDR_LE as _CDR_LE
+from mecanum_kinematics.cdr import OdometryLayout
 
 
 @dataclass(frozen=True)
@@ -72,57 +71,6 @@ class OdometryArrays:
 
 
 # --- the fixed CDR layout of nav_msgs/Odometry ---------------------------------------------
-
-
-@dataclass(frozen=True)
-class OdometryLayout:
-    """Byte offsets of the fields of a serialized Odometry (counted from the CDR header).
-
-    The layout is fixed once the lengths of ``header.frame_id`` and ``child_frame_id`` are
-    known (each CDR string is a uint32 length, including the NUL, then the characters).
-
-    Attributes:
-        frame_len_offset: Offset of the frame_id length field.
-        child_len_offset: Offset of the child_frame_id length field.
-        frame_len: Value of the frame_id length field (characters + 1).
-        child_len: Value of the child_frame_id length field.
-        pose_offset: Offset of ``pose.pose.position.x`` (7 doubles: position, orientation).
-        twist_offset: Offset of ``twist.twist.linear.x`` (6 doubles: linear, angular).
-        size: Total size of the message in bytes.
-    """
-
-    frame_len_offset: int
-    child_len_offset: int
-    frame_len: int
-    child_len: int
-    pose_offset: int
-    twist_offset: int
-    size: int
-
-    @classmethod
-    def for_strings(cls, frame_len: int, child_len: int) -> OdometryLayout:
-        """The layout for string length fields ``frame_len`` and ``child_len`` (with NULs)."""
-        # CDR aligns relative to the end of the 4-byte encapsulation header.
-        body = 8 + 4 + frame_len  # stamp (sec, nanosec), length, characters
-        body = (body + 3) & ~3
-        child_len_offset = 4 + body
-        body += 4 + child_len
-        body = (body + 7) & ~7
-        pose = 4 + body
-        return cls(16 - 4, child_len_offset, frame_len, child_len, pose, pose + 344, pose + 680)
-
-    @classmethod
-    def from_message(cls, data: bytes) -> OdometryLayout | None:
-        """The layout of one serialized message, or None if it is not plain little-endian CDR."""
-        if len(data) < 20 or data[:2] != _CDR_LE:
-            return None
-        (frame_len,) = struct.unpack_from("<I", data, 12)
-        child_at = cls.for_strings(frame_len, 0).child_len_offset
-        if child_at + 4 > len(data):
-            return None
-        (child_len,) = struct.unpack_from("<I", data, child_at)
-        layout = cls.for_strings(frame_len, child_len)
-        return layout if layout.size == len(data) else None
 
 
 def decode_odometry(raw: RawMessages, *, store: Typestore | None = None) -> OdometryArrays:
