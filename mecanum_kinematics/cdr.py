@@ -1,4 +1,4 @@
-"""One ``nav_msgs/msg/Odometry`` in CDR, read without rclpy's message conversion (pure).
+"""Messages in CDR read without rclpy's message conversion (pure): Odometry, JointState.
 
 A subscription that asks for the raw bytes skips rclpy's conversion of the whole message (two
 36-double covariances, two twists) into Python objects, which costs more than the tracker's
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from mecanum_kinematics.frames import yaw_from_quaternion
 
@@ -84,3 +85,57 @@ def odometry_planar_pose(data: bytes) -> tuple[float, float, float, float] | Non
     sec, nanosec = _STAMP.unpack_from(data, 4)
     x, y, _, qx, qy, qz, qw = _POSE.unpack_from(data, layout.pose_offset)
     return sec + nanosec * 1e-9, x, y, yaw_from_quaternion(qx, qy, qz, qw)
+
+
+_U32 = struct.Struct("<I")
+
+
+class JointPositions(NamedTuple):
+    """The stamp, joint names and positions of a ``sensor_msgs/JointState``."""
+
+    stamp_s: float
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+
+
+def joint_state_positions(data: bytes) -> JointPositions | None:
+    """Stamp, names and positions of one serialized JointState (velocities, efforts unread).
+
+    Returns:
+        None when ``data`` is not a well-formed little-endian CDR JointState.
+    """
+    if len(data) < 16 or data[:2] != CDR_LE:
+        return None
+    try:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        at = _skip_string(data, 12)  # header.frame_id
+        (count,) = _U32.unpack_from(data, _aligned(at, 4))
+        at = _aligned(at, 4) + 4
+        names = []
+        for _ in range(count):
+            start = _aligned(at, 4)
+            (length,) = _U32.unpack_from(data, start)
+            if length < 1 or start + 4 + length > len(data):
+                return None
+            names.append(data[start + 4 : start + 3 + length].decode())
+            at = start + 4 + length
+        (count,) = _U32.unpack_from(data, _aligned(at, 4))
+        at = _aligned(_aligned(at, 4) + 4, 8)
+        positions = struct.unpack_from(f"<{count}d", data, at) if count else ()
+    except (struct.error, UnicodeDecodeError):
+        return None
+    return JointPositions(sec + nanosec * 1e-9, tuple(names), positions)
+
+
+def _aligned(offset: int, size: int) -> int:
+    """``offset`` (counted from the message start) aligned as CDR aligns: after its header."""
+    return 4 + ((offset - 4 + size - 1) & -size)
+
+
+def _skip_string(data: bytes, at: int) -> int:
+    """The offset after the CDR string whose length field is at ``at`` (4-aligned)."""
+    length = int(_U32.unpack_from(data, at)[0])
+    end = at + 4 + length
+    if length < 1 or end > len(data):
+        raise struct.error("string beyond the message")
+    return end

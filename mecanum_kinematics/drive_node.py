@@ -49,7 +49,7 @@ class MecanumDriveNode(Node):
             lambda: rc.contract_subscription(self, cmd_type, CMD_VEL, self._on_cmd_vel),
             waiting=f"not taking {CMD_VEL.name} yet: no consumer of {WHEELS.name} heard us",
         )
-        rc.contract_subscription(self, JointState, JOINT_STATES, self._on_joint_states)
+        rc.contract_subscription(self, JointState, JOINT_STATES, self._on_joint_states, raw=True)
         self.create_service(Trigger, RESET_ODOMETRY.name, self._on_reset)
         imu_timeout = self._odometry.imu_timeout_s
         if imu_timeout is not None:
@@ -92,16 +92,17 @@ class MecanumDriveNode(Node):
         now = self._now_s() if now_s is None else now_s
         self._wheel_pub.publish(self._wheels_message(now, self._wheels_msg))
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_joint_states(self, raw: bytes) -> None:
+        msg = rc.joint_state_positions(raw)  # read in place: no message conversion
         try:
-            positions = [msg.position[msg.name.index(n)] for n in self._joint_names]
+            positions = [msg.positions[msg.names.index(n)] for n in self._joint_names]
         except (ValueError, IndexError):
             self.get_logger().warning(
                 f"{JOINT_STATES.name} lacks positions for {self._joint_names}",
                 throttle_duration_sec=5.0,
             )
             return
-        stamp = rc.stamp_to_seconds(msg.header.stamp) or self._now_s()
+        stamp = msg.stamp_s or self._now_s()
         self._publish(self._odometry.on_wheels(positions, stamp, now_s=time.monotonic()))
 
     def _on_imu(self, msg: Imu) -> None:

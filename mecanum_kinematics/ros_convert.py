@@ -35,7 +35,8 @@ from rclpy.subscription import Subscription
 from sensor_msgs.msg import BatteryState, Imu, JointState
 
 from mecanum_description.interfaces import Durability, QosSpec, Reliability, Topic
-from mecanum_kinematics.cdr import odometry_planar_pose
+from mecanum_kinematics import cdr
+from mecanum_kinematics.cdr import JointPositions, odometry_planar_pose
 from mecanum_kinematics.estimator import ImuSample, OdometrySample
 from mecanum_kinematics.frames import yaw_from_quaternion
 
@@ -71,6 +72,18 @@ def odometry_planar_sample(raw: bytes) -> PlanarSample:
         return PlanarSample(*fast)
     msg = deserialize_message(raw, Odometry)
     return PlanarSample(stamp_to_seconds(msg.header.stamp), *planar_pose(msg.pose.pose))
+
+
+def joint_state_positions(raw: bytes) -> JointPositions:
+    """Stamp, names and positions of a serialized ``sensor_msgs/JointState`` (a raw subscription's).
+
+    Read in place (:func:`mecanum_kinematics.cdr.joint_state_positions`), else deserialized.
+    """
+    fast = cdr.joint_state_positions(raw)
+    if fast is not None:
+        return fast
+    msg = deserialize_message(raw, JointState)
+    return JointPositions(stamp_to_seconds(msg.header.stamp), tuple(msg.name), tuple(msg.position))
 
 
 def planar_pose(pose: Pose) -> tuple[float, float, float]:

@@ -56,3 +56,35 @@ def test_what_is_not_a_whole_little_endian_message_is_left_to_the_deserializer()
     sample = odometry_planar_sample(raw)
     assert (sample.stamp_s, sample.x_m, sample.y_m) == (12.5, 1.0, -2.0)
     assert sample.yaw_rad == pytest.approx(0.5)
+
+
+names = st.lists(
+    st.text(st.characters(codec="ascii", categories=("L", "N")), max_size=9), max_size=5
+)
+
+
+@given(
+    stamp_s=st.floats(0.0, 2e9, allow_nan=False),
+    frame_id=frame,
+    joints=names,
+    data=st.data(),
+)
+def test_joint_positions_read_in_place_are_the_deserialized_ones(stamp_s, frame_id, joints, data):
+    from sensor_msgs.msg import JointState  # noqa: PLC0415
+
+    from mecanum_kinematics.cdr import joint_state_positions  # noqa: PLC0415
+
+    n = len(joints)
+    msg = JointState(name=joints)
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.position = data.draw(st.lists(finite, min_size=n, max_size=n))
+    msg.velocity = data.draw(st.lists(finite, max_size=4))
+    raw = serialize_message(msg)
+    got = joint_state_positions(raw)
+    assert got is not None
+    assert got.stamp_s == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    assert got.names == tuple(joints)
+    assert got.positions == tuple(msg.position)
+    for cut in range(1, len(raw) - 3):  # truncated: refused, or what it holds read right
+        assert joint_state_positions(raw[:-cut]) in (None, got)
