@@ -22,6 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 from mecanum_hw.errors import ProtocolError
 
 FloatArray = NDArray[np.float64]
+Vector3 = tuple[float, float, float]
+Vector4 = tuple[float, float, float, float]
 
 DEVICE_ID = 200
 MODEL_NUMBER = 0x4D43
@@ -160,18 +162,21 @@ class WheelState(enum.IntFlag):
 class BoardState:
     """Everything the Pi polls each cycle, in SI units.
 
+    The vectors are tuples of floats: at 100 Hz, numpy's per-call cost on four numbers is more
+    than all the rest of decoding (``numpy.asarray`` takes them when arithmetic needs it).
+
     Attributes:
         millis_ms: Board uptime, ms (wraps at 2**32).
         heartbeat_echo: The last heartbeat the board received.
         status: Board status bits.
         battery_v: Battery voltage, V.
         hw_error_status: Each servo's Hardware Error Status byte, FL FR RL RR.
-        wheel_velocity_rad_s: Shape (4,): wheel angular velocities, rad/s, wheel frame.
-        wheel_position_rad: Shape (4,): wheel angles, rad, continuous, wheel frame.
-        wheel_load: Shape (4,): load as a fraction of stall torque (-1..1).
-        gyro_rad_s: Shape (3,): angular velocity, rad/s, IMU frame.
-        accel_m_s2: Shape (3,): linear acceleration, m/s^2, IMU frame.
-        orientation_wxyz: Shape (4,): orientation quaternion w, x, y, z.
+        wheel_velocity_rad_s: Wheel angular velocities, rad/s, wheel frame, FL FR RL RR.
+        wheel_position_rad: Wheel angles, rad, continuous, wheel frame, FL FR RL RR.
+        wheel_load: Load as a fraction of stall torque (-1..1), FL FR RL RR.
+        gyro_rad_s: Angular velocity x, y, z, rad/s, IMU frame.
+        accel_m_s2: Linear acceleration x, y, z, m/s^2, IMU frame.
+        orientation_wxyz: Orientation quaternion w, x, y, z.
         bad_frame_count: Frames the board has rejected since boot.
         timeout_count: Command time-outs the board has seen since boot.
         wheel_state: Each wheel's :class:`WheelState` bits, FL FR RL RR.
@@ -182,12 +187,12 @@ class BoardState:
     status: BoardStatus
     battery_v: float
     hw_error_status: tuple[int, int, int, int]
-    wheel_velocity_rad_s: FloatArray
-    wheel_position_rad: FloatArray
-    wheel_load: FloatArray
-    gyro_rad_s: FloatArray
-    accel_m_s2: FloatArray
-    orientation_wxyz: FloatArray
+    wheel_velocity_rad_s: Vector4
+    wheel_position_rad: Vector4
+    wheel_load: Vector4
+    gyro_rad_s: Vector3
+    accel_m_s2: Vector3
+    orientation_wxyz: Vector4
     bad_frame_count: int
     timeout_count: int
     wheel_state: tuple[int, int, int, int] = (0, 0, 0, 0)
@@ -195,7 +200,11 @@ class BoardState:
     @property
     def dead_wheels(self) -> tuple[int, ...]:
         """Indices (0..3 = FL FR RL RR) of the wheels whose servo does not answer."""
-        return tuple(i for i, s in enumerate(self.wheel_state) if s & WheelState.DEAD)
+        return tuple(i for i, s in enumerate(self.wheel_state) if s & _DEAD_BIT)
+
+
+_DEAD_BIT = WheelState.DEAD.value
+"""As a plain int: ``int & IntFlag`` builds a flag object, at 100 Hz times four."""
 
 
 def _frozen(values: Sequence[float], scale: float = 1.0) -> FloatArray:
@@ -214,18 +223,19 @@ def decode_poll_block(data: bytes) -> BoardState:
         msg = f"poll block is {POLL_BLOCK_SIZE} bytes, got {len(data)}"
         raise ProtocolError(msg)
     v = POLL_STRUCT.unpack(data)
+    m = 1e-3  # mrad/s, mrad, 0.1 % of stall torque; gyro, accel and orientation are SI already
     return BoardState(
         millis_ms=v[0],
         heartbeat_echo=v[1],
         status=BoardStatus(v[2]),
         battery_v=v[3] * 1e-3,
         hw_error_status=(v[4], v[5], v[6], v[7]),
-        wheel_velocity_rad_s=_frozen(v[8:12], 1e-3),
-        wheel_position_rad=_frozen(v[12:16], 1e-3),
-        wheel_load=_frozen(v[16:20], 1e-3),
-        gyro_rad_s=_frozen(v[20:23]),
-        accel_m_s2=_frozen(v[23:26]),
-        orientation_wxyz=_frozen(v[26:30]),
+        wheel_velocity_rad_s=(v[8] * m, v[9] * m, v[10] * m, v[11] * m),
+        wheel_position_rad=(v[12] * m, v[13] * m, v[14] * m, v[15] * m),
+        wheel_load=(v[16] * m, v[17] * m, v[18] * m, v[19] * m),
+        gyro_rad_s=(v[20], v[21], v[22]),
+        accel_m_s2=(v[23], v[24], v[25]),
+        orientation_wxyz=(v[26], v[27], v[28], v[29]),
         bad_frame_count=v[30],
         timeout_count=v[31],
         wheel_state=(v[32], v[33], v[34], v[35]),
@@ -233,11 +243,15 @@ def decode_poll_block(data: bytes) -> BoardState:
 
 
 def _int32(values: ArrayLike, scale: float, name: str) -> list[int]:
-    array = np.asarray(values, dtype=np.float64).reshape(-1)
-    if not np.all(np.isfinite(array)):
-        raise ProtocolError(f"{name} must be finite, got {array.tolist()}")
-    scaled = np.clip(np.rint(array * scale), -_INT32_MAX, _INT32_MAX)
-    return [int(x) for x in scaled]
+    return _int32_of(np.asarray(values, dtype=np.float64).reshape(-1).tolist(), scale, name)
+
+
+def _int32_of(floats: list[float], scale: float, name: str) -> list[int]:
+    # Plain floats: numpy's per-call overhead dwarfs the work on four numbers. round() rounds
+    # half to even as np.rint does; clipping before rounding gives the same ints.
+    if not all(map(math.isfinite, floats)):
+        raise ProtocolError(f"{name} must be finite, got {floats}")
+    return [round(min(max(x * scale, -_INT32_MAX), _INT32_MAX)) for x in floats]
 
 
 def encode_poll_block(state: BoardState) -> bytes:
@@ -276,7 +290,8 @@ def encode_goals(wheel_speeds_rad_s: ArrayLike, heartbeat: int) -> bytes:
     speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
     if speeds.shape != (4,):
         raise ProtocolError(f"expected 4 wheel speeds, got shape {speeds.shape}")
-    return GOAL_STRUCT.pack(heartbeat & 0xFFFFFFFF, *_int32(speeds, 1e3, "wheel speeds"))
+    goals_mrad_s = _int32_of(speeds.tolist(), 1e3, "wheel speeds")
+    return GOAL_STRUCT.pack(heartbeat & 0xFFFFFFFF, *goals_mrad_s)
 
 
 def decode_goals(data: bytes) -> tuple[int, FloatArray]:

@@ -173,8 +173,9 @@ def command_from_joint_state(
     """
     if not names and len(velocities) == len(joint_names):
         return np.asarray(velocities, dtype=np.float64)
+    order = list(names)
     try:
-        return np.array([velocities[list(names).index(n)] for n in joint_names], dtype=np.float64)
+        return np.array([velocities[order.index(n)] for n in joint_names], dtype=np.float64)
     except (ValueError, IndexError) as err:
         msg = f"wheel command lacks a velocity for one of {list(joint_names)} (got {list(names)})"
         raise HwError(msg) from err
@@ -183,8 +184,15 @@ def command_from_joint_state(
 def limit_wheel_speeds(speeds: ArrayLike, max_speed_rad_s: float) -> FloatArray:
     """Scale all four speeds by one factor so that none exceeds the limit (keeps the direction)."""
     s = np.asarray(speeds, dtype=np.float64)
-    peak = float(np.max(np.abs(s))) if s.size else 0.0
-    return s * (max_speed_rad_s / peak) if peak > max_speed_rad_s else s
+    return np.array(_limited(s.reshape(-1).tolist(), max_speed_rad_s)).reshape(s.shape)
+
+
+def _limited(speeds_rad_s: list[float], max_speed_rad_s: float) -> list[float]:
+    # Plain floats: numpy's per-call overhead dwarfs the work on four numbers (at 100 Hz).
+    peak = max(map(abs, speeds_rad_s), default=0.0)
+    if peak <= max_speed_rad_s:
+        return speeds_rad_s
+    return [v * (max_speed_rad_s / peak) for v in speeds_rad_s]
 
 
 PortFactory = Callable[[HwConfig], SerialPort]
@@ -192,6 +200,11 @@ PortFactory = Callable[[HwConfig], SerialPort]
 
 def _open_configured_port(config: HwConfig) -> SerialPort:
     return open_serial(config.port, baud_rate=config.baud_rate, timeout_s=config.response_timeout_s)
+
+
+_STOP = np.zeros(4)
+_STOP.flags.writeable = False
+"""The goals of a stopped robot (read-only: shared by every cycle that sends zeros)."""
 
 
 @dataclass
@@ -261,13 +274,14 @@ class HwDriver:
         if speeds.shape != (4,):
             self.counters.rejected_commands += 1
             return CommandVerdict.REJECTED_MALFORMED
-        if not np.all(np.isfinite(speeds)):
+        values = speeds.tolist()
+        if not all(map(math.isfinite, values)):
             self.counters.rejected_commands += 1
             return CommandVerdict.REJECTED_NON_FINITE
         self.counters.commands += 1
-        self._command = _Command(
-            limit_wheel_speeds(speeds, self.config.max_wheel_speed_rad_s), stamp_s
-        )
+        limited = np.array(_limited(values, self.config.max_wheel_speed_rad_s))
+        limited.flags.writeable = False  # goals() hands it out each cycle without a copy
+        self._command = _Command(limited, stamp_s)
         return CommandVerdict.STALE if self._is_stale(stamp_s, now_s) else CommandVerdict.ACCEPTED
 
     def _is_stale(self, stamp_s: float, now_s: float) -> bool:
@@ -275,11 +289,14 @@ class HwDriver:
         return abs(now_s - stamp_s) > self.config.cmd_timeout_s
 
     def goals(self, now_s: float) -> tuple[FloatArray, bool]:
-        """The wheel speeds to send at ``now_s``; True when they are zeros (no fresh command)."""
+        """The wheel speeds to send at ``now_s``; True when they are zeros (no fresh command).
+
+        The array is read-only: the same one is handed out every cycle.
+        """
         command = self._command
         if command is None or self._is_stale(command.stamp_s, now_s):
-            return np.zeros(4), True
-        return command.speeds_rad_s.copy(), False
+            return _STOP, True
+        return command.speeds_rad_s, False
 
     # -- the cycle ------------------------------------------------------------------------
 
@@ -296,7 +313,7 @@ class HwDriver:
         goals, stale = self.goals(now_s)
         held = self._hold_reason()
         if held is not None:
-            goals = np.zeros(4)
+            goals = _STOP
         self._heartbeat = (self._heartbeat + 1) & 0xFFFFFFFF
         try:
             state = client.cycle(goals, self._heartbeat)
@@ -326,14 +343,14 @@ class HwDriver:
         if self.wheel_fault is not None:
             return self.wheel_fault
         state = self.last_state
-        if state is not None and state.status & ct.BoardStatus.STARTING:
+        if state is not None and ct.BoardStatus.STARTING in state.status:
             return "the board is starting (servo port, IMU calibration)"
         return None
 
     def _watch_start_up(
         self, now_s: float, state: ct.BoardState, events: list[DriverEvent]
     ) -> None:
-        starting = bool(state.status & ct.BoardStatus.STARTING)
+        starting = ct.BoardStatus.STARTING in state.status
         if starting and self._starting_since_s is None:
             self._starting_since_s = now_s
             events.append(

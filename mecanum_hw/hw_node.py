@@ -35,6 +35,7 @@ from mecanum_kinematics.ros_convert import (
     contract_publisher,
     contract_subscription,
     diagnostic_array,
+    diagonal_3x3,
     fill_imu,
     joint_state_message,
     stamp_to_seconds,
@@ -49,7 +50,9 @@ class MecanumHwNode(Node):
     def __init__(self, *, port_factory: hw.PortFactory | None = None, **node_kwargs: Any) -> None:
         super().__init__("mecanum_hw", **node_kwargs)
         self._config = declare_node_params(self, hw.HwConfig)
-        self._gyro_var = ImuNoise().mean_rate_var(1.0 / self._config.rate_hz)  # robot.yaml
+        gyro_var = ImuNoise().mean_rate_var(1.0 / self._config.rate_hz)  # robot.yaml
+        header, gyro_cov = Header(frame_id=self._config.imu_frame), diagonal_3x3(gyro_var)
+        self._imu = Imu(header=header, angular_velocity_covariance=gyro_cov)  # refilled per cycle
         extra = {} if port_factory is None else {"port_factory": port_factory}
         self._driver = HwDriver(self._config, **extra)
         self._joint_pub = contract_publisher(self, JointState, JOINT_STATES)
@@ -87,23 +90,23 @@ class MecanumHwNode(Node):
             self._publish_state(result.state)
 
     def _publish_state(self, state: ct.BoardState) -> None:
-        stamp = self.get_clock().now().to_msg()
+        now = self.get_clock().now()
+        stamp = now.to_msg()
         self._joint_pub.publish(joint_state_message(
             stamp=stamp, names=self._config.joint_names, position_rad=state.wheel_position_rad,
             velocity_rad_s=state.wheel_velocity_rad_s,
             effort_nm=[v * DEFAULT_ROBOT.servo.stall_torque_nm for v in state.wheel_load],
         ))  # fmt: skip
-        w, x, y, z = (float(v) for v in state.orientation_wxyz)
+        w, x, y, z = state.orientation_wxyz
         self._imu_pub.publish(fill_imu(
-            Imu(header=Header(frame_id=self._config.imu_frame)), stamp=stamp,
-            orientation_xyzw=(x, y, z, w), gyro_rad_s=state.gyro_rad_s,
-            accel_m_s2=state.accel_m_s2, gyro_var=self._gyro_var,
+            self._imu, stamp=stamp, orientation_xyzw=(x, y, z, w),
+            gyro_rad_s=state.gyro_rad_s, accel_m_s2=state.accel_m_s2,
         ))  # fmt: skip
-        self._publish_battery(state, stamp)
+        self._publish_battery(state, stamp, now.nanoseconds * 1e-9)
 
-    def _publish_battery(self, state: ct.BoardState, stamp: Time) -> None:
-        low = bool(state.status & ct.BoardStatus.LOW_BATTERY)
-        if self._battery_gate.due(self._now_s(), low=low):
+    def _publish_battery(self, state: ct.BoardState, stamp: Time, now_s: float) -> None:
+        low = ct.BoardStatus.LOW_BATTERY in state.status
+        if self._battery_gate.due(now_s, low=low):
             voltage, fraction = state.battery_v, ct.battery_fraction(state.battery_v)
             self._battery_pub.publish(battery_message(
                 stamp=stamp, voltage_v=voltage, fraction=fraction, low=low,

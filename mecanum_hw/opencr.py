@@ -4,11 +4,19 @@ The port comes in through the constructor (anything with pyserial's ``read``/``w
 ``timeout``/``reset_input_buffer``), so tests can hand in a pty or a fake. Reads never busy-poll:
 each ``read(n)`` asks for the bytes the frame in progress still needs and blocks in the driver for
 at most what is left of the answer's deadline.
+
+A pyserial POSIX port (a tty: the OpenCR's ``/dev/ttyACM0``, a pty) is read and written through
+its file descriptor instead (:class:`_TtyIo`): one ``poll`` and one ``read`` of whatever has
+arrived per chunk, and one ``write`` per request. pyserial's own calls cost a time-out object
+and a ``select`` each, a ``select`` after every write, and a ``tcsetattr`` on each change of
+``timeout``; at 100 Hz that was most of the link's CPU.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import select
 import struct
 import time
 from collections.abc import Callable
@@ -24,6 +32,7 @@ from mecanum_hw.protocol import (
     Status,
     StatusError,
     StreamParser,
+    exact_status,
     ping_packet,
     read_packet,
     status_from_packet,
@@ -40,6 +49,14 @@ try:  # pyserial's POSIX backend lets termios.error (not an OSError) escape from
     )
 except ImportError:  # pragma: no cover (Windows)
     _PORT_ERRORS = (serial.SerialException, OSError)
+
+try:
+    from serial.serialposix import Serial as _PosixSerial
+except ImportError:  # pragma: no cover (Windows)
+    _PosixSerial = None
+
+_READ_CHUNK = 1024
+"""Bytes asked of the tty per read: the largest frame (LEN up to 1017, plus the 7 before it)."""
 
 
 class SerialPort(Protocol):
@@ -79,6 +96,53 @@ def open_serial(url: str, *, baud_rate: int = 1_000_000, timeout_s: float = 0.02
     except (*_PORT_ERRORS, ValueError) as err:  # type: ignore[misc]
         raise PortLostError(f"cannot open serial port {url!r}: {err}") from err
     return port
+
+
+class _TtyIo:
+    """Reads and writes a pyserial POSIX port through its file descriptor (see the module text).
+
+    It keeps pyserial's semantics where they matter: a read waits at most the given time and
+    returns what has arrived (b"" on a time-out); a tty that reports data but returns none is a
+    lost device (a ``SerialException``, as pyserial raises); a write the kernel does not take at
+    once goes on through pyserial's ``write``, which applies the write time-out.
+    """
+
+    def __init__(self, port: SerialPort) -> None:
+        self._port = port
+        self._poll = select.poll()
+        self._polled_fd: int | None = None
+
+    def _fd(self) -> int:
+        fd: int = self._port.fileno()  # type: ignore[attr-defined]  # raises when closed
+        if fd != self._polled_fd:
+            if self._polled_fd is not None:
+                self._poll.unregister(self._polled_fd)
+            self._poll.register(fd, select.POLLIN)
+            self._polled_fd = fd
+        return fd
+
+    def read(self, timeout_s: float) -> bytes:
+        """What has arrived (up to one frame's worth) within ``timeout_s``; b"" on a time-out."""
+        fd = self._fd()
+        if not self._poll.poll(timeout_s * 1e3):
+            return b""
+        try:
+            data = os.read(fd, _READ_CHUNK)
+        except BlockingIOError:  # woken without data
+            return b""
+        if not data:
+            msg = "device reports readiness to read but returned no data (device disconnected?)"
+            raise serial.SerialException(msg)
+        return data
+
+    def write(self, data: bytes) -> None:
+        """Send ``data`` (raises ``SerialTimeoutException`` when the write time-out passes)."""
+        try:
+            sent = os.write(self._fd(), data)
+        except BlockingIOError:  # the kernel's buffer is full
+            sent = 0
+        if sent < len(data):
+            self._port.write(data[sent:])
 
 
 @dataclass
@@ -147,6 +211,10 @@ class OpenCR:
         self._clock = clock
         self._parser = StreamParser()
         self._heartbeat = 0
+        posix = _PosixSerial is not None and type(port) is _PosixSerial
+        self._tty = _TtyIo(port) if posix else None
+        self._input_clean = False
+        """True after an answer to a first attempt with nothing behind it, read from the tty."""
 
     def close(self) -> None:
         """Close the port (errors while closing a vanished port are ignored)."""
@@ -177,7 +245,9 @@ class OpenCR:
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
-            if not self._send(packet):
+            # A late answer to an earlier attempt must not count: drop what came in since the
+            # last clean answer. After one, nothing is in flight and the flush is skipped.
+            if not self._send(packet, flush=attempt > 0 or not self._input_clean):
                 self.stats.timeouts += 1
                 last_problem = "the device did not take the request within the write time-out"
                 continue
@@ -186,6 +256,7 @@ class OpenCR:
                 self.stats.timeouts += 1
                 last_problem = f"no valid answer within {self.response_timeout_s * 1e3:.0f} ms"
                 continue
+            self._input_clean = attempt == 0 and self._tty is not None and self._input_clean
             if status.error_code == StatusError.CRC_ERROR:
                 self.stats.device_errors += 1
                 last_problem = "the device saw a CRC error in our packet"
@@ -205,13 +276,22 @@ class OpenCR:
         )
         raise LinkError(msg)
 
-    def _send(self, packet: bytes) -> bool:
-        """Send; False when the device did not take the bytes within the write time-out."""
+    def _send(self, packet: bytes, *, flush: bool = True) -> bool:
+        """Send, dropping unread input first when ``flush``.
+
+        Returns:
+            False when the device did not take the bytes within the write time-out.
+        """
         self._parser.reset()
         self.stats.requests += 1
+        self._input_clean = False
         try:
-            self.port.reset_input_buffer()  # a late answer to an earlier attempt must not count
-            self.port.write(packet)
+            if flush:
+                self.port.reset_input_buffer()
+            if self._tty is not None:
+                self._tty.write(packet)
+            else:
+                self.port.write(packet)
         except serial.SerialTimeoutException:
             # The port is there but the device is not reading (a busy board, a loaded host):
             # a failed attempt like a missing answer, not a lost port.
@@ -224,32 +304,52 @@ class OpenCR:
     def _receive(self, data_size: int | None) -> Status | None:
         deadline = self._clock() + self.response_timeout_s
         bad_before = self._parser.bad_frames
+        read = self._read_port if self._tty is None else self._tty.read
         try:
             while (remaining := deadline - self._clock()) > 0.0:
-                # pyserial reconfigures the tty on every change of timeout: only change it
-                # when it is off by more than a couple of milliseconds.
-                if self.port.timeout is None or abs(self.port.timeout - remaining) > 0.002:
-                    self.port.timeout = remaining
-                chunk = self.port.read(self._parser.needed())
+                chunk = read(remaining)
                 self.stats.bytes_received += len(chunk)
-                for packet in self._parser.feed(chunk):
-                    if not packet.is_status or packet.device_id != self.device_id:
-                        continue  # an echo of our own packet, or another device on the bus
-                    try:
-                        status = status_from_packet(packet)
-                    except ProtocolError:
-                        self.stats.bad_frames += 1
-                        continue
-                    wrong_size = data_size is not None and len(status.data) != data_size
-                    if status.error_code == 0 and wrong_size:
-                        self.stats.bad_frames += 1
-                        continue
-                    self.stats.answers += 1
+                status = self._answer_in(chunk, data_size)
+                if status is not None:
                     return status
         except _PORT_ERRORS as err:
             raise PortLostError(f"serial port failed while reading: {err}") from err
         finally:
             self.stats.bad_frames += self._parser.bad_frames - bad_before
+        return None
+
+    def _read_port(self, remaining_s: float) -> bytes:
+        """Read the bytes the frame in progress still needs, waiting at most ``remaining_s``."""
+        # pyserial reconfigures the tty on every change of timeout: only change it when it is
+        # off by more than a couple of milliseconds.
+        if self.port.timeout is None or abs(self.port.timeout - remaining_s) > 0.002:
+            self.port.timeout = remaining_s
+        return self.port.read(self._parser.needed())
+
+    def _answer_in(self, chunk: bytes, data_size: int | None) -> Status | None:
+        """The answer among the packets ``chunk`` completes, or None."""
+        if data_size is not None and not self._parser.pending:
+            status = exact_status(chunk, self.device_id, data_size)  # the usual case, quicker
+            if status is not None:
+                self.stats.answers += 1
+                self._input_clean = True
+                return status
+        packets = self._parser.feed(chunk)
+        for index, packet in enumerate(packets):
+            if not packet.is_status or packet.device_id != self.device_id:
+                continue  # an echo of our own packet, or another device on the bus
+            try:
+                status = status_from_packet(packet)
+            except ProtocolError:
+                self.stats.bad_frames += 1
+                continue
+            wrong_size = data_size is not None and len(status.data) != data_size
+            if status.error_code == 0 and wrong_size:
+                self.stats.bad_frames += 1
+                continue
+            self.stats.answers += 1
+            self._input_clean = index == len(packets) - 1 and not self._parser.pending
+            return status
         return None
 
     # -- control table access --------------------------------------------------------------

@@ -16,6 +16,7 @@ Reference: ROBOTIS e-manual, "DYNAMIXEL Protocol 2.0" (emanual.robotis.com/docs/
 from __future__ import annotations
 
 import enum
+import functools
 import struct
 from dataclasses import dataclass
 
@@ -112,10 +113,26 @@ CRC_TABLE = _make_crc_table()
 """The 256-entry table of the e-manual's ``update_crc`` (polynomial 0x8005, MSB first)."""
 
 
+def _make_crc_high_table() -> tuple[int, ...]:
+    # Two bytes shift the 16-bit register out completely, so the register after them is a
+    # linear function of w = register ^ (first << 8 | second): the part of w's high byte
+    # (this table) XOR the part of its low byte (CRC_TABLE itself).
+    return tuple(((crc << 8) & 0xFF00) ^ CRC_TABLE[crc >> 8] for crc in CRC_TABLE)
+
+
+_CRC_HIGH = _make_crc_high_table()
+
+
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16 of Protocol 2.0 over ``data``, continuing from ``crc`` (0 for a new packet)."""
-    for byte in bytes(data):
-        crc = ((crc << 8) ^ CRC_TABLE[((crc >> 8) ^ byte) & 0xFF]) & 0xFFFF
+    high, low = _CRC_HIGH, CRC_TABLE
+    crc &= 0xFFFF
+    size = len(data)
+    for word in struct.unpack_from(f">{size >> 1}H", data):
+        w = word ^ crc
+        crc = high[w >> 8] ^ low[w & 0xFF]
+    if size & 1:
+        crc = ((crc << 8) & 0xFF00) ^ CRC_TABLE[(crc >> 8) ^ data[size - 1]]
     return crc
 
 
@@ -137,6 +154,8 @@ def unstuff(region: bytes) -> bytes:
     Raises:
         ProtocolError: An ``FF FF FD`` not followed by the stuffing ``FD`` (no sender makes it).
     """
+    if _STUFF_TRIGGER not in region:
+        return bytes(region)
     out = bytearray()
     start = 0
     while True:
@@ -183,13 +202,17 @@ def build_packet(device_id: int, instruction: int, params: bytes = b"") -> bytes
     return frame + struct.pack("<H", crc16(frame))
 
 
+@functools.lru_cache(maxsize=16)
 def ping_packet(device_id: int) -> bytes:
     """PING instruction packet."""
     return build_packet(device_id, Instruction.PING)
 
 
+@functools.lru_cache(maxsize=64)
 def read_packet(device_id: int, address: int, length: int) -> bytes:
     """READ instruction packet: ``length`` bytes from control-table ``address``.
+
+    Memoized: a poll sends the same one every cycle.
 
     Raises:
         ProtocolError: Address or length outside 0..65535, or a zero length.
@@ -292,6 +315,31 @@ def parse_packet(frame: bytes) -> Packet:
     return _decode_frame(frame, device_id)
 
 
+@functools.lru_cache(maxsize=64)
+def _status_prefix(device_id: int, data_size: int) -> bytes:
+    # Header, ID, LEN, INST = STATUS, ERROR = 0 of an answer with data_size unstuffed data bytes.
+    return HEADER + struct.pack("<BHBB", device_id, data_size + 4, Instruction.STATUS, 0)
+
+
+def exact_status(frame: bytes, device_id: int, data_size: int) -> Status | None:
+    """``frame`` as the error-free answer of ``device_id`` with ``data_size`` data bytes, or None.
+
+    The usual answer to a poll, checked in one go: ``frame`` must be exactly one such status
+    packet, its data free of stuffing, its CRC good. For anything else (None) the caller falls
+    back to :class:`StreamParser`, which takes the same frames to the same :class:`Status`.
+    """
+    size = _PREFIX + 4 + data_size  # INST, ERROR, the data, CRC
+    if (
+        len(frame) != size
+        or data_size + 4 > MAX_LENGTH
+        or not frame.startswith(_status_prefix(device_id, data_size))
+        or frame.find(_STUFF_TRIGGER, _PREFIX, size - 2) >= 0
+        or crc16(memoryview(frame)[:-2]) != frame[-2] | frame[-1] << 8
+    ):
+        return None
+    return Status(device_id, 0, False, frame[_PREFIX + 2 : -2])
+
+
 def _decode_frame(frame: bytes, device_id: int) -> Packet:
     (expected,) = struct.unpack_from("<H", frame, len(frame) - 2)
     actual = crc16(memoryview(frame)[:-2])
@@ -348,7 +396,7 @@ class StreamParser:
         self._buffer += data
         out: list[Packet] = []
         buf = self._buffer
-        while True:
+        while buf:
             start = buf.find(HEADER)
             if start < 0:
                 # Keep a tail that may be the beginning of a header split across reads.
@@ -379,6 +427,7 @@ class StreamParser:
             del buf[: len(frame)]
             self.packets += 1
             out.append(packet)
+        return out
 
     def _reject(self) -> None:
         self.bad_frames += 1

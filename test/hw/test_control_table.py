@@ -35,12 +35,12 @@ def _sample_state() -> ct.BoardState:
         status=ct.BoardStatus.TORQUE_ENABLED | ct.BoardStatus.SERVO_HW_ERROR,
         battery_v=11.84,
         hw_error_status=(0, 0x20, 0, 0x01),
-        wheel_velocity_rad_s=np.array([1.5, -2.25, 0.001, -6.3]),
-        wheel_position_rad=np.array([100.123, -5.0, 0.0, 2000.5]),
-        wheel_load=np.array([0.1, -0.2, 0.0, 1.0]),
-        gyro_rad_s=np.array([0.0, 0.5, -1.0]),
-        accel_m_s2=np.array([0.25, 0.0, 9.75]),
-        orientation_wxyz=np.array([1.0, 0.0, 0.0, 0.0]),
+        wheel_velocity_rad_s=(1.5, -2.25, 0.001, -6.3),
+        wheel_position_rad=(100.123, -5.0, 0.0, 2000.5),
+        wheel_load=(0.1, -0.2, 0.0, 1.0),
+        gyro_rad_s=(0.0, 0.5, -1.0),
+        accel_m_s2=(0.25, 0.0, 9.75),
+        orientation_wxyz=(1.0, 0.0, 0.0, 0.0),
         bad_frame_count=7,
         timeout_count=3,
     )
@@ -58,8 +58,9 @@ def test_poll_block_round_trip_in_si_units() -> None:
     np.testing.assert_allclose(back.wheel_load, state.wheel_load, atol=5e-4)
     np.testing.assert_allclose(back.accel_m_s2, state.accel_m_s2)
     assert (back.millis_ms, back.heartbeat_echo, back.bad_frame_count) == (123456, 42, 7)
-    with pytest.raises(ValueError, match="read-only"):
-        back.wheel_velocity_rad_s[0] = 0.0
+    assert all(type(v) is float for v in back.wheel_velocity_rad_s + back.orientation_wxyz)
+    with pytest.raises(TypeError):  # immutable: plain tuples
+        back.wheel_velocity_rad_s[0] = 0.0  # type: ignore[index]
 
 
 def test_poll_block_bytes_sit_at_their_addresses() -> None:

@@ -76,6 +76,29 @@ def test_silent_board_gives_a_link_error_in_bounded_time(board: FakeOpenCR, clie
     assert (client.stats.timeouts, client.stats.retries) == (3, 2)
 
 
+def test_input_is_flushed_unless_the_last_answer_came_clean(
+    board: FakeOpenCR, client: OpenCR
+) -> None:
+    flushes = 0
+    flush = client.port.reset_input_buffer
+
+    def counting_flush() -> None:
+        nonlocal flushes
+        flushes += 1
+        flush()
+
+    client.port.reset_input_buffer = counting_flush  # type: ignore[method-assign]
+    client.ping()
+    client.ping()
+    assert flushes == 1  # the first request only: nothing was in flight before the second
+    board.corrupt_next = 1
+    client.read_state()  # a bad answer, then the retry: flushed
+    assert flushes == 2
+    client.ping()  # after a retry a late answer may still come: flushed
+    client.ping()
+    assert flushes == 3
+
+
 def test_vanished_port_is_a_port_lost_error(board: FakeOpenCR, client: OpenCR) -> None:
     client.ping()
     board.close()

@@ -17,6 +17,7 @@ from mecanum_hw.protocol import (
     build_packet,
     crc16,
     error_label,
+    exact_status,
     parse_packet,
     ping_packet,
     read_packet,
@@ -202,3 +203,56 @@ def test_corrupted_header_or_len_loses_only_that_frame(
     packets = parser.feed(bytes(frame) + good + good + bytes(1100))
     assert len(packets) >= 2
     assert all(p == parse_packet(good) for p in packets)
+
+
+def _crc16_bytewise(data: bytes, crc: int = 0) -> int:
+    # The e-manual's update_crc, one byte at a time.
+    for byte in data:
+        crc = ((crc << 8) ^ CRC_TABLE[((crc >> 8) ^ byte) & 0xFF]) & 0xFFFF
+    return crc
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.binary(max_size=300), cut=st.integers(min_value=0))
+def test_crc16_two_bytes_at_a_time_is_the_e_manuals(data: bytes, cut: int) -> None:
+    cut %= len(data) + 1
+    assert crc16(data) == _crc16_bytewise(data)
+    assert crc16(memoryview(data)) == crc16(bytearray(data)) == crc16(data)
+    assert crc16(data[cut:], crc16(data[:cut])) == _crc16_bytewise(data)  # odd pieces too
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    device_id=device_ids,
+    error=st.sampled_from([0, 0, 0, 0x80, 0x07]),
+    data=payloads,
+    size_off=st.sampled_from([0, 0, 0, -1, 1]),
+    flip=st.integers(min_value=-1, max_value=400),
+    tail=st.sampled_from([b"", b"", b"\x00", b"\xff\xff\xfd"]),
+)
+def test_exact_status_takes_only_what_the_parser_takes_alike(
+    device_id: int, error: int, data: bytes, size_off: int, flip: int, tail: bytes
+) -> None:
+    frame = bytearray(status_packet(device_id, error, data) + tail)
+    if 0 <= flip < len(frame):
+        frame[flip] ^= 0x21
+    size = max(0, len(data) + size_off)
+    fast = exact_status(bytes(frame), device_id, size)
+    if fast is None:
+        return  # the stream parser decides; nothing to compare
+    packets = StreamParser().feed(bytes(frame))
+    assert len(packets) == 1 and not tail
+    assert fast == status_from_packet(packets[0])
+    assert (fast.error_code, fast.alert, len(fast.data)) == (0, False, size)
+
+
+def test_exact_status_takes_the_usual_poll_answer() -> None:
+    data = bytes(range(108))
+    assert exact_status(status_packet(200, 0, data), 200, 108) == status_from_packet(
+        parse_packet(status_packet(200, 0, data))
+    )
+    assert exact_status(status_packet(200, 0, b""), 200, 0) is not None
+    stuffed = b"\xff\xff\xfd" + data[3:]
+    assert exact_status(status_packet(200, 0, stuffed), 200, 108) is None  # left to the parser
+    assert exact_status(status_packet(200, 0x80, data), 200, 108) is None  # alert bit
+    assert exact_status(status_packet(201, 0, data), 200, 108) is None
