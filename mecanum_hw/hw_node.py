@@ -37,8 +37,8 @@ from mecanum_kinematics.ros_convert import (
     diagnostic_array,
     diagonal_3x3,
     fill_imu,
+    joint_state_fields,
     joint_state_message,
-    stamp_to_seconds,
 )
 from mecanum_kinematics.ros_main import log_at_level, spin_node
 from mecanum_kinematics.ros_params import declare_node_params
@@ -60,7 +60,7 @@ class MecanumHwNode(Node):
         self._battery_pub = contract_publisher(self, BatteryState, BATTERY_STATE)
         self._battery_gate = hw.BatteryGate(self._config.battery_period_s)
         self._diag_pub = contract_publisher(self, DiagnosticArray, DIAGNOSTICS)
-        contract_subscription(self, JointState, WHEEL_COMMANDS, self._on_command)
+        contract_subscription(self, JointState, WHEEL_COMMANDS, self._on_command, raw=True)
         self.create_service(SetBool, MOTOR_POWER.name, self._on_motor_power)
         self.create_timer(1.0 / self._config.rate_hz, self._on_tick)
         self.create_timer(self._config.diagnostics_period_s, self._publish_diagnostics)
@@ -68,15 +68,16 @@ class MecanumHwNode(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, raw: bytes) -> None:
+        msg = joint_state_fields(raw)  # read in place: no message conversion
         try:
-            speeds = hw.command_from_joint_state(msg.name, msg.velocity, self._config.joint_names)
+            speeds = hw.command_from_joint_state(
+                msg.names, msg.velocities, self._config.joint_names
+            )
         except HwError as err:
             self.get_logger().warning(f"ignored /wheel_commands: {err}", throttle_duration_sec=5.0)
             return
-        verdict = self._driver.on_command(
-            speeds, stamp_s=stamp_to_seconds(msg.header.stamp), now_s=self._now_s()
-        )
+        verdict = self._driver.on_command(speeds, stamp_s=msg.stamp_s, now_s=self._now_s())
         if verdict is not CommandVerdict.ACCEPTED:
             self.get_logger().warning(
                 f"{WHEEL_COMMANDS.name} {verdict.value}; sending zeros", throttle_duration_sec=2.0

@@ -90,16 +90,17 @@ def odometry_planar_pose(data: bytes) -> tuple[float, float, float, float] | Non
 _U32 = struct.Struct("<I")
 
 
-class JointPositions(NamedTuple):
-    """The stamp, joint names and positions of a ``sensor_msgs/JointState``."""
+class JointStateFields(NamedTuple):
+    """The stamp, joint names, positions and velocities of a ``sensor_msgs/JointState``."""
 
     stamp_s: float
     names: tuple[str, ...]
     positions: tuple[float, ...]
+    velocities: tuple[float, ...]
 
 
-def joint_state_positions(data: bytes) -> JointPositions | None:
-    """Stamp, names and positions of one serialized JointState (velocities, efforts unread).
+def joint_state_fields(data: bytes) -> JointStateFields | None:
+    """Stamp, names, positions and velocities of one serialized JointState (efforts unread).
 
     Returns:
         None when ``data`` is not a well-formed little-endian CDR JointState.
@@ -119,12 +120,21 @@ def joint_state_positions(data: bytes) -> JointPositions | None:
                 return None
             names.append(data[start + 4 : start + 3 + length].decode())
             at = start + 4 + length
-        (count,) = _U32.unpack_from(data, _aligned(at, 4))
-        at = _aligned(_aligned(at, 4) + 4, 8)
-        positions = struct.unpack_from(f"<{count}d", data, at) if count else ()
+        positions, at = _doubles(data, at)
+        velocities, at = _doubles(data, at)
     except (struct.error, UnicodeDecodeError):
         return None
-    return JointPositions(sec + nanosec * 1e-9, tuple(names), positions)
+    return JointStateFields(sec + nanosec * 1e-9, tuple(names), positions, velocities)
+
+
+def _doubles(data: bytes, at: int) -> tuple[tuple[float, ...], int]:
+    """The CDR ``sequence<double>`` whose length field is at ``at`` (aligned here), and its end."""
+    start = _aligned(at, 4)
+    count = int(_U32.unpack_from(data, start)[0])
+    if not count:
+        return (), start + 4
+    first = _aligned(start + 4, 8)
+    return struct.unpack_from(f"<{count}d", data, first), first + 8 * count
 
 
 def _aligned(offset: int, size: int) -> int:

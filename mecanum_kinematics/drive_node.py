@@ -93,7 +93,7 @@ class MecanumDriveNode(Node):
         self._wheel_pub.publish(self._wheels_message(now, self._wheels_msg))
 
     def _on_joint_states(self, raw: bytes) -> None:
-        msg = rc.joint_state_positions(raw)  # read in place: no message conversion
+        msg = rc.joint_state_fields(raw)  # read in place: no message conversion
         try:
             positions = [msg.positions[msg.names.index(n)] for n in self._joint_names]
         except (ValueError, IndexError):

@@ -36,7 +36,7 @@ from sensor_msgs.msg import BatteryState, Imu, JointState
 
 from mecanum_description.interfaces import Durability, QosSpec, Reliability, Topic
 from mecanum_kinematics import cdr
-from mecanum_kinematics.cdr import JointPositions, odometry_planar_pose
+from mecanum_kinematics.cdr import JointStateFields, odometry_planar_pose
 from mecanum_kinematics.estimator import ImuSample, OdometrySample
 from mecanum_kinematics.frames import yaw_from_quaternion
 
@@ -74,16 +74,17 @@ def odometry_planar_sample(raw: bytes) -> PlanarSample:
     return PlanarSample(stamp_to_seconds(msg.header.stamp), *planar_pose(msg.pose.pose))
 
 
-def joint_state_positions(raw: bytes) -> JointPositions:
-    """Stamp, names and positions of a serialized ``sensor_msgs/JointState`` (a raw subscription's).
+def joint_state_fields(raw: bytes) -> JointStateFields:
+    """Stamp, names, positions, velocities of a serialized ``sensor_msgs/JointState`` (raw).
 
-    Read in place (:func:`mecanum_kinematics.cdr.joint_state_positions`), else deserialized.
+    Read in place (:func:`mecanum_kinematics.cdr.joint_state_fields`), else deserialized.
     """
-    fast = cdr.joint_state_positions(raw)
+    fast = cdr.joint_state_fields(raw)
     if fast is not None:
         return fast
     msg = deserialize_message(raw, JointState)
-    return JointPositions(stamp_to_seconds(msg.header.stamp), tuple(msg.name), tuple(msg.position))
+    stamp_s = stamp_to_seconds(msg.header.stamp)
+    return JointStateFields(stamp_s, tuple(msg.name), tuple(msg.position), tuple(msg.velocity))
 
 
 def planar_pose(pose: Pose) -> tuple[float, float, float]:

@@ -69,10 +69,10 @@ names = st.lists(
     joints=names,
     data=st.data(),
 )
-def test_joint_positions_read_in_place_are_the_deserialized_ones(stamp_s, frame_id, joints, data):
+def test_joint_state_read_in_place_is_the_deserialized_one(stamp_s, frame_id, joints, data):
     from sensor_msgs.msg import JointState  # noqa: PLC0415
 
-    from mecanum_kinematics.cdr import joint_state_positions  # noqa: PLC0415
+    from mecanum_kinematics.cdr import joint_state_fields  # noqa: PLC0415
 
     n = len(joints)
     msg = JointState(name=joints)
@@ -81,10 +81,11 @@ def test_joint_positions_read_in_place_are_the_deserialized_ones(stamp_s, frame_
     msg.position = data.draw(st.lists(finite, min_size=n, max_size=n))
     msg.velocity = data.draw(st.lists(finite, max_size=4))
     raw = serialize_message(msg)
-    got = joint_state_positions(raw)
+    got = joint_state_fields(raw)
     assert got is not None
     assert got.stamp_s == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
     assert got.names == tuple(joints)
     assert got.positions == tuple(msg.position)
+    assert got.velocities == tuple(msg.velocity)
     for cut in range(1, len(raw) - 3):  # truncated: refused, or what it holds read right
-        assert joint_state_positions(raw[:-cut]) in (None, got)
+        assert joint_state_fields(raw[:-cut]) in (None, got)
