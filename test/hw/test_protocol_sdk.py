@@ -69,6 +69,14 @@ def test_our_packets_equal_the_sdks(sdk_on_pty: tuple) -> None:
     assert sent[5] + 2 == length  # two FF FF FD sequences, two stuffing bytes
 
 
+@pytest.fixture(autouse=True)
+def _patient_sdk(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The SDK waits 2 x its USB latency timer (16 ms) + 2 ms for an answer: 34 ms, which a
+    board served by a Python thread (or a process) on a loaded 2-core machine misses now and
+    then (about 1 run in 20). The answers are checked here, not the board's speed."""
+    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 250)
+
+
 def _sdk_session(path: str) -> tuple[object, object]:
     port = dynamixel_sdk.PortHandler(path)
     assert port.openPort()
