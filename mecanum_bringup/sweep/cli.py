@@ -13,6 +13,7 @@ import argparse
 import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -187,15 +188,19 @@ def _row_of(requests: Mapping[str, RunRequest]) -> Any:
 
 
 @contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    def handler(_signum: int, _frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
+def _stop_on_signals() -> Iterator[threading.Event]:
+    """An event set by Ctrl-C (SIGINT) or SIGTERM while the block runs: the sweep stops."""
+    stop = threading.Event()
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    def handler(_signum: int, _frame: FrameType | None) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield stop
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def run_sweep_runs(
@@ -251,7 +256,7 @@ def run_sweep_runs(
         write_csv(table_rows(runs, done, columns), out_dir / CSV_NAME)
 
     progress = SweepProgress(stream, len(runs), already_done=len(skip))
-    with _sigterm_as_interrupt():
+    with _stop_on_signals() as stop:
         report = run_sweep(
             runs,
             requests,
@@ -261,6 +266,7 @@ def run_sweep_runs(
             row_of=_row_of(requests),
             on_row=rewrite_csv,
             skip=skip,
+            stop=stop,
         )
     rows = table_rows(runs, done, columns)
     files: dict[str, Path] = {"results.csv": write_csv(rows, out_dir / CSV_NAME)}

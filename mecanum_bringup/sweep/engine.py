@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -238,6 +239,7 @@ def run_sweep(
     row_of: Callable[[SweepRun, RunOutcome, int, str], dict[str, Any]],
     on_row: Callable[[dict[str, Any]], None] | None = None,
     skip: frozenset[str] = frozenset(),
+    stop: threading.Event | None = None,
 ) -> EngineReport:
     """Run every run not in ``skip`` as a Ray task; journal each final outcome.
 
@@ -250,6 +252,9 @@ def run_sweep(
         row_of: Builds the journal row from (run, outcome, attempts, reason).
         on_row: Called after each journal line (e.g. to rewrite ``results.csv``).
         skip: Run ids already done (an earlier invocation).
+        stop: Set (by a signal handler) to stop: in-flight runs are cancelled, the report says
+            interrupted. A flag, not a KeyboardInterrupt, which Ray defers inside its calls
+            and once lost (a Ctrl-C during a task submission, the sweep ran to its end).
 
     Raises:
         SweepError: Ray is not installed or cannot start or join.
@@ -274,18 +279,22 @@ def run_sweep(
     driver.slots = slots
     pending = deque(r for r in runs if r.run_id not in skip)
     interrupted = False
+    stop = stop or threading.Event()
     try:
-        while pending or driver.in_flight:
-            while pending and len(driver.in_flight) < slots + QUEUED_AHEAD:
-                driver.submit(pending.popleft())
-            progress.started(driver.running)
-            ready, _ = ray.wait(list(driver.in_flight), num_returns=1, timeout=0.5)
-            driver.collect(ready)
-            driver.expire()
-    except KeyboardInterrupt:
-        interrupted = True
-        for ref in driver.in_flight:
-            ray.cancel(ref, force=True)
+        try:
+            while (pending or driver.in_flight) and not stop.is_set():
+                while pending and len(driver.in_flight) < slots + QUEUED_AHEAD:
+                    driver.submit(pending.popleft())
+                progress.started(driver.running)
+                ready, _ = ray.wait(list(driver.in_flight), num_returns=1, timeout=0.5)
+                driver.collect(ready)
+                driver.expire()
+        except KeyboardInterrupt:
+            stop.set()
+        if stop.is_set() and (pending or driver.in_flight):
+            interrupted = True
+            for ref in driver.in_flight:
+                ray.cancel(ref, force=True)
     finally:
         progress.close()
         stopping = time.monotonic()
