@@ -38,12 +38,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description import DEFAULT_ROBOT
+from mecanum_kinematics.frames import wrap_angle_of
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_kinematics.pose import arc_coefficients
 from mecanum_trajectory.errors import ControllerError
 from mecanum_trajectory.trajectories import Trajectory, TrajectorySample
-from mecanum_trajectory.trajectories.base import Vec3, wrap_angle_rad
+from mecanum_trajectory.trajectories.base import Vec3
 
 FloatArray = NDArray[np.float64]
 
@@ -202,8 +203,8 @@ class TrackingController:
         sx, sy, syaw = self.trajectory.sample_at(effect_s).pose
         ex, ey, eyaw = self.trajectory.sample_at(effect_s + dt).pose
 
-        error_x, error_y, error_yaw = sx - px, sy - py, wrap_angle_rad(syaw - pyaw)
-        ff_x, ff_y, ff_yaw = (ex - sx) / dt, (ey - sy) / dt, wrap_angle_rad(eyaw - syaw) / dt
+        error_x, error_y, error_yaw = sx - px, sy - py, wrap_angle_of(syaw - pyaw)
+        ff_x, ff_y, ff_yaw = (ex - sx) / dt, (ey - sy) / dt, wrap_angle_of(eyaw - syaw) / dt
         ix, iy, iyaw = self._integral
         max_integral_m_s = c.max_integral_speed_m_s
         integral = (
@@ -222,7 +223,7 @@ class TrackingController:
         self._history.append((effect_s, limited_twist))
         (rx, ry, ryaw) = now_ref.pose
         position_error = math.hypot(rx - pose.x, ry - pose.y)
-        heading_error = wrap_angle_rad(pose.yaw - ryaw)
+        heading_error = wrap_angle_of(pose.yaw - ryaw)
         return ControlOutput(
             np.array(limited_twist), now_ref.as_sample(), position_error, heading_error, limited
         )

@@ -23,12 +23,12 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from mecanum_kinematics.frames import wrap_angle_of
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_trajectory.controller import ControllerConfig, ControlOutput, TrackingController
 from mecanum_trajectory.mpc import MpcConfig, MpcController
 from mecanum_trajectory.trajectories import Trajectory, TrajectorySample
-from mecanum_trajectory.trajectories.base import wrap_angle_rad
 
 FloatArray = NDArray[np.float64]
 
@@ -214,7 +214,7 @@ def _output(
 ) -> ControlOutput:
     x, y, yaw = reference.pose.tolist()
     error = math.hypot(x - pose.x, y - pose.y)
-    heading = wrap_angle_rad(pose.yaw - yaw)
+    heading = wrap_angle_of(pose.yaw - yaw)
     return ControlOutput(np.asarray(twist, dtype=np.float64), reference, error, heading, limited)
 
 

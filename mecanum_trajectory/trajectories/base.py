@@ -22,7 +22,7 @@ from typing import NamedTuple, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mecanum_kinematics.frames import body_from_world, wrap_angle
+from mecanum_kinematics.frames import body_from_world, wrap_angle, wrap_angle_of
 from mecanum_kinematics.odometry import Pose2D
 from mecanum_trajectory.errors import TrajectoryError
 
@@ -33,13 +33,6 @@ Vec2 = tuple[float, float]
 """Two plain floats, e.g. ``(x, y)`` in m (the scalar path's planar vector)."""
 Vec3 = tuple[float, float, float]
 """Three plain floats, e.g. ``(x, y, yaw)`` in m, m, rad (the scalar path's vector)."""
-
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle_rad(angle_rad: float) -> float:
-    """Wrap one angle to [-pi, pi), rad: ``frames.wrap_angle`` for a float, bit for bit."""
-    return (angle_rad + math.pi) % _TWO_PI - math.pi
 
 
 def body_from_world_at(velocity_world: Vec3, yaw_rad: float) -> Vec3:
@@ -219,7 +212,7 @@ class Trajectory(abc.ABC):
             acc = (acc[0], acc[1], float(yaws[2][0]))
         if t_s < 0.0 or t_s > k * base_s:  # outside [0, duration_s]: at rest
             vel = acc = (0.0, 0.0, 0.0)
-        return (x, y, wrap_angle_rad(yaw)), vel, acc
+        return (x, y, wrap_angle_of(yaw)), vel, acc
 
     def start_pose(self) -> Pose2D:
         """Pose at t = 0."""
