@@ -9,12 +9,18 @@ profile (robot drawn with seed 1 and 2 alternately; O rollers a second model), a
   determined (confidence < 0.9, "swap the wheels, run again"), never guessed.
 
     .venv/bin/python bench/wiring.py [--limit N] [--seed S] [--shard K/N] [--progress]
+    .venv/bin/python bench/wiring.py --scales [--seeds K]
 
 ``--shard K/N`` runs every N-th case from the K-th (0-based), so N processes share the 768;
 ``--progress`` prints one line per case as it finishes (flushed, so a stopped run keeps them).
 
 Prints the detection rate per layout, the worst confidence of the correct findings, the highest
 confidence of a wrong finding (must stay below 0.9) the furthest travel and the time per case.
+
+``--scales``: correctly wired robots built with wheels or ``lx + ly`` off the configuration
+(x 0.95, 0.96, 1.04, 1.05, and 1: each seeded robot also draws its own +-1 % wheels and +-2 mm
+lx, ly), K seeded robots each (6): the radius and ``lx + ly`` scales found, their confidence,
+and whether the verdict is right (more than 3 % off: a confident fault, NOT OK; x 1: OK).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mecanum_bringup.wiring_check import CONFIDENT, WIRING_KEYS
+from mecanum_bringup.wiring_check import CONFIDENT, SCALE_TOLERANCE, WIRING_KEYS
 from mecanum_bringup.wiring_run import SimRobot, run_check
 from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, load_robot_config
 from mecanum_description.wiring import WHEELS, Wiring
@@ -38,7 +44,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="sample seed (0)")
     parser.add_argument("--shard", default="0/1", help="K/N: every N-th case from the K-th")
     parser.add_argument("--progress", action="store_true", help="print one line per case")
+    parser.add_argument("--scales", action="store_true", help="wheel radius and lx + ly off")
+    parser.add_argument("--seeds", type=int, default=6, help="robots per scale (--scales; 6)")
     args = parser.parse_args()
+    if args.scales:
+        scales(args.seeds)
+        return
     shard, shards = (int(v) for v in args.shard.split("/"))
     if not 0 <= shard < shards:
         parser.error(f"--shard {args.shard}: need 0 <= K < N")
@@ -121,6 +132,65 @@ def main() -> None:
     print(
         f"routine: {longest_s:.1f} s simulated per case; {elapsed / len(cases):.2f} s wall per case"
     )
+
+
+def _scaled_plant(directory: Path, what: str, scale: float) -> Path:
+    """The default robot YAML with the wheel radius or lx (for lx + ly) scaled."""
+    cfg = load_robot_config(None)
+    text = DEFAULT_ROBOT_CONFIG.read_text(encoding="utf-8")
+    if what == "radius":
+        old, new = f"  radius_m: {cfg.wheel.radius_m:g}\n", cfg.wheel.radius_m * scale
+        key = "radius_m"
+    else:  # lx + ly through lx alone
+        lsum = cfg.chassis.lx_m + cfg.chassis.ly_m
+        old, new = f"  lx_m: {cfg.chassis.lx_m:.2f}\n", cfg.chassis.lx_m + (scale - 1.0) * lsum
+        key = "lx_m"
+    if old not in text:
+        msg = f"robot.yaml has no line {old!r} to scale"
+        raise SystemExit(msg)
+    path = directory / f"plant_{what}_{scale}.yaml"
+    path.write_text(text.replace(old, f"  {key}: {new:.6f}\n", 1), encoding="utf-8")
+    return path
+
+
+def scales(seeds: int) -> None:
+    """Radius and lx + ly off by 4-5 % (and not): found, and the verdict right."""
+    cfg = load_robot_config(None)
+    right = total = 0
+    start = time.perf_counter()
+    print(f"{'plant':<16}{'seed':>5}{'radius':>9}{'conf':>7}{'lx+ly':>9}{'conf':>7}  verdict")
+    with tempfile.TemporaryDirectory() as tmp:
+        for what, scale in [("radius", 1.0)] + [
+            (w, s) for w in ("radius", "lx+ly") for s in (0.95, 0.96, 1.04, 1.05)
+        ]:
+            plant = _scaled_plant(Path(tmp), what, scale)
+            for seed in range(seeds):
+                f = run_check(
+                    SimRobot(plant, realistic=True, seed=seed),
+                    radius_m=cfg.wheel.radius_m,
+                    lx_m=cfg.chassis.lx_m,
+                    ly_m=cfg.chassis.ly_m,
+                )
+                found = f.radius_scale if what == "radius" else f.lx_plus_ly_scale
+                off = abs(scale - 1.0) > SCALE_TOLERANCE
+                ok = (
+                    not f.ok and found is not None and abs(found - 1.0) > SCALE_TOLERANCE
+                    if off
+                    else f.ok
+                )
+                right += ok
+                total += 1
+                r, lsum = f.radius_scale, f.lx_plus_ly_scale
+                print(
+                    f"{what + ' x' + str(scale):<16}{seed:>5}"
+                    f"{'-' if r is None else f'{r:.4f}':>9}{f.confidence['radius_scale']:>7.3f}"
+                    f"{'-' if lsum is None else f'{lsum:.4f}':>9}"
+                    f"{f.confidence['lx_plus_ly_scale']:>7.3f}  "
+                    f"{'OK' if f.ok else 'NOT OK'} ({'right' if ok else 'WRONG'})",
+                    flush=True,
+                )
+    elapsed = time.perf_counter() - start
+    print(f"verdicts right: {right}/{total}; {elapsed / total:.1f} s wall per case")
 
 
 if __name__ == "__main__":

@@ -378,10 +378,11 @@ def analyse(
             spot.imu_value, spot.imu_value_check, spot.wheel_value, noise=gyro_scale_std
         )
         # Gyro yaw over wheel yaw = radius scale / (lx + ly) scale.
-        r = radius_scale if radius_scale is not None and conf_r >= CONFIDENT else 1.0
+        radius_found = radius_scale is not None and conf_r >= CONFIDENT
+        r = radius_scale if radius_scale is not None and radius_found else 1.0
         lsum_scale = r / yaw_ratio
-        conf_l = conf_yaw
-        if conf_r < CONFIDENT:
+        conf_l = min(conf_yaw, conf_r) if radius_found else conf_yaw
+        if not radius_found:
             notes += (
                 "lx + ly: from gyro yaw over wheel yaw, which measures radius / (lx + ly); "
                 "the configured radius is assumed",
@@ -390,7 +391,7 @@ def analyse(
     confidence["lx_plus_ly_scale"] = conf_l
     if conf_r < CONFIDENT:
         notes += (
-            "wheel radius: the accelerometer-integrated speed does not resolve 3 % here "
+            "wheel radius: the accelerometer's speed over the wheels' does not resolve 3 % here "
             f"(confidence {conf_r:.2f}); measure it with a tape (10 wheel turns)",
         )
         radius_scale = None

@@ -2,7 +2,7 @@
 
 No rclpy. :func:`run_check` drives a :class:`WiringRobot` (the simulated robot in-process, or the
 board through the serial driver) in fixed state cycles: each servo alone forward and back, then
-(with the wiring found) forward and back and on the spot and back. Total motion: about 13 s;
+(with the wiring found) forward and back and on the spot and back. Total motion: about 14 s;
 each leg returns, so the robot stays within a few centimetres of its start (bounded below 0.3 m
 by :data:`MAX_TRAVEL_M`). :mod:`mecanum_bringup.wiring_check` analyses the record.
 """
@@ -33,9 +33,10 @@ PULSE_RAD_S = 3.0
 PULSE_S = 0.4
 EARLY_S = 0.1
 REST_S = 0.3
-DRIVE_RAD_S = 2.5
+DRIVE_RAD_S = 5.0
 RAMP_S = 0.3
-HOLD_S = 0.4
+HOLD_S = 0.6
+SETTLE_S = 0.1
 SPOT_RAD_S = 2.5
 SPOT_S = 1.0
 MAX_MOTION_S = 30.0
@@ -169,17 +170,67 @@ def _leg(rec: _Recorder, wiring: Wiring, sense: float) -> tuple[list[Sample], in
     return samples, up_end, hold_end
 
 
+def _fill_missed(values: FloatArray, samples: list[Sample]) -> FloatArray:
+    """``values`` (one row per sample) with each missed cycle's row interpolated.
+
+    A missed cycle hands the host the last good state again (the same sample twice); the
+    interval it stood for is then lost, and counting the stale reading twice would put one
+    period's acceleration (at 0.7 m/s^2, 7 mm/s) into the integrated speed.
+    """
+    out = np.array(values, dtype=np.float64)
+    for k in range(1, len(samples) - 1):
+        last, this = samples[k - 1], samples[k]
+        if np.array_equal(last.accel, this.accel) and np.array_equal(
+            last.wheel_positions, this.wheel_positions
+        ):
+            out[k] = 0.5 * (out[k - 1] + out[k + 1])
+    return out
+
+
+def _speed_scale(
+    samples: list[Sample], start: Sample, wiring: Wiring, radius_m: float, steady: NDArray[np.bool_]
+) -> float:
+    """Accelerometer speed over wheel speed in one leg that starts and ends at rest.
+
+    The accelerometer's running integral ``v_a`` is fitted to ``s * v_w + b * t`` over the
+    ``steady`` samples (the hold and the final rest: on the ramps the rollers slip): ``v_w`` the
+    wheels' mean surface speed at the configured radius (encoders, central differences), ``b``
+    the accelerometer's offset along x (what gravity removal and the chip leave). The rest
+    pins ``b``, the hold ``s``: the effective radius over the configured one.
+    """
+    accel = _fill_missed(np.array([_linear_accel(s)[0] for s in samples]), samples)
+    v_accel = np.cumsum(accel) * PERIOD_S
+    sign = np.asarray(wiring.wheel_sign, dtype=np.float64)
+    turned = [float(np.mean(sign * (s.wheel_positions - start.wheel_positions))) for s in samples]
+    turned_rad = _fill_missed(np.array(turned), samples)
+    v_wheels = radius_m * np.gradient(np.concatenate([[0.0], turned_rad]), PERIOD_S)[1:]
+    t = PERIOD_S * np.arange(1, len(samples) + 1)
+    design = np.column_stack([v_wheels, t])[steady]
+    (scale, _), *_ = np.linalg.lstsq(design, v_accel[steady], rcond=None)
+    return float(scale)
+
+
 def drive_forward(rec: _Recorder, wiring: Wiring, radius_m: float) -> MotionObservation:
-    """Forward and back; hold speed from the accelerometer on both ramps of the forward leg."""
-    rest = rec.run(np.zeros(4), REST_S)
-    acc0 = np.mean([_linear_accel(s) for s in rest], axis=0)
-    samples, up_end, hold_end = _leg(rec, wiring, 1.0)
-    _leg(rec, wiring, -1.0)
-    ax = np.array([_linear_accel(s)[0] for s in samples]) - acc0[0]
-    v_up = float(ax[:up_end].sum() * PERIOD_S)
-    v_down = -float(ax[hold_end:].sum() * PERIOD_S)
-    wheel = _servo_command(wiring, samples[hold_end].wheel_positions - rest[-1].wheel_positions)
-    return MotionObservation(float(np.mean(wheel)), v_up, v_down, DRIVE_RAD_S * radius_m)
+    """Forward and back; the speed the accelerometer measures over the one the wheels count.
+
+    Each leg gives one estimate of the effective radius over the configured one
+    (:func:`_speed_scale`); the two must agree.
+    """
+    rest = rec.run(np.zeros(4), 2.0 * REST_S)
+    scales: list[float] = []
+    start = rest[-1]
+    settle = round(SETTLE_S / PERIOD_S)
+    for sense in (1.0, -1.0):
+        samples, up_end, hold_end = _leg(rec, wiring, sense)
+        steady = np.zeros(len(samples), dtype=bool)
+        steady[up_end + settle : hold_end] = True
+        steady[hold_end + up_end + settle :] = True  # the rest after the ramp down (as long)
+        scales.append(_speed_scale(samples, start, wiring, radius_m, steady))
+        start = samples[-1]
+    hold_m_s = DRIVE_RAD_S * radius_m
+    return MotionObservation(
+        DRIVE_RAD_S * (RAMP_S + HOLD_S), scales[0] * hold_m_s, scales[1] * hold_m_s, hold_m_s
+    )
 
 
 def turn_on_spot(

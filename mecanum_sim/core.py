@@ -75,6 +75,7 @@ class MecanumSim:
         self._servo_wheel = np.arange(4)
         self._servo_sign = np.ones(4)
         self._rewired = False
+        self._step_start: tuple[float, FloatArray] | None = None  # of the last step()
         if wiring is not None:
             self.rewire(wiring)
         self.model = model
@@ -215,6 +216,7 @@ class MecanumSim:
         self.data.qpos[:] = qpos
         self.data.act[:] = 0.0  # the hold loops start at the wheels' (zero) angles
         mujoco.mj_forward(self.model, self.data)
+        self._step_start = None
 
     def step(self, wheel_speeds: ArrayLike, seconds: float) -> None:
         """Command the wheel speeds and simulate for ``seconds``.
@@ -234,6 +236,7 @@ class MecanumSim:
         self.set_command(wheel_speeds)
         steps = round(seconds / self._dt)
         if steps > 0:
+            self._step_start = (self.time_s, self.imu_velocity_world)
             mujoco.mj_step(self.model, self.data, nstep=steps)
 
     def set_command(self, wheel_speeds: ArrayLike) -> None:
@@ -311,12 +314,47 @@ class MecanumSim:
 
     @property
     def imu(self) -> ImuReading:
-        """Gyro, accelerometer and orientation at ``imu_link``."""
+        """Gyro, accelerometer and orientation at ``imu_link``.
+
+        The accelerometer reads the mean specific force over the last :meth:`step` (see
+        :meth:`specific_force_since`); before the first step, MuJoCo's own sensor.
+        """
         s = self.data.sensordata
         w, x, y, z = s[self.index.quat]
+        start = self._step_start
+        accel = None if start is None else self.specific_force_since(*start)
         return ImuReading(
-            np.array(s[self.index.gyro]), np.array(s[self.index.accel]), np.array([x, y, z, w])
+            np.array(s[self.index.gyro]),
+            np.array(s[self.index.accel]) if accel is None else accel,
+            np.array([x, y, z, w]),
         )
+
+    @property
+    def imu_velocity_world(self) -> FloatArray:
+        """Linear velocity of the IMU site in the world frame, m/s, shape (3,)."""
+        velocity = np.zeros(6)  # (angular, linear)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.index.imu_site, velocity, 0
+        )
+        return velocity[3:]
+
+    def specific_force_since(self, time_s: float, velocity_world: FloatArray) -> FloatArray | None:
+        """Mean specific force at the IMU since ``(time_s, velocity_world)``, in ``imu_link``.
+
+        What a band-limited accelerometer read at that interval reports: the change of the
+        site's velocity over the interval, less gravity, in the site's current frame. MuJoCo's
+        own accelerometer is not that: it reads the explicit ``qacc``, which with the implicit
+        integrator and the servos' stiff velocity loops overstates the acceleration the
+        integrator applies (by 2-3 % on a speed ramp), and at one physics step it carries the
+        rigid rollers' contact impulses, which sampling at the state rate aliases. None when
+        no time has passed (a reset since).
+        """
+        dt = self.time_s - time_s
+        if not dt > 0.0:
+            return None
+        accel_world = (self.imu_velocity_world - velocity_world) / dt - self.model.opt.gravity
+        rotation = self.data.site_xmat[self.index.imu_site].reshape(3, 3)
+        return np.asarray(rotation.T @ accel_world, dtype=np.float64)
 
     @property
     def roller_count(self) -> int:

@@ -62,6 +62,7 @@ class ModelIndex:
         gyro: Slice of ``sensordata`` for the gyro.
         accel: Slice for the accelerometer.
         quat: Slice for the orientation (w, x, y, z).
+        imu_site: Site id of the IMU.
         roller_count: Rollers per wheel.
         hold_lag_rad: Largest useful lag of a hold actuator's state behind its wheel, rad.
     """
@@ -74,6 +75,7 @@ class ModelIndex:
     gyro: slice
     accel: slice
     quat: slice
+    imu_site: int
     roller_count: int
     hold_lag_rad: float
 
@@ -336,6 +338,7 @@ def compile_model(
         gyro=_sensor_slice(model, GYRO_SENSOR),
         accel=_sensor_slice(model, ACCEL_SENSOR),
         quat=_sensor_slice(model, QUAT_SENSOR),
+        imu_site=int(model.site(IMU_SITE_NAME).id),
         roller_count=rollers // 4,
         hold_lag_rad=config.servo.hold_torque_nm / config.servo.hold_stiffness_nm_per_rad,
     )

@@ -81,6 +81,7 @@ class RealisticChain:
         self._goal = np.zeros(4)
         self._pending: list[tuple[float, FloatArray]] = []
         self._observed: Observation | None = None
+        self._imu_mark: tuple[float, FloatArray] | None = None
 
     def observe(self, sim: MecanumSim, time_s: float) -> Observation:
         """Sample the servo registers and the IMU now (the host's state for a later time)."""
@@ -88,7 +89,12 @@ class RealisticChain:
             sim.wheel_positions, sim.wheel_velocities, self.profile.servo
         )
         true = sim.imu
-        gyro, accel, orientation = self.imu.read(time_s, true.gyro, true.accel, true.orientation)
+        # The accelerometer: the mean over the state period (the chip's low-pass averages the
+        # rollers' impulses between the board's reads), not the last physics step's.
+        mark, self._imu_mark = self._imu_mark, (sim.time_s, sim.imu_velocity_world)
+        mean = None if mark is None else sim.specific_force_since(*mark)
+        accel_true = true.accel if mean is None else mean
+        gyro, accel, orientation = self.imu.read(time_s, true.gyro, accel_true, true.orientation)
         return Observation(positions, velocities, ImuReading(gyro, accel, orientation))
 
     def advance(self, sim: MecanumSim, command: FloatArray, period_s: float) -> None:

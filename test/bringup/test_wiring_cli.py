@@ -121,3 +121,28 @@ def test_cli_correct_robot_is_ok(tmp_path: Path, capsys: pytest.CaptureFixture[s
     rc = main(["check-wiring", "--sim", "-o", str(tmp_path)])
     assert rc == 0, capsys.readouterr().out
     assert json.loads((tmp_path / "wiring.json").read_text(encoding="utf-8"))["ok"] is True
+
+
+@pytest.mark.parametrize("scale", [1.05, 0.95])
+def test_a_wheel_radius_5_percent_off_is_found(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], scale: float
+) -> None:
+    """Wheels 5 % larger (smaller) than configured: measured from the accelerometer, not OK."""
+    text = DEFAULT_ROBOT_CONFIG.read_text(encoding="utf-8")
+    nominal_m = load_robot_config(None).wheel.radius_m
+    assert f"  radius_m: {nominal_m:g}\n" in text
+    plant = tmp_path / "plant.yaml"
+    plant.write_text(
+        text.replace(f"  radius_m: {nominal_m:g}\n", f"  radius_m: {nominal_m * scale:.5f}\n", 1),
+        encoding="utf-8",
+    )
+    rc = main(["check-wiring", "--sim", "--plant", str(plant), "--seed", "4", "-o", str(tmp_path)])
+    out = capsys.readouterr().out
+    data = json.loads((tmp_path / "wiring.json").read_text(encoding="utf-8"))
+    assert rc == 1, out
+    assert data["ok"] is False
+    assert data["confidence"]["radius_scale"] >= CONFIDENT
+    # The seeded robot's own wheels are within +-1 % of the plant's, its rollers add ~0.5 %.
+    assert data["radius_scale"] == pytest.approx(scale, abs=0.02)
+    assert "(more than 3 % off)" in out
+    assert data["servo_to_wheel"] == ["FL", "FR", "RL", "RR"]

@@ -213,3 +213,36 @@ def test_a_bad_realism_field_fails_when_the_robot_yaml_is_loaded(tmp_path: Path)
     with pytest.raises(RealismError, match=r"robot\.yaml: realism\.tolerances\.wheel_radius_rel"):
         load_robot_config(bad)
     assert load_robot_config(None).realism == load_realism_profile(None)
+
+
+def _forward_accel(quat_xyzw: np.ndarray, accel: np.ndarray) -> float:
+    """Body-x acceleration with gravity removed through the orientation, m/s^2."""
+    x, y, z, w = quat_xyzw
+    # Gravity's direction in the body frame: the third row of the body-to-world rotation.
+    gravity_body = 9.80665 * np.array(
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]
+    )
+    return float((accel - gravity_body)[0])
+
+
+@pytest.mark.parametrize("realism", [Realism.IDEAL, Realism.REALISTIC])
+def test_the_accelerometer_integrates_to_the_change_of_speed(realism: Realism) -> None:
+    """A speed ramp to 0.2 m/s and a hold: the readings at 100 Hz sum to the speed reached.
+
+    What check-wiring measures the wheel radius with. MuJoCo's own accelerometer, sampled at
+    the state rate, is off by 3-10 % here (the implicit integrator's qacc and roller impulses).
+    """
+    sim, chain = build_sim(None, realism=realism, seed=3)
+    speeds = sim.geometry.wheel_speeds_from_twist((0.2, 0.0, 0.0))
+    period_s, integral_m_s = 0.01, 0.0
+    for k in range(70):
+        command = speeds * min(1.0, (k + 1) / 30)
+        if chain is None:
+            sim.step(command, period_s)
+            imu = sim.imu
+        else:
+            chain.advance(sim, command, period_s)
+            imu = chain.observation(sim).imu
+        integral_m_s += _forward_accel(imu.orientation, imu.accel) * period_s
+    tolerance = 0.002 if chain is None else 0.005  # the realistic chip's noise: ~1.5 mm/s
+    assert integral_m_s == pytest.approx(sim.body_twist[0], abs=tolerance)
