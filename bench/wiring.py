@@ -20,7 +20,8 @@ confidence of a wrong finding (must stay below 0.9) the furthest travel and the 
 ``--scales``: correctly wired robots built with wheels or ``lx + ly`` off the configuration
 (x 0.95, 0.96, 1.04, 1.05, and 1: each seeded robot also draws its own +-1 % wheels and +-2 mm
 lx, ly), K seeded robots each (6): the radius and ``lx + ly`` scales found, their confidence,
-and whether the verdict is right (more than 3 % off: a confident fault, NOT OK; x 1: OK).
+and whether the verdict is right (more than 3 % off as built: a confident fault, NOT OK; else
+OK), scored where the robot as built is more than 1 % from the threshold.
 """
 
 from __future__ import annotations
@@ -156,41 +157,69 @@ def _scaled_plant(directory: Path, what: str, scale: float) -> Path:
 def scales(seeds: int) -> None:
     """Radius and lx + ly off by 4-5 % (and not): found, and the verdict right."""
     cfg = load_robot_config(None)
-    right = total = 0
+    lsum_m = cfg.chassis.lx_m + cfg.chassis.ly_m
+    right = decided = 0
+    errors: dict[str, list[float]] = {"radius": [], "lx+ly": []}
     start = time.perf_counter()
-    print(f"{'plant':<16}{'seed':>5}{'radius':>9}{'conf':>7}{'lx+ly':>9}{'conf':>7}  verdict")
+    print(
+        f"{'plant':<16}{'seed':>5}{'true':>8}{'found':>8}{'error %':>9}{'conf':>7}"
+        f"{'other':>8}  verdict"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for what, scale in [("radius", 1.0)] + [
             (w, s) for w in ("radius", "lx+ly") for s in (0.95, 0.96, 1.04, 1.05)
         ]:
             plant = _scaled_plant(Path(tmp), what, scale)
             for seed in range(seeds):
+                robot = SimRobot(plant, realistic=True, seed=seed)
                 f = run_check(
-                    SimRobot(plant, realistic=True, seed=seed),
+                    robot,
                     radius_m=cfg.wheel.radius_m,
                     lx_m=cfg.chassis.lx_m,
                     ly_m=cfg.chassis.ly_m,
                 )
-                found = f.radius_scale if what == "radius" else f.lx_plus_ly_scale
-                off = abs(scale - 1.0) > SCALE_TOLERANCE
-                ok = (
+                assert robot.chain is not None
+                drawn = robot.chain.plant
+                if what == "radius":  # this robot's mean wheel as built
+                    truth = scale * sum(drawn.wheel_radius_scale) / 4.0
+                    found, key = f.radius_scale, "radius_scale"
+                    other = f.lx_plus_ly_scale
+                else:
+                    truth = scale + (drawn.lx_offset_m + drawn.ly_offset_m) / lsum_m
+                    found, key = f.lx_plus_ly_scale, "lx_plus_ly_scale"
+                    other = f.radius_scale
+                if found is not None:
+                    errors[what].append(100.0 * (found / truth - 1.0))
+                # Within 1 % of the 3 % threshold the robot's own effective radius (rollers,
+                # load) decides: not scored.
+                decidable = abs(abs(truth - 1.0) - SCALE_TOLERANCE) > 0.01
+                off = abs(truth - 1.0) > SCALE_TOLERANCE
+                good = (
                     not f.ok and found is not None and abs(found - 1.0) > SCALE_TOLERANCE
                     if off
                     else f.ok
                 )
-                right += ok
-                total += 1
-                r, lsum = f.radius_scale, f.lx_plus_ly_scale
+                if decidable:
+                    decided += 1
+                    right += good
+                mark = ("right" if good else "WRONG") if decidable else "not scored"
                 print(
-                    f"{what + ' x' + str(scale):<16}{seed:>5}"
-                    f"{'-' if r is None else f'{r:.4f}':>9}{f.confidence['radius_scale']:>7.3f}"
-                    f"{'-' if lsum is None else f'{lsum:.4f}':>9}"
-                    f"{f.confidence['lx_plus_ly_scale']:>7.3f}  "
-                    f"{'OK' if f.ok else 'NOT OK'} ({'right' if ok else 'WRONG'})",
+                    f"{what + ' x' + str(scale):<16}{seed:>5}{truth:>8.4f}"
+                    f"{'-' if found is None else f'{found:.4f}':>8}"
+                    f"{'-' if found is None else f'{100.0 * (found / truth - 1.0):+.2f}':>9}"
+                    f"{f.confidence[key]:>7.3f}{'-' if other is None else f'{other:.4f}':>8}  "
+                    f"{'OK' if f.ok else 'NOT OK'} ({mark})",
                     flush=True,
                 )
     elapsed = time.perf_counter() - start
-    print(f"verdicts right: {right}/{total}; {elapsed / total:.1f} s wall per case")
+    for what, errs in errors.items():
+        if errs:
+            print(
+                f"{what}: error found / as built mean {sum(errs) / len(errs):+.2f} %, "
+                f"worst {max(errs, key=abs):+.2f} % ({len(errs)} found)"
+            )
+    runs = (1 + 8) * seeds
+    print(f"verdicts right: {right}/{decided} scored; {elapsed / runs:.1f} s wall per case")
 
 
 if __name__ == "__main__":

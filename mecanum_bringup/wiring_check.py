@@ -97,9 +97,9 @@ class MotionObservation:
 
     Attributes:
         wheel_rad: Mean wheel rotation in the motion's sense (encoders), rad.
-        imu_value: Forward: accelerometer-integrated speed at the end of the ramp, m/s; on the
-            spot: gyro-integrated yaw, rad.
-        imu_value_check: The same from the stopping ramp (forward), or the return leg (spot).
+        imu_value: Forward: the hold speed the accelerometer measured on the way out, m/s; on
+            the spot: gyro-integrated yaw, rad.
+        imu_value_check: The same from the way back (forward), or the return leg (spot).
         wheel_value: The encoder counterpart: forward, the commanded speed times the radius,
             m/s; on the spot, yaw from the wheels with the configured geometry, rad.
     """

@@ -220,17 +220,20 @@ def drive_forward(rec: _Recorder, wiring: Wiring, radius_m: float) -> MotionObse
     scales: list[float] = []
     start = rest[-1]
     settle = round(SETTLE_S / PERIOD_S)
+    sign = np.asarray(wiring.wheel_sign, dtype=np.float64)
+    turned_rad = 0.0
     for sense in (1.0, -1.0):
         samples, up_end, hold_end = _leg(rec, wiring, sense)
+        if sense > 0.0:
+            moved = samples[hold_end].wheel_positions - start.wheel_positions
+            turned_rad = float(np.mean(sign * moved))
         steady = np.zeros(len(samples), dtype=bool)
         steady[up_end + settle : hold_end] = True
         steady[hold_end + up_end + settle :] = True  # the rest after the ramp down (as long)
         scales.append(_speed_scale(samples, start, wiring, radius_m, steady))
         start = samples[-1]
     hold_m_s = DRIVE_RAD_S * radius_m
-    return MotionObservation(
-        DRIVE_RAD_S * (RAMP_S + HOLD_S), scales[0] * hold_m_s, scales[1] * hold_m_s, hold_m_s
-    )
+    return MotionObservation(turned_rad, scales[0] * hold_m_s, scales[1] * hold_m_s, hold_m_s)
 
 
 def turn_on_spot(
