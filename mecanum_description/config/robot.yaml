@@ -129,7 +129,9 @@ realism:
     gyro_bias_random_walk_deg_s_rt_s: 0.0003  # assumption: typical consumer MEMS rate random walk
     gyro_scale_std: 0.005                     # assumption: 0.5 % sensitivity error (std)
     accel_noise_density_ug_rt_hz: 230.0       # ICM-20648 data sheet
-    accel_bandwidth_hz: 50.0                  # IMU library: ACCEL_BW_50HZ
+    # IMU library: ACCEL_BW_50HZ. The simulator reads the mean specific force over each state
+    # period (a 10 ms boxcar, about 44 Hz), not MuJoCo's instantaneous sensor (mecanum_sim/core.py).
+    accel_bandwidth_hz: 50.0
     accel_range_g: 2.0                        # IMU library: ACCEL_FULLSCALE_2G, 16-bit signed
   servo:
     position_ticks_per_rev: 4096   # XL430 e-manual: Present Position (132), 0.088 deg/tick
