@@ -38,8 +38,8 @@ XL430_MODEL_NUMBER = 1060
 XL430_OLDEST_FIRMWARE = 38
 """The XL430 firmware that first has the Bus Watchdog (address 98) the board arms.
 
-As recalled from the ROBOTIS e-manual's firmware notes, not checked against it here: verify
-before relying on doctor's verdict for a servo whose firmware is near it."""
+ROBOTIS e-manual, X-series control table, Bus Watchdog (98): "Bus Watchdog (98) is available
+from firmware v38"."""
 STRAY_SERVO_ID_NONE = 0xFF
 """``stray_servo_id`` when no servo answered at an ID other than 1-4."""
 
