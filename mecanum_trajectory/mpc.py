@@ -32,7 +32,11 @@ The model, per period ``dt``:
   ``p_{j+1} = p_j + dt sinc(dyaw / 2) R(yaw_j + dyaw / 2) v_mean``, ``yaw_{j+1} = yaw_j + dt wz``,
   linearised in the yaw about the reference (hence time-varying);
 * the link latency ``L``: the commands already sent and not yet in effect (``round(L / dt)`` of
-  them) move the measured pose forward before the first decision takes effect.
+  them) move the measured pose forward before the first decision takes effect;
+* the dead time ``d`` of the wheels' response: its whole periods count as latency, the rest
+  ``d'`` within the period, where the command before still acts for ``d'`` (see
+  :class:`PeriodResponse`): what the link's delay to the servos is in lockstep, where the pose
+  and the command share a stamp.
 
 The dense (condensed) QP has ``3 N`` variables and a constant constraint matrix; only the cost and
 the bounds change between steps, so OSQP keeps its factorisation pattern and is warm-started with
@@ -44,6 +48,7 @@ give the same commands (OSQP's adaptive step is set to a fixed interval, not a t
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -85,6 +90,10 @@ class MpcConfig:
         horizon_steps: Control periods predicted, N.
         latency_s: Pose measurement to command effect, s (whole periods are modelled).
         servo_time_constant_s: First-order lag of the wheel speed behind its command, s (0: none).
+        dead_time_s: Delay of the wheels' response behind a command beyond ``latency_s``, s (the
+            link's delay to the servos, under a period in lockstep: 0: none). Whole periods
+            of it are modelled like latency, the rest inside the period (the command before
+            acts for that long first).
         max_wheel_speed_rad_s: Hard limit on every wheel speed command.
         max_wheel_accel_rad_s2: Hard limit on every wheel's command change per second.
         max_linear_speed_m_s: Hard limit on |(vx, vy)|.
@@ -114,6 +123,7 @@ class MpcConfig:
     horizon_steps: int = 25
     latency_s: float = 0.0
     servo_time_constant_s: float = SERVO_TIME_CONSTANT_S
+    dead_time_s: float = 0.0
     max_wheel_speed_rad_s: float = DEFAULT_ROBOT.servo.velocity_limit_rad_s
     max_wheel_accel_rad_s2: float = DEFAULT_ROBOT.limits.max_wheel_acceleration_rad_s2
     max_linear_speed_m_s: float = DEFAULT_ROBOT.limits.max_linear_speed_m_s
@@ -134,8 +144,8 @@ class MpcConfig:
             "terminal_factor",
         )  # fmt: skip
         nonnegative = (
-            "latency_s", "servo_time_constant_s", "yaw_weight_1_rad2", "input_weight",
-            "rate_weight", "time_limit_s", "disturbance_gain",
+            "latency_s", "servo_time_constant_s", "dead_time_s", "yaw_weight_1_rad2",
+            "input_weight", "rate_weight", "time_limit_s", "disturbance_gain",
         )  # fmt: skip
         for name in (*positive, *nonnegative):
             value = getattr(self, name)
@@ -162,8 +172,18 @@ class MpcConfig:
 
     @property
     def latency_steps(self) -> int:
-        """Whole control periods of latency modelled."""
-        return round(self.latency_s * self.control_rate_hz)
+        """Whole control periods of delay modelled: the latency's, rounded, and the dead time's."""
+        return round(self.latency_s * self.control_rate_hz) + self._dead_periods
+
+    @property
+    def dead_fraction_s(self) -> float:
+        """The dead time less its whole periods: the delay within a period, s."""
+        return max(0.0, self.dead_time_s - self._dead_periods * self.period_s)
+
+    @property
+    def _dead_periods(self) -> int:
+        # The small margin keeps a dead time of exactly k periods at k (no float round-off).
+        return math.floor(self.dead_time_s * self.control_rate_hz + 1e-9)
 
 
 @dataclass(frozen=True)
@@ -189,6 +209,52 @@ class MpcStep:
     plan: FloatArray
 
 
+@dataclass(frozen=True)
+class PeriodResponse:
+    """How the delivered twist answers the commands over one period (per axis, linear).
+
+    Over a period the command before (``prev``) still acts for the dead time ``d``, then the new
+    one (``cmd``); the delivered twist ``v`` follows whichever acts with the first-order lag
+    ``tau``. Exact for piecewise-constant commands:
+    ``v' = decay v + prev_gain prev + gain cmd`` at the period's end and
+    ``mean = mean_velocity v + mean_prev prev + mean_command cmd`` over it.
+    """
+
+    decay: float
+    prev_gain: float
+    gain: float
+    mean_velocity: float
+    mean_prev: float
+    mean_command: float
+
+    @classmethod
+    def of(cls, period_s: float, time_constant_s: float, dead_s: float) -> PeriodResponse:
+        """The response of a lag ``time_constant_s`` behind a delay ``dead_s`` < ``period_s``."""
+        dt, tau, d = period_s, time_constant_s, dead_s
+
+        def fall(h: float) -> float:  # exp(-h / tau); no lag: the twist is the command at once
+            return math.exp(-h / tau) if tau > 0.0 else (1.0 if h == 0.0 else 0.0)
+
+        e1, e2 = fall(d), fall(dt - d)
+        k1, k2 = tau * (1.0 - e1), tau * (1.0 - e2)  # integrals of the lag's memory, s
+        return cls(
+            decay=e1 * e2,
+            prev_gain=e2 * (1.0 - e1),
+            gain=1.0 - e2,
+            mean_velocity=(k1 + k2 * e1) / dt,
+            mean_prev=(d - k1 + k2 * (1.0 - e1)) / dt,
+            mean_command=(dt - d - k2) / dt,
+        )
+
+    def step(
+        self, velocity: FloatArray, prev: FloatArray, command: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The twist at the period's end and its mean over the period."""
+        end = self.decay * velocity + self.prev_gain * prev + self.gain * command
+        mean = self.mean_velocity * velocity + self.mean_prev * prev + self.mean_command * command
+        return end, mean
+
+
 class QpModel:
     """The condensed LTV QP of one step, built from the reference and the start state (pure).
 
@@ -201,9 +267,7 @@ class QpModel:
     def __init__(self, config: MpcConfig) -> None:
         self.config = config
         dt, n = config.period_s, config.horizon_steps
-        tau = config.servo_time_constant_s
-        self.lag = math.exp(-dt / tau) if tau > 0.0 else 0.0
-        self.mean_share = tau * (1.0 - self.lag) / dt if tau > 0.0 else 0.0
+        self.response = PeriodResponse.of(dt, config.servo_time_constant_s, config.dead_fraction_s)
         self.jacobian = config.geometry.jacobian
         jac = self.jacobian
         # Constraint rows per step: 4 wheel speeds, 4 wheel changes, 1 yaw rate, 16 polygon sides.
@@ -243,13 +307,26 @@ class QpModel:
         self._input_hessian = (
             config.input_weight * self._input_block + config.rate_weight * self._rate_block
         )
-        # The LTI parts of the prediction, per axis: the delivered twist v_j = a^j v0 +
-        # sum_{i<j} a^(j-1-i) (1 - a) c_i, its mean over period j, the yaw at its start and end.
-        a, beta = self.lag, self.mean_share
-        j, i = np.indices((n, n))
-        lagged = np.where(i < j, (1.0 - a) * np.power(a, np.maximum(j - 1 - i, 0)), 0.0)
-        self._mean = beta * lagged + (1.0 - beta) * np.eye(n)
-        self._mean_decay = beta * np.power(a, np.arange(n))
+        # The LTI parts of the prediction, per axis: the mean twist over period j as
+        # _mean[j] . c + _mean_decay[j] v0 + _mean_prev[j] c_{-1} (c_{-1}: the command before
+        # the first decision, which acts for the dead time of period 0), from the recursion of
+        # PeriodResponse; the yaw at the start and end of each period.
+        r = self.response
+        velocity = np.zeros((n + 1, n))  # v_j's dependence on c
+        from_v0, from_prev = np.power(r.decay, np.arange(n + 1)), np.zeros(n + 1)
+        self._mean = np.zeros((n, n))
+        for j in range(n):
+            self._mean[j] = r.mean_velocity * velocity[j]
+            self._mean[j, j] += r.mean_command
+            velocity[j + 1] = r.decay * velocity[j]
+            velocity[j + 1, j] += r.gain
+            if j > 0:
+                self._mean[j, j - 1] += r.mean_prev
+                velocity[j + 1, j - 1] += r.prev_gain
+            from_prev[j + 1] = r.decay * from_prev[j] + (r.prev_gain if j == 0 else 0.0)
+        self._mean_decay = r.mean_velocity * from_v0[:n]
+        self._mean_prev = r.mean_velocity * from_prev[:n]
+        self._mean_prev[0] += r.mean_prev
         self._yaw_end = dt * np.cumsum(self._mean, axis=0)
         self._yaw_start = np.vstack([np.zeros((1, n)), self._yaw_end[:-1]])
         weights = [config.position_weight_1_m2, config.position_weight_1_m2]
@@ -286,7 +363,8 @@ class QpModel:
                 the reference at the start (yaw unwrapped, near ``start``'s).
             reference_twist: The body twist that moves the reference along its arc over each
                 period, shape (N, 3).
-            last_command: The command in effect before the first decision.
+            last_command: The command sent before the first decision (it acts for the dead
+                time of the first period).
             disturbance: Estimated world-frame velocity the model misses ``(x, y, yaw)`` per
                 second, taken as constant over the horizon (None: none).
             last_reference_twist: The reference's twist over the period ``last_command`` was
@@ -302,7 +380,7 @@ class QpModel:
         v0 = x0[3:]
         # Mean twist over period j: M c (per axis) + decay_j v0; yaw at the start of period j:
         # yaw0 + (yaw_start c_z) + yaw_start_offset_j. Both are LTI and precomputed.
-        mean_offset = np.outer(self._mean_decay, v0)  # (N, 3)
+        mean_offset = np.outer(self._mean_decay, v0) + np.outer(self._mean_prev, last_command)
         yaw_start_offset = x0[2] + dt * np.concatenate([[0.0], np.cumsum(mean_offset[:-1, 2])])
         yaw_nom = reference[:-1, 2]
         half = 0.5 * np.diff(reference[:, 2])
@@ -420,7 +498,9 @@ class MpcController:
         )
         self._last = np.zeros(3)
         self._velocity = np.zeros(3)  # the model's estimate of the twist the wheels deliver
-        self._in_flight: deque[FloatArray] = deque(maxlen=max(1, c.latency_steps))
+        # The last latency_steps + 1 commands sent, oldest first (zeros: at rest): the oldest acts
+        # this period, after the dead time, behind the one before it; the rest are in flight.
+        self._history: deque[FloatArray] = self._rest_history()
         self._previous: FloatArray | None = None
         self._last_reference: FloatArray | None = None  # the reference twist of the last solve
         self._disturbance = np.zeros(3)
@@ -431,12 +511,15 @@ class MpcController:
         """Forget the commands in flight and the warm start (the robot is taken to be at rest)."""
         self._last = np.zeros(3)
         self._velocity = np.zeros(3)
-        self._in_flight.clear()
+        self._history = self._rest_history()
         self._previous = None
         self._last_reference = None
         self._disturbance = np.zeros(3)
         self._measured = None
         self._expected = None
+
+    def _rest_history(self) -> deque[FloatArray]:
+        return deque(np.zeros(3) for _ in range(self.config.latency_steps + 2))
 
     @property
     def disturbance(self) -> FloatArray:
@@ -464,13 +547,12 @@ class MpcController:
         The commands sent in the last ``latency_steps`` periods act before the new one does.
         """
         dt = self.config.period_s
-        a, beta = self.model.lag, self.model.mean_share
         x = np.array([pose.x, pose.y, pose.yaw], dtype=np.float64)
         v = self._velocity.copy()
-        for command in self._in_flight:  # empty without latency
-            mean = beta * v + (1.0 - beta) * command
+        # The periods until the new command acts: each in-flight command behind the one before.
+        for prev, command in itertools.pairwise(list(self._history)[1:]):  # none without latency
+            v, mean = self.model.response.step(v, prev, command)
             x = x + arc_displacement(mean * dt, float(x[2]))
-            v = a * v + (1.0 - a) * command
         return np.concatenate([x, v])
 
     def solve(self, t_s: float, pose: Pose2D) -> MpcStep:
@@ -524,23 +606,18 @@ class MpcController:
     def record(self, twist: FloatArray) -> None:
         """Note the command actually sent this period (the solve's, or a fallback's)."""
         command = np.asarray(twist, dtype=np.float64).copy()
-        a, beta, dt = self.model.lag, self.model.mean_share, self.config.period_s
+        dt = self.config.period_s
+        self._history.append(command)
+        self._history.popleft()
+        # This period: the oldest command acts after the one before it (rest at the start).
+        self._velocity, mean = self.model.response.step(
+            self._velocity, self._history[0], self._history[1]
+        )
         if self._measured is not None:
             # The pose expected at the next solve: moved by the command acting this period.
-            acting = command
-            if self.config.latency_steps:  # the oldest command in flight acts now (or rest)
-                full = len(self._in_flight) == self.config.latency_steps
-                acting = self._in_flight[0] if full else np.zeros(3)
-            mean = beta * self._velocity + (1.0 - beta) * acting
             moved = self._measured + arc_displacement(mean * dt, float(self._measured[2]))
             self._expected = moved + dt * self._disturbance
             self._measured = None
-        if self.config.latency_steps:
-            if len(self._in_flight) == self._in_flight.maxlen:
-                self._velocity = a * self._velocity + (1.0 - a) * self._in_flight[0]
-            self._in_flight.append(command)
-        else:
-            self._velocity = a * self._velocity + (1.0 - a) * command
         self._last = command
 
     def _within_limits(self, x: FloatArray, before: FloatArray) -> FloatArray:

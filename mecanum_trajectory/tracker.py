@@ -146,6 +146,13 @@ class TrackerParams(NodeParams):
         1.0,
         name="servo_time_constant",
     )
+    servo_dead_time_s: float = param(
+        0.0,
+        "delay of a wheel's response behind its command beyond latency, modelled by the MPC, s",
+        0.0,
+        1.0,
+        name="servo_dead_time",
+    )
     max_wheel_accel_rad_s2: float = param(
         _LIMITS.max_wheel_acceleration_rad_s2,
         "largest wheel acceleration the MPC commands, rad/s^2",
@@ -268,6 +275,7 @@ class TrackerParams(NodeParams):
             horizon_steps=self.mpc_horizon,
             latency_s=self.latency_s,
             servo_time_constant_s=self.servo_time_constant_s,
+            dead_time_s=self.servo_dead_time_s,
             max_wheel_speed_rad_s=self.max_wheel_speed_rad_s,
             max_wheel_accel_rad_s2=self.max_wheel_accel_rad_s2,
             max_linear_speed_m_s=self.max_linear_speed_m_s,

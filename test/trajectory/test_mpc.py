@@ -4,6 +4,8 @@ the fallback to the feedback law."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.optimize import LinearConstraint, minimize
@@ -14,7 +16,13 @@ from mecanum_trajectory.closed_loop import KinematicPlant, run_closed_loop
 from mecanum_trajectory.controller import ControllerConfig
 from mecanum_trajectory.errors import ControllerError
 from mecanum_trajectory.laws import ControllerKind, make_law
-from mecanum_trajectory.mpc import MpcConfig, MpcController, QpModel, reference_window
+from mecanum_trajectory.mpc import (
+    MpcConfig,
+    MpcController,
+    PeriodResponse,
+    QpModel,
+    reference_window,
+)
 from mecanum_trajectory.tracker import reference_limits
 from mecanum_trajectory.trajectories import Circle, Transformed, make_trajectory
 
@@ -158,6 +166,11 @@ def test_the_mpc_weights_are_tracker_parameters():
     assert (tuned.rate_weight, tuned.terminal_factor, tuned.disturbance_gain) == (0.25, 4.0, 0.0)
     with pytest.raises(MecanumError, match="mpc_rate_weight"):
         TrackerParams.from_values({"mpc_rate_weight": -1.0})
+    model = TrackerParams.from_values({"servo_time_constant": 0.011, "servo_dead_time": 0.006})
+    assert (model.mpc_config().servo_time_constant_s, model.mpc_config().dead_time_s) == (
+        0.011,
+        0.006,
+    )
 
 
 def test_the_rate_weight_weighs_the_correction_not_the_reference():
@@ -214,3 +227,76 @@ def test_the_speed_limit_reaches_v_max_along_the_body_axes():
         rows = polygon @ plan
         assert np.all(rows <= upper[-16 * 5 :] * (1 + 1e-12))
         assert np.max(rows / upper[-16 * 5 :]) == pytest.approx(1.0)
+
+
+def _delayed_lag(velocity, commands, *, tau_s, dead_s, period_s=0.02, substeps=20000):
+    """A fine simulation of the twist behind a dead time and a first-order lag (per axis).
+
+    ``commands[0]`` acts before the first period; ``commands[1:]`` are sent one per period.
+    Returns each period's mean twist and the twist at its end.
+    """
+    h = period_s / substeps
+    v = np.array(velocity, dtype=np.float64)
+    means, ends = [], []
+    for prev, command in itertools.pairwise(commands):
+        total = np.zeros_like(v)
+        for k in range(substeps):
+            acting = prev if (k + 0.5) * h < dead_s else command
+            # Exact over the substep (midpoint integral of the exponential).
+            target = np.asarray(acting)
+            fall = np.exp(-h / tau_s)
+            total += (target + (v - target) * tau_s * (1.0 - fall) / h) * h
+            v = target + (v - target) * fall
+        means.append(total / period_s)
+        ends.append(v.copy())
+    return np.array(means), np.array(ends)
+
+
+@pytest.mark.parametrize(("tau_s", "dead_s"), [(0.011, 0.006), (0.02, 0.0), (0.004, 0.015)])
+def test_the_period_response_is_exact_for_a_dead_time_and_a_lag(tau_s, dead_s):
+    response = PeriodResponse.of(0.02, tau_s, dead_s)
+    commands = [np.array([0.1, -0.05, 0.3]), np.array([0.2, 0.0, -0.1]), np.array([0.15, 0.1, 0.0])]
+    means, ends = _delayed_lag([0.05, -0.02, 0.1], commands, tau_s=tau_s, dead_s=dead_s)
+    v = np.array([0.05, -0.02, 0.1])
+    for j in range(2):
+        v, mean = response.step(v, commands[j], commands[j + 1])
+        assert np.allclose(mean, means[j], atol=1e-7)
+        assert np.allclose(v, ends[j], atol=1e-7)
+
+
+def test_without_a_lag_the_dead_time_splits_the_period_between_the_commands():
+    response = PeriodResponse.of(0.02, 0.0, 0.005)
+    end, mean = response.step(np.zeros(3), np.full(3, 1.0), np.full(3, 2.0))
+    assert np.allclose(mean, 0.25 * 1.0 + 0.75 * 2.0)
+    assert np.allclose(end, 2.0)
+
+
+def test_whole_periods_of_dead_time_count_as_latency():
+    config = MpcConfig(geometry=GEOMETRY, latency_s=0.02, dead_time_s=0.046)
+    assert config.latency_steps == 3
+    assert config.dead_fraction_s == pytest.approx(0.006)
+    assert MpcConfig(geometry=GEOMETRY, dead_time_s=0.04).latency_steps == 2
+
+
+def test_the_qp_predicts_a_plan_through_the_dead_time_and_the_lag():
+    # Straight moves at yaw 0: the kinematics are linear and the prediction must be exact.
+    config = MpcConfig(
+        geometry=GEOMETRY, horizon_steps=8, servo_time_constant_s=0.011, dead_time_s=0.006
+    )
+    model = QpModel(config)
+    n = config.horizon_steps
+    rng = np.random.default_rng(3)
+    plan = np.column_stack([rng.uniform(-0.1, 0.1, (n, 2)), np.zeros(n)])
+    last, v0 = np.array([0.05, 0.02, 0.0]), np.array([0.04, 0.01, 0.0])
+    reference = np.zeros((n + 1, 3))
+    start = np.concatenate([[0.3, -0.2, 0.0], v0])
+    _, _, gamma, offset = model.cost(start, reference, np.zeros((n, 3)), last)
+    predicted = (gamma @ plan.reshape(-1) + offset).reshape(n, 3)
+    means, _ = _delayed_lag(v0, [last, *plan], tau_s=0.011, dead_s=0.006, substeps=2000)
+    expected = start[:3] + config.period_s * np.cumsum(means, axis=0)
+    assert np.allclose(predicted, expected, atol=1e-8)
+    # The model without the dead time mispredicts the same plan by far more.
+    blind = QpModel(MpcConfig(geometry=GEOMETRY, horizon_steps=8, servo_time_constant_s=0.011))
+    _, _, gamma_b, offset_b = blind.cost(start, reference, np.zeros((n, 3)), last)
+    off = np.abs((gamma_b @ plan.reshape(-1) + offset_b).reshape(n, 3) - expected).max()
+    assert off > 1e-5
