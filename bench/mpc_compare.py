@@ -13,7 +13,14 @@ twice, once per control law, with everything else equal. Sets of rows:
   realistic``: servo lag, link latency and jitter, register quantisation, the robot as built drawn
   from robot.yaml's tolerances), seeds 0 .. K-1 (``--seeds K``, default 3; each run is
   reproducible from its seed). Same targets, on every seed; the table gives each seed's row, and
-  the summary the mean and the worst (largest MPC / feedback ratio) over the seeds.
+  the summary the mean and the worst (largest MPC / feedback ratio) over the seeds. The MPC
+  models what ``mecanum-bringup`` derives from the realism profile (run_plan._servo_model: 6 ms
+  dead time, 11 ms lag, rate weight 0.03). Measured 2026-12-22 on a shared machine, seeds 0-2
+  (MPC / feedback mean ratio): lemniscate 0.46 / 0.55 / 0.53, square 0.39 / 0.44 / 0.34, circle
+  0.40 / 0.56 / 0.49: 6 of 9 within 1/2, no excess, no fallback. In the runs the fast lemniscate
+  and circle peak at 5.79 rad/s: 97 % of the usable wheel speed (the runner gives the tracker the
+  motor's no-load 5.97 rad/s as ``max_wheel_speed``), 91 % of the velocity limit that the printed
+  share is taken of (96.9 %).
 * ``horizon``: the solve time of the MPC alone (no ROS) for several horizons, on one core (one
   BLAS thread; CPU time of this thread, so other processes' load does not count, and wall time),
   and the largest horizon whose p99 fits 5 ms at a 4x slow-down (a Raspberry Pi 4 core).

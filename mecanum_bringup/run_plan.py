@@ -155,13 +155,36 @@ def _is_file(trajectory: str) -> bool:
     return trajectory.endswith((".csv", ".yaml", ".yml"))
 
 
+BODY_LAG_SHARE = 0.55
+"""The realistic robot's body follows a wheel-speed step with this share of the servo's lag.
+
+Fitted to the mean body twist per 50 Hz period after small steps (x and y, seeds 0-2, 2026-12-22):
+the link's dead time, then an 11 ms lag behind the servos' 20 ms; the rollers' overshoot (the
+ideal robot's body moves 96 % of a step in its first period) makes up the rest."""
+
+REALISTIC_RATE_WEIGHT = 0.03
+"""The MPC's rate weight on the realistic robot. The ideal robot needs 0.3 against the 25 Hz
+ring of its undamped rollers; behind the servo's lag, with the dead time and the lag modelled,
+0.03 rejects more of the rollers' 2-8 Hz ripple (bench/mpc_compare.py, seeds 0-4)."""
+
+
 def _servo_model(options: SimRunOptions) -> dict[str, ParamValue]:
-    """The servo lag the MPC models: the believed robot's realistic servo, else none (ideal)."""
+    """The response the MPC models: the believed robot's realistic servo and link, else none.
+
+    Lockstep compensates no latency, but the link still delays each command by its fixed part
+    and, on average, half its jitter before the servos see it: that is the dead time.
+    """
     if options.realism == "ideal" or options.controller != "mpc":
         return {}
     from mecanum_description.robot import load_realism_profile  # noqa: PLC0415
 
-    return {"servo_time_constant": load_realism_profile(options.config_path).servo.time_constant_s}
+    profile = load_realism_profile(options.config_path)
+    link = profile.link
+    return {
+        "servo_time_constant": BODY_LAG_SHARE * profile.servo.time_constant_s,
+        "servo_dead_time": link.command_latency_s + 0.5 * link.command_jitter_s,
+        "mpc_rate_weight": REALISTIC_RATE_WEIGHT,
+    }
 
 
 def default_out_dir(label: str, *, root: Path = Path("runs"), now: datetime | None = None) -> Path:

@@ -146,7 +146,12 @@ def test_the_controller_reaches_the_tracker_and_lockstep_solves_have_no_time_lim
     params = sim_node_parameters(
         realistic, G, max_wheel_speed_rad_s=6.0, sim_specs=(*SIM_SPECS, *REALISM_SPECS)
     )
-    assert params["trajectory_tracker"]["servo_time_constant"] == 0.02  # robot.yaml's realism
+    tracker = params["trajectory_tracker"]
+    # robot.yaml's realism: the body's share of the servo's 20 ms lag, the link's mean delay.
+    assert tracker["servo_time_constant"] == pytest.approx(0.011)
+    assert tracker["servo_dead_time"] == pytest.approx(0.004 + 0.002)
+    assert tracker["mpc_rate_weight"] == 0.03
+    assert "mpc_rate_weight" not in lockstep["trajectory_tracker"]  # ideal: the default
     with pytest.raises(RunOptionsError, match="controller"):
         SimRunOptions(controller="pid")
 
