@@ -128,9 +128,11 @@ class EstimationConfig:
 
     Attributes:
         encoder_ticks_per_rev: Resolution of a wheel's present position.
-        slip_fraction: Std of the roller slip velocity per unit of wheel surface speed.
-        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, s.
-        slip_correlation_s: How long a slip persists (its errors do not average out faster), s.
+        slip_fraction: Std of the roller slip velocity per unit of wheel surface speed, per axis
+            (x, y, yaw; the yaw's as a velocity at the lever ``lx + ly``).
+        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, per axis, s.
+        slip_correlation_s: How long a slip persists (its errors do not average out faster),
+            per axis, s.
         scale_std: Std of the per-axis odometry scale errors of a robot as built (x, y, yaw).
         accel_std_m_s2: Std of the robot's linear acceleration (how fast vx, vy change), m/s^2.
         angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
@@ -142,13 +144,16 @@ class EstimationConfig:
         gyro_scale_std: Std of the gyro's sensitivity error (a fraction).
         gyro_deadband_rad_s: The firmware reports a rate at most this large as 0, rad/s.
         gyro_bandwidth_hz: Noise bandwidth of one reported rate sample, Hz.
+        gyro_rate_alias_std_rad_s: Std of a reported sample's true rate about the mean rate of
+            the state interval it stands for (the chassis' rate wobble the sampling aliases),
+            rad/s.
     """
 
     encoder_ticks_per_rev: int = 4096
-    slip_fraction: float = 0.01
-    slip_per_accel_s: float = 0.01
-    slip_correlation_s: float = 0.5
-    scale_std: tuple[float, float, float] = (0.003, 0.006, 0.008)
+    slip_fraction: tuple[float, float, float] = (0.0134, 0.0147, 0.0007)
+    slip_per_accel_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    slip_correlation_s: tuple[float, float, float] = (0.5, 0.5, 2.0)
+    scale_std: tuple[float, float, float] = (0.0062, 0.0165, 0.0079)
     accel_std_m_s2: float = 1.0
     angular_accel_std_rad_s2: float = 4.5
     standstill_std: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
@@ -159,6 +164,7 @@ class EstimationConfig:
     gyro_scale_std: float = 0.005
     gyro_deadband_rad_s: float = 3.2e-3
     gyro_bandwidth_hz: float = 27.0
+    gyro_rate_alias_std_rad_s: float = 3.74e-3
 
 
 @dataclass(frozen=True)
@@ -241,6 +247,15 @@ class _Reader:
     def vector3(self, key: str, bound: float) -> tuple[float, float, float]:
         why = f"must be 3 finite numbers within +-{bound:g}"
         x, y, z = self._numbers(key, 3, -bound, bound, why)
+        return (x, y, z)
+
+    def per_axis(self, key: str, low: float, high: float) -> tuple[float, float, float]:
+        """One number for the three axes (x, y, yaw), or a list of three."""
+        if not isinstance(self._get(key), list):
+            value = self.number(key, low, high)
+            return (value, value, value)
+        why = f"must be one number or 3 numbers (x, y, yaw) in [{low:g}, {high:g}]"
+        x, y, z = self._numbers(key, 3, low, high, why)
         return (x, y, z)
 
     def factors4(self, key: str, low: float, high: float) -> tuple[float, float, float, float]:
@@ -364,9 +379,9 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
                 raise e.error(f"estimation.{key}", f"must be > 0, got {list(values)}")
         estimation = EstimationConfig(
             encoder_ticks_per_rev=e.integer("encoder_ticks_per_rev", 4, 1 << 24),
-            slip_fraction=e.number("slip_fraction", 0.0, 1.0),
-            slip_per_accel_s=e.number("slip_per_accel_s", 0.0, 10.0),
-            slip_correlation_s=e.number("slip_correlation_s", 1e-3, 100.0),
+            slip_fraction=e.per_axis("slip_fraction", 0.0, 1.0),
+            slip_per_accel_s=e.per_axis("slip_per_accel_s", 0.0, 10.0),
+            slip_correlation_s=e.per_axis("slip_correlation_s", 1e-3, 100.0),
             scale_std=scale,
             accel_std_m_s2=e.number("accel_std_m_s2", 1e-3, 100.0),
             angular_accel_std_rad_s2=e.number("angular_accel_std_rad_s2", 1e-3, 1000.0),
@@ -380,6 +395,11 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             gyro_scale_std=e.number("gyro_scale_std", 1e-6, 0.5),
             gyro_deadband_rad_s=e.number("gyro_deadband_rad_s", 0.0, 1.0),
             gyro_bandwidth_hz=e.number("gyro_bandwidth_hz", 0.1, 1e4),
+            gyro_rate_alias_std_rad_s=(
+                e.number("gyro_rate_alias_std_rad_s", 0.0, 1.0)
+                if "gyro_rate_alias_std_rad_s" in e.data
+                else 0.0  # an older robot file: no alias
+            ),
         )
     return RobotConfig(
         name=root.text("name"),

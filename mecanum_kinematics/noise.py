@@ -33,9 +33,10 @@ class OdometryNoise:
 
     Attributes:
         encoder_resolution_rad: One encoder tick, rad.
-        slip_fraction: Std of the slip velocity per unit of wheel surface speed.
-        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, s.
-        slip_correlation_s: Persistence of a slip, s.
+        slip_fraction: Std of the slip velocity per unit of wheel surface speed, per axis
+            (x, y, yaw; the yaw's as a velocity at the lever ``lx + ly``).
+        slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, per axis, s.
+        slip_correlation_s: Persistence of a slip, per axis, s.
         scale_std: Std of the per-axis scale errors (x, y, yaw) of the robot as built.
         accel_std_m_s2: Std of the linear acceleration (for the filter's velocity), m/s^2.
         angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
@@ -44,9 +45,9 @@ class OdometryNoise:
     """
 
     encoder_resolution_rad: float = 2.0 * math.pi / _E.encoder_ticks_per_rev
-    slip_fraction: float = _E.slip_fraction
-    slip_per_accel_s: float = _E.slip_per_accel_s
-    slip_correlation_s: float = _E.slip_correlation_s
+    slip_fraction: tuple[float, float, float] = _E.slip_fraction
+    slip_per_accel_s: tuple[float, float, float] = _E.slip_per_accel_s
+    slip_correlation_s: tuple[float, float, float] = _E.slip_correlation_s
     scale_std: tuple[float, float, float] = _E.scale_std
     accel_std_m_s2: float = _E.accel_std_m_s2
     angular_accel_std_rad_s2: float = _E.angular_accel_std_rad_s2
@@ -120,13 +121,18 @@ class OdometryNoise:
         lever = geometry.lx + geometry.ly
         vx, vy, wz = twist
         surface = abs(vx) + abs(vy) + lever * abs(wz)
-        slip_std = self.slip_fraction * surface + self.slip_per_accel_s * accel_m_s2
+        kx, ky, kyaw = self.slip_fraction
+        ax, ay, ayaw = self.slip_per_accel_s
+        tx, ty, tyaw = self.slip_correlation_s
         # A slip correlated over tau integrates like white noise of variance 2 sigma^2 tau / dt.
-        slip_var = 2.0 * slip_std**2 * self.slip_correlation_s / dt_s
+        slip_x = kx * surface + ax * accel_m_s2
+        slip_y = ky * surface + ay * accel_m_s2
+        slip_yaw = (kyaw * surface + ayaw * accel_m_s2) / lever
         return (
-            wheel_var * (scale_x * scale_x * gain_x) + slip_var,
-            wheel_var * (scale_y * scale_y * gain_y) + slip_var,
-            wheel_var * (scale_yaw * scale_yaw * gain_yaw) + slip_var / lever**2,
+            wheel_var * (scale_x * scale_x * gain_x) + 2.0 * slip_x * slip_x * tx / dt_s,
+            wheel_var * (scale_y * scale_y * gain_y) + 2.0 * slip_y * slip_y * ty / dt_s,
+            wheel_var * (scale_yaw * scale_yaw * gain_yaw)
+            + 2.0 * slip_yaw * slip_yaw * tyaw / dt_s,
         )
 
 
@@ -142,6 +148,9 @@ class ImuNoise:
         scale_std: Std of the sensitivity error (a fraction).
         deadband_rad_s: Rates at most this large are reported as 0, rad/s (0: no deadband).
         bandwidth_hz: Noise bandwidth of one reported sample, Hz.
+        rate_alias_std_rad_s: Std of a sample's true rate about the mean rate of the interval
+            it stands for, rad/s: the board samples the rate, the wheels integrate it, and the
+            chassis' rate wobbles between samples (rollers). It adds to each sample's noise.
     """
 
     noise_density_rad_s_sqrt_hz: float = _E.gyro_noise_density_rad_s_sqrt_hz
@@ -151,6 +160,7 @@ class ImuNoise:
     scale_std: float = _E.gyro_scale_std
     deadband_rad_s: float = _E.gyro_deadband_rad_s
     bandwidth_hz: float = _E.gyro_bandwidth_hz
+    rate_alias_std_rad_s: float = _E.gyro_rate_alias_std_rad_s
 
     @classmethod
     def from_config(cls, config: EstimationConfig) -> ImuNoise:
@@ -163,6 +173,7 @@ class ImuNoise:
             scale_std=config.gyro_scale_std,
             deadband_rad_s=config.gyro_deadband_rad_s,
             bandwidth_hz=config.gyro_bandwidth_hz,
+            rate_alias_std_rad_s=config.gyro_rate_alias_std_rad_s,
         )
 
     def sample_var(self) -> float:
@@ -170,6 +181,7 @@ class ImuNoise:
         return (
             self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
             + self.quantization_rad_s**2 / 12.0
+            + self.rate_alias_std_rad_s**2
         )
 
     def mean_rate_var(self, dt_s: float) -> float:
@@ -179,7 +191,8 @@ class ImuNoise:
         ``1 / bandwidth`` is no better than one sample.
         """
         white = self.noise_density_rad_s_sqrt_hz**2 * min(self.bandwidth_hz, 1.0 / dt_s)
-        return white + self.quantization_rad_s**2 / 12.0
+        # The alias is taken at its full size: one sample per interval (the state rate).
+        return white + self.quantization_rad_s**2 / 12.0 + self.rate_alias_std_rad_s**2
 
     def rate_covariance_3x3(self, rate_hz: float) -> list[float]:
         """``sensor_msgs/Imu.angular_velocity_covariance`` of samples at ``rate_hz`` (row-major)."""

@@ -76,7 +76,9 @@ def synthetic_run(
     pose = np.zeros(3)
     wheel_body = np.zeros(3)  # integrated body increments the wheels report (their frame)
     slip = np.zeros(3)
-    tau = n.wheels.slip_correlation_s
+    tau = np.asarray(n.wheels.slip_correlation_s)
+    slip_k = np.asarray(n.wheels.slip_fraction)
+    slip_a = np.asarray(n.wheels.slip_per_accel_s)
     lever = G.lx + G.ly
     stamps: list[float] = []
     wheels: list[FloatArray] = []
@@ -97,9 +99,9 @@ def synthetic_run(
         gyro_sum = 0.0
         for _ in range(substeps):
             surface = abs(v_cmd[0]) + abs(v_cmd[1]) + lever * abs(v_cmd[2])
-            sigma = n.wheels.slip_fraction * surface + n.wheels.slip_per_accel_s * accel
-            a = math.exp(-h / tau)
-            slip = a * slip + math.sqrt(1 - a * a) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
+            sigma = slip_k * surface + slip_a * accel
+            a = np.exp(-h / tau)
+            slip = a * slip + np.sqrt(1 - a * a) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
             v_true = v_cmd + slip
             # The wheels report the true motion with the robot's scale errors, minus the slip.
             wheel_body += v_cmd * (1.0 + scale_err) * h
@@ -109,7 +111,10 @@ def synthetic_run(
         g = (
             gyro_scale * gyro_sum / substeps
             + bias
-            + rng.normal(0.0, rate_noise * math.sqrt(n.imu.bandwidth_hz))
+            + rng.normal(
+                0.0,
+                math.hypot(rate_noise * math.sqrt(n.imu.bandwidth_hz), n.imu.rate_alias_std_rad_s),
+            )
         )
         q_g = n.imu.quantization_rad_s
         g = round(g / q_g) * q_g if q_g > 0 else g

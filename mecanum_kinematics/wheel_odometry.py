@@ -194,10 +194,13 @@ class WheelOdometry:
         cal = self.calibration
         dx, dy, dyaw = bx * cal.scale_x, by * cal.scale_y, byaw * cal.scale_yaw
         gyro = yaw_increment_rad is not None and math.isfinite(yaw_increment_rad)
+        wheel_dyaw = dyaw
         if yaw_increment_rad is not None and gyro:
             dyaw = float(yaw_increment_rad)
         twist = (dx / dt, dy / dt, dyaw / dt)
-        self._propagate_covariance((dx, dy, dyaw), twist, dt_s=dt, gyro_heading=gyro)
+        self._propagate_covariance(
+            (dx, dy, dyaw), twist, dt_s=dt, gyro_heading=gyro, wheel_dyaw_rad=wheel_dyaw
+        )
         x, y, yaw = self._pose
         step_x, step_y, step_yaw = arc_displacement_of(dx, dy, dyaw, yaw)
         self._pose = (x + step_x, y + step_y, wrap_angle_of(yaw + step_yaw))
@@ -245,6 +248,7 @@ class WheelOdometry:
         *,
         dt_s: float,
         gyro_heading: bool,
+        wheel_dyaw_rad: float,
     ) -> None:
         dx, dy, dyaw = delta_body
         yaw = self._pose[2]
@@ -271,9 +275,21 @@ class WheelOdometry:
             # The gyro does not see wheel slip: its white noise integrates into a random walk,
             # and its bias and scale error (states 6, 7) drift the heading by b dt + s dyaw.
             imu = self.imu_noise
-            qyaw = imu.noise_density_rad_s_sqrt_hz**2 * dt_s
             scaled_yaw = 0.0  # nor the wheels' yaw scale error
-            gyro_dt, gyro_dyaw = dt_s, dyaw
+            if abs(dyaw) <= imu.deadband_rad_s * dt_s:
+                # The firmware reported the rate of the step as 0 (inside its deadband; the
+                # fusion filter takes such a reading as censored too, FusionFilter._correct):
+                # neither the bias nor the noise entered the heading, but the turn the robot
+                # made did not either. The wheels tell how large that turn was: their
+                # increment, and their own uncertainty of it.
+                qyaw = wheel_dyaw_rad * wheel_dyaw_rad + rate_yaw * dt2
+            else:
+                # White noise, and the rate wobble the sample aliases (one per interval).
+                qyaw = (
+                    imu.noise_density_rad_s_sqrt_hz**2 * dt_s
+                    + (imu.rate_alias_std_rad_s * dt_s) ** 2
+                )
+                gyro_dt, gyro_dyaw = dt_s, dyaw
         # State (x, y, yaw, ex, ey, eyaw, b, s): pose, the constant per-axis scale errors e,
         # which enter the body increment as diag(increment) @ e (g is the rotation by the
         # heading), and the gyro's bias and scale error.

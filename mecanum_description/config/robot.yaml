@@ -165,17 +165,25 @@ realism:
 estimation:
   # XL430 Present Position (register 132): 4096 ticks per revolution.
   encoder_ticks_per_rev: 4096
-  # Roller slip: the plain kinematics of the MuJoCo robot miscount by 0.4 % (forward) to 1.4 %
-  # (sideways) of the motion (docs/odometry.md); after calibration what is left varies with the
-  # floor and the load, taken as 1 % of the wheel surface speed, persisting for about 0.5 s.
-  slip_fraction: 0.01
-  # Speed steps slip more: 1 cm/s of slip velocity per m/s^2 (the drive limits 1 m/s^2).
-  slip_per_accel_s: 0.01
-  slip_correlation_s: 0.5
-  # The robot as built: each wheel radius +-1 % (uniform, std 0.58 %; the mean of four: 0.29 %),
-  # lx and ly +-2 mm each (std of lx + ly: 1.6 mm of 220 mm, 0.74 %), plus what a calibration made
-  # on another robot leaves sideways (0.5 %). Std of the scale errors of x, y and yaw.
-  scale_std: [0.003, 0.006, 0.008]
+  # Fitted by bench/fit_estimation_noise.py (2026-12-22) on realistic robots seeds 100-103, three
+  # thesis trajectories each on wheel feedback, from the wheel increments against the true ones
+  # (docs/odometry.md); bench/estimation.py validates them on other seeds (0, 1, ...).
+  # Roller slip left once a robot's own scale errors are taken out, per axis (x, y, yaw; the
+  # yaw's as a velocity at the lever lx + ly): std k of the wheel surface speed plus a per m/s^2,
+  # persisting tau. Fitted (maximum likelihood) on whole runs, the horizon the end-of-run NEES
+  # checks; the correlation times come from windows of 0.5-8 s. Over such short windows the slip
+  # is larger (x: k 0.011 with a 0.0095 s; y: 0.006, 0.0115 s; yaw: 0.0039 over 2 s): it
+  # depends on the direction of travel and largely cancels over a closed path, which a
+  # random-walk slip cannot express; the heading's cancels almost wholly (30x less variance).
+  slip_fraction: [0.0134, 0.0147, 0.0007]
+  slip_per_accel_s: [0.0, 0.0, 0.0]   # whole runs: no acceleration share left to see
+  slip_correlation_s: [0.5, 0.5, 2.0]
+  # Per-axis scale errors of a realistic robot against the calibrated kinematics (the odometry
+  # section above, from the nominal robot): the RMS over the four fitted robots, x 0.62 %, y 1.65 %
+  # (the +-1 % wheel radii alone give 0.29 %; the rest is the roller slip of a robot whose mass,
+  # friction and roller damping differ from the nominal one: y reads -0.8 to -2.9 % on all four);
+  # yaw from the tolerances (radii and lx + ly +-2 mm: 0.79 %), as fixed-heading runs do not turn.
+  scale_std: [0.0062, 0.0165, 0.0079]
   # How fast the body velocity may change between two samples: the drive's wheel acceleration
   # limit (25 rad/s^2 = 1 m/s^2; 25 x 0.04 / 0.22 = 4.5 rad/s^2 in rotation).
   accel_std_m_s2: 1.0
@@ -198,3 +206,8 @@ estimation:
   gyro_scale_std: 0.005                       # 0.5 %
   gyro_deadband_rad_s: 3.2e-3    # 3 LSB x 1.0642e-3 rad/s, rounded up (3 LSB still inside)
   gyro_bandwidth_hz: 27.0        # 51 Hz DLPF (~80 Hz noise bandwidth), 3 samples averaged
+  # The board samples the rate once per state interval; the wheels and the heading stand for
+  # the interval's mean. The chassis' yaw rate wobbles between samples (rollers), so a sample's
+  # true rate differs from the mean by 3.7e-3 rad/s (std; 3x the sensor's own noise):
+  # bench/fit_estimation_noise.py (2026-12-22), from the true rate of seeds 100-103.
+  gyro_rate_alias_std_rad_s: 3.74e-3

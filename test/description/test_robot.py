@@ -67,6 +67,9 @@ def test_every_number_in_the_default_yaml_has_a_reason_comment() -> None:
         ("chassis", "plate_width_m", 0.3, "plates overlap the wheels"),
         ("odometry", "wheel_radius_scale", [1, 1, 1], "wheel_radius_scale' must be 4 numbers"),
         ("odometry", "wheel_radius_scale", [1, 1, 1, 1.5], r"must be 4 numbers in \[0.9, 1.1\]"),
+        ("estimation", "slip_fraction", [0.01, 0.01], "must be one number or 3 numbers"),
+        ("estimation", "slip_correlation_s", [0.5, 0.5, 0.0], r"3 numbers \(x, y, yaw\)"),
+        ("estimation", "slip_per_accel_s", -0.01, "is outside"),
     ],
 )
 def test_a_bad_field_gives_one_error_naming_the_field_and_the_file(
@@ -90,6 +93,20 @@ def test_identified_per_wheel_radii_are_read_from_the_odometry_section(tmp_path:
     data["odometry"]["wheel_radius_scale"] = [1.004, 0.998, 1.0, 0.995]
     config = load_robot_config(_write(tmp_path, data))
     assert config.odometry.wheel_radius_scale == (1.004, 0.998, 1.0, 0.995)
+
+
+def test_slip_figures_are_per_axis_or_one_for_all(tmp_path: Path) -> None:
+    packaged = load_robot_config().estimation
+    assert packaged.slip_fraction[2] < packaged.slip_fraction[0]  # the fit: yaw slips least
+    assert packaged.gyro_rate_alias_std_rad_s > 0.0
+    data = _default()
+    data["estimation"]["slip_fraction"] = 0.01
+    data["estimation"]["slip_correlation_s"] = [0.5, 0.4, 2.0]
+    del data["estimation"]["gyro_rate_alias_std_rad_s"]  # optional: an older robot file
+    e = load_robot_config(_write(tmp_path, data)).estimation
+    assert e.slip_fraction == (0.01, 0.01, 0.01)
+    assert e.slip_correlation_s == (0.5, 0.4, 2.0)
+    assert e.gyro_rate_alias_std_rad_s == 0.0
 
 
 def test_missing_section_and_unreadable_files(tmp_path: Path) -> None:

@@ -86,12 +86,14 @@ def test_heading_comes_from_the_gyro_and_waits_for_it() -> None:
         assert last.pose.pose.position.x == pytest.approx(radius * math.sin(0.25), abs=1e-9)
         assert last.pose.pose.position.y == pytest.approx(radius * (1 - math.cos(0.25)), abs=1e-9)
         # The heading variance is the gyro's, not the wheels': its bias over 0.5 s, its scale
-        # error over the 0.25 rad turned, its white noise.
+        # error over the 0.25 rad turned, its white noise and the rate wobble its 25 samples
+        # alias.
         imu = ImuNoise()
         expected = (
             (imu.bias_std_rad_s * 0.5) ** 2
             + (imu.scale_std * 0.25) ** 2
             + imu.noise_density_rad_s_sqrt_hz**2 * 0.5
+            + 25 * (imu.rate_alias_std_rad_s * 0.02) ** 2
         )
         assert last.pose.covariance[35] == pytest.approx(expected, rel=1e-3)
 

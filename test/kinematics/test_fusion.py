@@ -18,6 +18,19 @@ from mecanum_kinematics.pose import Pose2D
 from mecanum_kinematics.synthetic import G, SyntheticRun, synthetic_run
 from mecanum_kinematics.wheel_odometry import WheelOdometry
 
+SLIPPY = replace(
+    EstimationNoise(),
+    wheels=replace(
+        EstimationNoise().wheels,
+        slip_fraction=(0.01, 0.01, 0.01),
+        slip_per_accel_s=(0.01, 0.01, 0.01),
+        slip_correlation_s=(0.5, 0.5, 0.5),
+    ),
+)
+"""A robot whose rollers slip by 1 % in every axis, the yaw too. The packaged robot's fitted
+wheel heading barely drifts over a run (robot.yaml), which leaves the gyro little to improve;
+these wheels give the filter's use of the gyro something to show."""
+
 
 def wander(t: float) -> tuple[float, float, float]:
     """5 s at rest (the gyro's start-up), then a smooth drive in all three axes."""
@@ -63,8 +76,8 @@ def test_average_nees_is_inside_the_chi_square_band_for_both_odometries() -> Non
 def test_fused_heading_error_is_a_fraction_of_the_wheels() -> None:
     errors_f, errors_w = [], []
     for seed in range(4):
-        run = synthetic_run(wander, 30.0, seed=100 + seed)
-        fused, wheels, _, _ = replay(run)
+        run = synthetic_run(wander, 30.0, seed=100 + seed, noise=SLIPPY)
+        fused, wheels, _, _ = replay(run, SLIPPY)
         errors_f.append(abs(wrap_angle(fused.pose.yaw - run.truth[-1, 2])))
         errors_w.append(abs(wrap_angle(wheels.pose.yaw - run.truth[-1, 2])))
     # Issue 15 asks for 1/5; with the gyro's 0.5 % scale error and a bias hidden in the
@@ -106,8 +119,8 @@ def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
 
 
 def test_lost_imu_falls_back_to_the_wheels_with_a_growing_heading_covariance() -> None:
-    run = synthetic_run(wander, 12.0, seed=5)
-    odometry = FusedOdometry(G, imu_timeout_s=0.1)
+    run = synthetic_run(wander, 12.0, seed=5, noise=SLIPPY)
+    odometry = FusedOdometry(G, imu_timeout_s=0.1, noise=SLIPPY)
     headings, yaw_var = [], []
     for k, t in enumerate(run.stamps_s):
         now = float(t)  # the wall clock goes with the stamps here

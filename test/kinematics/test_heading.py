@@ -77,12 +77,15 @@ def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
     yaw_var_wheels = wheels_only.pose_covariance[2, 2]
     yaw_var_gyro = with_gyro.pose_covariance[2, 2]
     # The wheels: the yaw scale error times the 5 rad turned, plus 250 samples of slip at
-    # 1 % of the surface speed (0.2 + L * 1.0 m/s), correlated over 0.5 s. The gyro: its bias
+    # the yaw's slip fraction of the surface speed (0.2 + L * 1.0 m/s), correlated over its
+    # correlation time. The gyro: its bias
     # over the 5 s (it grows with the square of the time), its scale error times the 5 rad
-    # turned, its white noise (and a bias walk too small to count here).
+    # turned, its white noise and the rate wobble each of its 250 samples aliases (and a bias
+    # walk too small to count here).
     n = wheels_only.noise
     lever = G.lx + G.ly
-    slip_rate_var = 2.0 * (n.slip_fraction * (0.2 + lever)) ** 2 * n.slip_correlation_s * RATE_HZ
+    k_yaw, tau_yaw = n.slip_fraction[2], n.slip_correlation_s[2]
+    slip_rate_var = 2.0 * (k_yaw * (0.2 + lever)) ** 2 * tau_yaw * RATE_HZ
     slip_var = 250 * slip_rate_var / lever**2 / RATE_HZ**2
     assert yaw_var_wheels == pytest.approx((n.scale_std[2] * 5.0) ** 2 + slip_var, rel=2e-3)
     imu = with_gyro.imu_noise
@@ -90,6 +93,7 @@ def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
         (imu.bias_std_rad_s * 5.0) ** 2
         + (imu.scale_std * 5.0) ** 2
         + imu.noise_density_rad_s_sqrt_hz**2 * 5.0
+        + 250 * (imu.rate_alias_std_rad_s / RATE_HZ) ** 2
     )
     assert yaw_var_gyro == pytest.approx(expected_gyro, rel=1e-3)
     assert with_gyro.twist_covariance[2, 2] < wheels_only.twist_covariance[2, 2]
@@ -253,3 +257,27 @@ def test_warnings_say_when_the_imu_is_lost_or_gives_no_orientation() -> None:
     assert fused.take_warnings() == []  # said once
     fused.on_imu(ImuSample(10.04, math.nan, math.nan), now_s=1.0)
     assert fused.take_warnings() == ["IMU sample not finite: ignored"]
+
+
+def test_gyro_readings_inside_the_deadband_leave_the_bias_out_of_the_heading() -> None:
+    # The firmware reports |rate| <= 3 LSB as 0: a robot holding its heading sees zeros, so the
+    # bias never enters the heading; what the heading misses is the turn the wheels saw.
+    held, turning = WheelOdometry(G), WheelOdometry(G)
+    wobble = 0.5 * held.imu_noise.deadband_rad_s  # a slow true turn, inside the deadband
+    for k in range(501):
+        t = k / RATE_HZ
+        held.update(wheel_positions((0.2, 0.0, wobble), t), t, yaw_increment_rad=0.0)
+        increment = None if k == 0 else 0.4 / RATE_HZ
+        turning.update(wheel_positions((0.2, 0.0, 0.4), t), t, yaw_increment_rad=increment)
+    imu, n = held.imu_noise, held.noise
+    bias_var = (imu.bias_std_rad_s * 10.0) ** 2
+    assert turning.pose_covariance[2, 2] > bias_var
+    # The held robot: the wheels' 500 increments (squared) and their own noise (encoders,
+    # slip at the surface speed of the odometry's twist), nothing of the bias.
+    dt = 1.0 / RATE_HZ
+    _, _, wheel_rate_var = n.velocity_variances(
+        G, (1.0, 1.0, 1.0), (0.2, 0.0, 0.0), accel_m_s2=0.0, dt_s=dt
+    )
+    expected = 500 * ((wobble * dt) ** 2 + wheel_rate_var * dt**2)
+    assert held.pose_covariance[2, 2] == pytest.approx(expected, rel=1e-6)
+    assert held.pose_covariance[2, 2] < 0.5 * bias_var

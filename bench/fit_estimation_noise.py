@@ -1,0 +1,582 @@
+"""Fit the ``estimation:`` noise figures of robot.yaml to realistic seeded robots.
+
+The wheel odometry's covariance (and the fusion filter's wheel update) rest on a few figures: the
+per-axis scale errors of a robot as built (``scale_std``) and the roller slip left after them
+(``slip_fraction`` of the wheel surface speed, ``slip_per_accel_s`` per m/s^2, persisting for
+``slip_correlation_s``). This script measures them on the lockstep graph with the realistic
+profile (``--realism realistic --seed N``), seeds kept apart from those ``bench/estimation.py``
+validates on (0, 1, ...):
+
+1. **Record**: each seed's robot runs the thesis's three trajectories on wheel feedback; the bags
+   hold ``/joint_states``, ``/imu`` and ``/ground_truth/odom``.
+2. **Increments**: per wheel sample, the body increment the calibrated kinematics give
+   (what :class:`~mecanum_kinematics.wheel_odometry.WheelOdometry` integrates) and the true body
+   increment (the true pose at the same stamps, rotated into the body at the mid heading).
+3. **Scale**: per robot and axis, the least-squares factor of true over odometry increments
+   (all three trajectories together); ``scale_std`` is their RMS over the robots, beside what
+   the ``realism: tolerances:`` give (Monte Carlo over the drawn wheel radii and spacing).
+4. **Slip**: what is left once each robot's own scale is taken out, ``r = true - (1 + e) odo``
+   (a velocity). Its correlation time is where its autocorrelation falls to 1/e; its size is the
+   maximum-likelihood fit of the model the covariance uses: over a window of ``T >> tau`` the
+   integral of ``r`` is Gaussian with variance ``2 tau sum((k s + a |acc|)^2 dt)`` (``s`` the
+   wheel surface speed, ``acc`` the acceleration), fitted per axis on a grid of ``(k, a)``.
+5. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
+   (gyro heading, as the drive runs it) and of the fusion filter, replayed offline on the bags
+   of other seeds with the fitted figures (a replay: the robot's path is that of wheel feedback).
+
+``python bench/fit_estimation_noise.py [--seeds 100 101 102 103] [--bags DIR]`` records (bags
+already in ``DIR`` are reused) and prints the figures and their derivation;
+``--check 0 1`` replays seeds 0 and 1 with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum_description import DEFAULT_ROBOT
+from mecanum_kinematics.consistency import nees_band, pose_nees
+from mecanum_kinematics.estimator import ImuSample
+from mecanum_kinematics.frames import wrap_angle
+from mecanum_kinematics.fusion import FusedOdometry
+from mecanum_kinematics.geometry import MecanumGeometry
+from mecanum_kinematics.heading import GyroWheelOdometry, ImuYawTrack
+from mecanum_kinematics.noise import EstimationNoise, ImuNoise, OdometryNoise
+from mecanum_kinematics.wheel_odometry import OdometryCalibration, WheelOdometry
+
+FloatArray = NDArray[np.float64]
+TRAJECTORIES = ("lemniscate", "square", "circle")
+JOINTS = ("wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint")
+WINDOW_S = 2.0
+"""Length of the windows the slip's size is fitted on, s (>> its correlation time)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Recording:
+    """What one bag holds for the estimators, in stamp order.
+
+    Attributes:
+        label: The run's label.
+        seed: The robot's seed.
+        wheel_t_s: Stamps of /joint_states, (N,), s.
+        wheel_q_rad: Wheel angles FL FR RL RR, (N, 4), rad.
+        imu_t_s: Stamps of /imu, (M,), s.
+        imu_gyro_rad_s: z rate, (M,), rad/s.
+        imu_yaw_rad: Yaw of the IMU's orientation, (M,), rad.
+        true_t_s: Stamps of /ground_truth/odom, (K,), s.
+        true_pose: ``(x, y, unwrapped yaw)``, (K, 3).
+        true_rate_rad_s: True yaw rate at each true stamp (a point sample), (K,), rad/s.
+    """
+
+    label: str
+    seed: int
+    wheel_t_s: FloatArray
+    wheel_q_rad: FloatArray
+    imu_t_s: FloatArray
+    imu_gyro_rad_s: FloatArray
+    imu_yaw_rad: FloatArray
+    true_t_s: FloatArray
+    true_pose: FloatArray
+    true_rate_rad_s: FloatArray
+
+    def truth_at(self, t_s: FloatArray) -> FloatArray:
+        """The true pose interpolated at ``t_s``, (len(t_s), 3)."""
+        return np.column_stack([np.interp(t_s, self.true_t_s, c) for c in self.true_pose.T])
+
+
+def record(seeds: Sequence[int], root: Path) -> list[Path]:
+    """Run (or reuse) the wheel-feedback runs of ``seeds``; return their bags."""
+    from mecanum_bringup.run_plan import OdomSource, SimRunOptions  # noqa: PLC0415
+    from mecanum_bringup.runner import run_sim  # noqa: PLC0415
+
+    bags = []
+    for seed in seeds:
+        for name in TRAJECTORIES:
+            options = SimRunOptions(  # type: ignore[call-arg]
+                trajectory=name, odom=OdomSource.WHEEL, realism="realistic", seed=seed
+            )
+            out = root / options.label
+            if not (out / "bag" / "metadata.yaml").exists():
+                print(f"running {options.label} ...", file=sys.stderr, flush=True)
+                run_sim(options, out, show_progress=False, figures=False)
+            bags.append(out / "bag")
+    return bags
+
+
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+
+def load(bag: Path, seed: int) -> Recording:
+    """Read the estimators' inputs and the truth from a bag."""
+    from mecanum_bringup import bagio  # noqa: PLC0415
+
+    with bagio.open_bag(bag) as reader:
+        joints = bagio.deserialize_all(bagio.read_raw(reader, "/joint_states"))
+        imus = bagio.deserialize_all(bagio.read_raw(reader, "/imu"))
+        truth = bagio.decode_odometry(bagio.read_raw(reader, "/ground_truth/odom"))
+    wheel_t, wheel_q = [], []
+    for msg in joints:
+        names = list(msg.name)
+        if all(n in names for n in JOINTS):
+            wheel_t.append(_stamp(msg))
+            wheel_q.append([msg.position[names.index(n)] for n in JOINTS])
+    imu_t = np.array([_stamp(m) for m in imus])
+    gyro = np.array([m.angular_velocity.z for m in imus])
+    q = np.array(
+        [[m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w] for m in imus]
+    )
+    yaw = np.arctan2(
+        2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]), 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+    )
+    t_true = truth.stamp_ns.astype(np.float64) * 1e-9
+    order = np.argsort(t_true, kind="stable")
+    keep = np.concatenate(([True], np.diff(t_true[order]) > 0.0))
+    idx = order[keep]
+    pose = np.column_stack(
+        [truth.position[idx, 0], truth.position[idx, 1], np.unwrap(truth.yaw_rad[idx])]
+    )
+    w_order = np.argsort(wheel_t, kind="stable")
+    i_order = np.argsort(imu_t, kind="stable")
+    return Recording(
+        label=bag.parent.name,
+        seed=seed,
+        wheel_t_s=np.asarray(wheel_t)[w_order],
+        wheel_q_rad=np.asarray(wheel_q).reshape(-1, 4)[w_order],
+        imu_t_s=imu_t[i_order],
+        imu_gyro_rad_s=gyro[i_order],
+        imu_yaw_rad=yaw[i_order],
+        true_t_s=t_true[idx],
+        true_pose=pose,
+        true_rate_rad_s=truth.angular[idx, 2],
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Increments:
+    """Per wheel sample of one recording (the first sample has none).
+
+    Attributes:
+        dt_s: Sample intervals, (N,), s.
+        odo: Body increments of the calibrated kinematics ``(dx, dy, dyaw)``, (N, 3), m and rad.
+        true: True body increments, (N, 3).
+        surface_m_s: Wheel surface speed ``|vx| + |vy| + L |wz|`` of the odometry, (N,), m/s.
+        accel_m_s2: Size of the odometry's linear acceleration, (N,), m/s^2.
+    """
+
+    dt_s: FloatArray
+    odo: FloatArray
+    true: FloatArray
+    surface_m_s: FloatArray
+    accel_m_s2: FloatArray
+
+
+def increments(rec: Recording, geometry: MecanumGeometry, cal: OdometryCalibration) -> Increments:
+    """The odometry's and the true body increments of each wheel sample."""
+    dq = np.diff(rec.wheel_q_rad, axis=0)
+    dt = np.diff(rec.wheel_t_s)
+    odo = (geometry.inverse_jacobian @ dq.T).T * cal.as_array()
+    pose = rec.truth_at(rec.wheel_t_s)
+    dpos = np.diff(pose[:, :2], axis=0)
+    mid = 0.5 * (pose[1:, 2] + pose[:-1, 2])
+    c, s = np.cos(mid), np.sin(mid)
+    true = np.column_stack(
+        [c * dpos[:, 0] + s * dpos[:, 1], -s * dpos[:, 0] + c * dpos[:, 1], np.diff(pose[:, 2])]
+    )
+    v = odo / dt[:, None]
+    surface = np.abs(v[:, 0]) + np.abs(v[:, 1]) + geometry.l_sum * np.abs(v[:, 2])
+    dv = np.diff(v[:, :2], axis=0, prepend=np.zeros((1, 2)))
+    accel = np.hypot(dv[:, 0], dv[:, 1]) / dt
+    ok = dt > 0.0
+    return Increments(dt[ok], odo[ok], true[ok], surface[ok], accel[ok])
+
+
+def fit_scale(parts: Sequence[Increments]) -> FloatArray:
+    """Per-axis scale error ``e`` (true = (1 + e) odo), least squares over ``parts``, (3,)."""
+    odo = np.concatenate([p.odo for p in parts])
+    true = np.concatenate([p.true for p in parts])
+    return np.sum((true - odo) * odo, axis=0) / np.maximum(np.sum(odo * odo, axis=0), 1e-12)
+
+
+def tolerance_scale_std(draws: int = 20000, seed: int = 0) -> FloatArray:
+    """Std of the per-axis scale errors the ``realism: tolerances:`` give, (3,).
+
+    A wheel of radius ``R (1 + d_i)`` scales its share of the motion by ``1 + d_i``; the
+    kinematics average the four (in x, in y and in yaw alike); the yaw also scales with
+    ``L_true / L``. Uniform draws as :mod:`mecanum_sim.realism` makes them.
+    """
+    tol = DEFAULT_ROBOT.realism.tolerances
+    _, geometry = _robot()
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(-tol.wheel_radius_rel, tol.wheel_radius_rel, (draws, 4)).mean(axis=1)
+    dl = rng.uniform(-tol.lx_m, tol.lx_m, draws) + rng.uniform(-tol.ly_m, tol.ly_m, draws)
+    yaw = (1.0 + d) / (1.0 + dl / geometry.l_sum) - 1.0
+    return np.array([np.std(d), np.std(d), np.std(yaw)])
+
+
+def _robot() -> tuple[Any, MecanumGeometry]:
+    from mecanum_bringup.run_plan import robot_description  # noqa: PLC0415
+
+    return robot_description(None)
+
+
+def _calibration() -> OdometryCalibration:
+    o = DEFAULT_ROBOT.odometry
+    return OdometryCalibration(o.scale_x, o.scale_y, o.scale_yaw)
+
+
+@dataclasses.dataclass(frozen=True)
+class SlipFit:
+    """The slip model of one axis, fitted (see the module docstring).
+
+    Attributes:
+        correlation_s: Where the residual's autocorrelation falls to 1/e, s.
+        fraction: ``k``, slip velocity std per unit surface speed.
+        per_accel_s: ``a``, slip velocity std per m/s^2, s.
+        windows: Windows the fit used.
+        nis: Mean of (window integral)^2 / model variance at the fit (1 if it fits).
+    """
+
+    correlation_s: float
+    fraction: float
+    per_accel_s: float
+    windows: int
+    nis: float
+
+
+def residuals(parts: Sequence[Increments], scales: Sequence[FloatArray]) -> list[FloatArray]:
+    """``r = (true - (1 + e) odo) / dt`` per recording, (N, 3), m/s (yaw: x L, in m/s too)."""
+    _, geometry = _robot()
+    out = []
+    for p, e in zip(parts, scales, strict=True):
+        r = (p.true - (1.0 + e) * p.odo) / p.dt_s[:, None]
+        r[:, 2] *= geometry.l_sum
+        out.append(r)
+    return out
+
+
+WINDOWS_S = (0.5, 1.0, 2.0, 4.0, 8.0)
+"""Window lengths the slip is fitted on, s: their growth shows the correlation time."""
+
+
+RUN_FRACTIONS = (1.0,)
+"""Long windows: these fractions of each run (the horizon the end-of-run NEES checks)."""
+
+
+def _windows(
+    parts: Sequence[Increments], res: Sequence[FloatArray], axis: int, *, long: bool
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per window: squared integral of r, its length, and the sums of ``s^2 dt``,
+    ``s |acc| dt`` and ``acc^2 dt``, shape (W,), (W,), (W, 3). Windows of :data:`WINDOWS_S`,
+    or (``long``) of :data:`RUN_FRACTIONS` of each run."""
+    y, length, sums = [], [], []
+    for p, r in zip(parts, res, strict=True):
+        step = float(np.median(p.dt_s))
+        run_s = float(np.sum(p.dt_s))
+        for window_s in [f * run_s for f in RUN_FRACTIONS] if long else WINDOWS_S:
+            n = max(1, round(window_s / step))
+            for start in range(0, len(p.dt_s) - n + 1, n):
+                w = slice(start, start + n)
+                dt, s, acc = p.dt_s[w], p.surface_m_s[w], p.accel_m_s2[w]
+                y.append(float(np.sum(r[w, axis] * dt)) ** 2)
+                length.append(float(np.sum(dt)))
+                sums.append([np.sum(s * s * dt), np.sum(s * acc * dt), np.sum(acc * acc * dt)])
+    return np.asarray(y), np.asarray(length), np.asarray(sums)
+
+
+def fit_slip(
+    parts: Sequence[Increments],
+    res: Sequence[FloatArray],
+    axis: int,
+    *,
+    long: bool = False,
+    tau_s: float | None = None,
+) -> SlipFit:
+    """Maximum-likelihood ``(tau, k, a)`` of one axis on windows (see :func:`_windows`).
+
+    A Gauss-Markov slip of std ``sigma`` and correlation time ``tau`` integrates over ``T`` to a
+    variance ``2 sigma^2 tau (T - tau (1 - exp(-T / tau)))``; with ``sigma = k s + a |acc|``
+    changing along the window, the ``sigma^2 T`` is taken as ``sum(sigma^2 dt)``. The encoders'
+    quantisation at both ends of a window is a floor under it.
+    """
+    y, length, sums = _windows(parts, res, axis, long=long)
+    _, geometry = _robot()
+    floor = 2.0 * (2.0 * math.pi / 4096.0) ** 2 / 12.0 * geometry.wheel_radius**2 / 4.0
+    k_grid = np.linspace(0.0, 0.03, 301)[:, None, None]
+    a_grid = np.linspace(0.0, 0.03, 61)[None, :, None]
+    best = (math.inf, 0.0, 0.0, 0.0)
+    taus = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0) if tau_s is None else (tau_s,)
+    for tau in taus:
+        shape = 2.0 * tau * (1.0 - tau / length * (1.0 - np.exp(-length / tau)))
+        sigma2 = k_grid**2 * sums[:, 0] + 2 * k_grid * a_grid * sums[:, 1] + a_grid**2 * sums[:, 2]
+        var = shape * sigma2 + floor
+        nll = np.sum(np.log(var) + y / var, axis=2)
+        i, j = np.unravel_index(int(np.argmin(nll)), nll.shape)
+        if nll[i, j] < best[0]:
+            best = (float(nll[i, j]), tau, float(k_grid[i, 0, 0]), float(a_grid[0, j, 0]))
+    _, tau, k, a = best
+    shape = 2.0 * tau * (1.0 - tau / length * (1.0 - np.exp(-length / tau)))
+    var = shape * (k * k * sums[:, 0] + 2 * k * a * sums[:, 1] + a * a * sums[:, 2]) + floor
+    return SlipFit(tau, k, a, len(y), float(np.mean(y / var)))
+
+
+@dataclasses.dataclass(frozen=True)
+class EndError:
+    """One estimator at the end of one recording.
+
+    Attributes:
+        nees: NEES of ``(x, y, yaw)``.
+        error: ``(x, y, yaw)`` error, m and rad.
+        std: Square roots of the covariance's diagonal, m and rad.
+    """
+
+    nees: float
+    error: FloatArray
+    std: FloatArray
+
+
+def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
+    """End errors of the drive's two odometries (IMU orientation heading) on ``rec``.
+
+    The messages are fed in stamp order (an IMU sample before a wheel sample of the same
+    stamp, as the wheel sample waits for the IMU data covering it).
+    """
+    robot, geometry = _robot()
+    from mecanum_bringup.run_plan import usable_wheel_speed_rad_s  # noqa: PLC0415
+
+    speed = usable_wheel_speed_rad_s(robot)
+    cal = _calibration()
+    wheels = GyroWheelOdometry(
+        WheelOdometry(
+            geometry,
+            max_wheel_speed=speed,
+            noise=noise.wheels,
+            calibration=cal,
+            imu_noise=noise.imu,
+        ),
+        gyro_timeout_s=0.1,
+        track=ImuYawTrack(),
+    )
+    fused = FusedOdometry(
+        geometry,
+        imu_timeout_s=0.1,
+        noise=noise,
+        calibration=cal,
+        max_wheel_speed=speed,
+        use_orientation=True,
+    )
+    estimators = {"wheel": wheels, "fused": fused}
+    last: dict[str, Any] = {}
+    events = sorted(
+        [(float(t), 0, i) for i, t in enumerate(rec.imu_t_s)]
+        + [(float(t), 1, i) for i, t in enumerate(rec.wheel_t_s)]
+    )
+    for t, kind, i in events:
+        for name, est in estimators.items():
+            if kind == 0:
+                imu = ImuSample(t, float(rec.imu_gyro_rad_s[i]), float(rec.imu_yaw_rad[i]))
+                out = est.on_imu(imu, now_s=t)
+            else:
+                out = est.on_wheels(rec.wheel_q_rad[i], t, now_s=t)
+            if out:
+                last[name] = out[-1]
+    ends = {}
+    for name, sample in last.items():
+        truth = rec.truth_at(np.array([sample.stamp_s]))[0]
+        e = np.array([sample.pose.x, sample.pose.y, sample.pose.yaw]) - truth
+        e[2] = float(wrap_angle(e[2]))
+        cov = np.asarray(sample.pose_covariance)
+        ends[name] = EndError(float(pose_nees(e, cov)), e, np.sqrt(np.diag(cov)))
+    return ends
+
+
+def check(recordings: Sequence[Recording], noise: EstimationNoise) -> bool:
+    """Print the replayed end NEES and heading errors; True if all inside / met."""
+    ends: dict[str, list[EndError]] = {"wheel": [], "fused": []}
+    for rec in recordings:
+        got = replay(rec, noise)
+        for name, end in got.items():
+            ends[name].append(end)
+            print(
+                f"  {rec.label:<38} {name:<6} NEES {end.nees:6.2f}  error x/y/yaw "
+                f"{1e3 * end.error[0]:6.1f} {1e3 * end.error[1]:6.1f} mm "
+                f"{math.degrees(end.error[2]):6.3f} deg (std {1e3 * end.std[0]:5.1f} "
+                f"{1e3 * end.std[1]:5.1f} mm {math.degrees(end.std[2]):6.3f} deg)"
+            )
+    ok = True
+    for name, values in ends.items():
+        low, high = nees_band(len(values))
+        mean = float(np.mean([v.nees for v in values]))
+        inside = low <= mean <= high
+        ok &= inside
+        z2 = np.mean([np.square(v.error / v.std) for v in values], axis=0)
+        print(
+            f"  {name:<6} mean NEES {mean:5.2f} (band {low:.2f}..{high:.2f}: "
+            f"{'inside' if inside else 'OUTSIDE'}); per axis (error/std)^2 "
+            f"{z2[0]:.2f} {z2[1]:.2f} {z2[2]:.2f}; mean |yaw error| "
+            f"{math.degrees(float(np.mean([abs(v.error[2]) for v in values]))):.3f} deg"
+        )
+    ratio = float(
+        np.mean([abs(v.error[2]) for v in ends["fused"]])
+        / np.mean([abs(v.error[2]) for v in ends["wheel"]])
+    )
+    ok &= ratio <= 0.2
+    print(f"  fused / wheel-only heading error {ratio:.3f} (target <= 0.2)")
+    return ok
+
+
+@dataclasses.dataclass(frozen=True)
+class Fit:
+    """The fitted figures.
+
+    Attributes:
+        scale_errors: Per robot, the fitted scale errors ``(ex, ey)``, (R, 2).
+        scale_std_fitted: RMS of the fitted ``(ex, ey)`` over the robots.
+        tolerance_scale_std: Std of ``(ex, ey, eyaw)`` from ``realism: tolerances:``.
+        short_slip: Per axis (x, y, yaw), the slip fit on windows of :data:`WINDOWS_S` (yaw
+            in m/s at the lever ``L``): the correlation times.
+        long_slip: Per axis, the slip fit on whole runs with those correlation times: the
+            figures (the horizon the end-of-run NEES checks).
+        rate_alias_std_rad_s: :func:`rate_alias_std_rad_s`.
+    """
+
+    scale_errors: FloatArray
+    scale_std_fitted: tuple[float, float]
+    tolerance_scale_std: FloatArray
+    short_slip: tuple[SlipFit, SlipFit, SlipFit]
+    long_slip: tuple[SlipFit, SlipFit, SlipFit]
+    rate_alias_std_rad_s: float
+
+
+def fit(recordings: Sequence[Recording]) -> Fit:
+    """Fit the scale and slip figures (module docstring, steps 2 to 4)."""
+    _, geometry = _robot()
+    cal = _calibration()
+    parts = [increments(r, geometry, cal) for r in recordings]
+    seeds = sorted({r.seed for r in recordings})
+    per_robot, scales = [], []
+    for seed in seeds:
+        own = [p for p, r in zip(parts, recordings, strict=True) if r.seed == seed]
+        e = fit_scale(own)
+        e[2] = 0.0  # fixed-heading runs do not turn: no yaw scale to see
+        per_robot.append(e[:2])
+    by_seed = dict(zip(seeds, per_robot, strict=True))
+    for r in recordings:
+        scales.append(np.array([*by_seed[r.seed], 0.0]))
+    res = residuals(parts, scales)
+    short = tuple(fit_slip(parts, res, axis) for axis in range(3))
+    long = tuple(
+        fit_slip(parts, res, axis, long=True, tau_s=short[axis].correlation_s) for axis in range(3)
+    )
+    errors = np.asarray(per_robot)
+    sx, sy = np.sqrt(np.mean(errors**2, axis=0)).tolist()
+    return Fit(
+        errors,
+        (sx, sy),
+        tolerance_scale_std(),
+        (short[0], short[1], short[2]),
+        (long[0], long[1], long[2]),
+        rate_alias_std_rad_s(recordings),
+    )
+
+
+def report(result: Fit, seeds: Sequence[int]) -> None:
+    """Print the fit and how it was derived."""
+    print(f"fit on realistic seeded robots {', '.join(map(str, seeds))} (3 trajectories each)")
+    print("scale errors of the calibrated kinematics, per robot (true / odometry - 1):")
+    for seed, (ex, ey) in zip(seeds, result.scale_errors, strict=True):
+        print(f"  seed {seed}: ex {100 * ex:+.3f} %  ey {100 * ey:+.3f} %")
+    sx, sy = result.scale_std_fitted
+    tx, ty, tyaw = result.tolerance_scale_std
+    print(
+        f"  RMS over robots: ex {100 * sx:.3f} %, ey {100 * sy:.3f} % (the tolerances alone: "
+        f"{100 * tx:.3f} %, {100 * ty:.3f} %; yaw {100 * tyaw:.3f} %, not seen at fixed heading)"
+    )
+    print("roller slip left after each robot's scale (yaw as a velocity at L = lx + ly):")
+    for label, fits in (
+        (f"windows of {', '.join(f'{w:g}' for w in WINDOWS_S)} s", result.short_slip),
+        ("whole runs, with those correlation times", result.long_slip),
+    ):
+        print(f"  {label}:")
+        for axis, f in zip(("x", "y", "yaw"), fits, strict=True):
+            print(
+                f"    {axis:<4} tau {f.correlation_s:4.2f} s  k {f.fraction:.4f}  "
+                f"a {f.per_accel_s:.4f} s  (k^2 tau {f.fraction**2 * f.correlation_s:.2e} s; "
+                f"{f.windows} windows, mean normalised square {f.nis:.2f})"
+            )
+    print(f"gyro: rate alias std {result.rate_alias_std_rad_s:.2e} rad/s (truth, pooled)")
+    noise = noise_of(result)
+    w, g = noise.wheels, noise.imu
+    print("estimation: figures (robot.yaml):")
+    print(f"  slip_fraction: [{', '.join(f'{v:.4f}' for v in w.slip_fraction)}]")
+    print(f"  slip_per_accel_s: [{', '.join(f'{v:.4f}' for v in w.slip_per_accel_s)}]")
+    print(f"  slip_correlation_s: [{', '.join(f'{v:.2f}' for v in w.slip_correlation_s)}]")
+    print(f"  scale_std: [{', '.join(f'{v:.4f}' for v in w.scale_std)}]")
+    print(f"  gyro_rate_alias_std_rad_s: {g.rate_alias_std_rad_s:.2e}")
+
+
+def rate_alias_std_rad_s(recordings: Sequence[Recording]) -> float:
+    """Std of the true yaw rate at a sample about the interval's mean rate, pooled, rad/s.
+
+    The board reports the rate it samples at the end of each state interval (the simulated IMU
+    as the firmware's: a point in time), the wheels and the heading integrate it over the
+    interval; between them lies the chassis' rate wobble (the rollers), which the sampling
+    aliases into the heading. Measured on the truth alone (no sensor noise in it).
+    """
+    parts = []
+    for r in recordings:
+        mean = np.diff(r.true_pose[:, 2]) / np.diff(r.true_t_s)
+        parts.append(r.true_rate_rad_s[1:] - mean)
+    return float(np.sqrt(np.mean(np.square(np.concatenate(parts)))))
+
+
+def noise_of(result: Fit) -> EstimationNoise:
+    """The packaged noise with the fitted figures in place of its own."""
+    k = tuple(s.fraction for s in result.long_slip)
+    a = tuple(s.per_accel_s for s in result.long_slip)
+    tau = tuple(s.correlation_s for s in result.long_slip)
+    wheels = dataclasses.replace(
+        OdometryNoise(),
+        slip_fraction=(k[0], k[1], k[2]),
+        slip_per_accel_s=(a[0], a[1], a[2]),
+        slip_correlation_s=(tau[0], tau[1], tau[2]),
+        scale_std=(*result.scale_std_fitted, float(result.tolerance_scale_std[2])),
+    )
+    imu = dataclasses.replace(ImuNoise(), rate_alias_std_rad_s=result.rate_alias_std_rad_s)
+    return EstimationNoise(wheels, imu)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103])
+    parser.add_argument("--bags", type=Path, default=Path("runs/fit_estimation"))
+    parser.add_argument("--check", type=int, nargs="*", default=None, help="seeds to replay")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    bags = record(args.seeds, args.bags)
+    recordings = [load(b, int(b.parent.name.rsplit("seed", 1)[1])) for b in bags]
+    result = fit(recordings)
+    report(result, args.seeds)
+    ok = True
+    if args.check is not None:
+        seeds = args.check or [0, 1]
+        checked = [
+            load(b, int(b.parent.name.rsplit("seed", 1)[1])) for b in record(seeds, args.bags)
+        ]
+        print(f"replay on seeds {seeds} with the fitted figures:")
+        ok = check(checked, noise_of(result))
+    print(f"{time.perf_counter() - start:.0f} s wall")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
