@@ -3,9 +3,9 @@
 The wheel odometry's covariance (and the fusion filter's wheel update) rest on a few figures: the
 per-axis scale errors of a robot as built (``scale_std``) and the roller slip left after them
 (``slip_fraction`` of the wheel surface speed, ``slip_per_accel_s`` per m/s^2, persisting for
-``slip_correlation_s``). This script measures them on the lockstep graph with the realistic
-profile (``--realism realistic --seed N``), seeds kept apart from those ``bench/estimation.py``
-validates on (0, 1, ...):
+``slip_correlation_s``), and the gyro's rate alias (``gyro_rate_alias_std_rad_s``). This
+script measures them on the lockstep graph with the realistic profile (``--realism realistic
+--seed N``), seeds kept apart from those ``bench/estimation.py`` validates on (0, 1, ...):
 
 1. **Record**: each seed's robot runs the thesis's three trajectories on wheel feedback; the bags
    hold ``/joint_states``, ``/imu`` and ``/ground_truth/odom``.
@@ -16,17 +16,20 @@ validates on (0, 1, ...):
    (all three trajectories together); ``scale_std`` is their RMS over the robots, beside what
    the ``realism: tolerances:`` give (Monte Carlo over the drawn wheel radii and spacing).
 4. **Slip**: what is left once each robot's own scale is taken out, ``r = true - (1 + e) odo``
-   (a velocity). Its correlation time is where its autocorrelation falls to 1/e; its size is the
-   maximum-likelihood fit of the model the covariance uses: over a window of ``T >> tau`` the
-   integral of ``r`` is Gaussian with variance ``2 tau sum((k s + a |acc|)^2 dt)`` (``s`` the
-   wheel surface speed, ``acc`` the acceleration), fitted per axis on a grid of ``(k, a)``.
-5. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
+   (a velocity), per axis. The model the covariance uses: over a window ``T`` the integral of
+   ``r`` is Gaussian with variance ``2 sigma^2 tau (T - tau (1 - exp(-T / tau)))``, ``sigma = k s
+   + a |acc|`` (``s`` the wheel surface speed, ``acc`` the acceleration). Maximum likelihood on a
+   grid: ``tau`` (and a first ``k``, ``a``) on windows of 0.5-8 s, whose growth shows it; the
+   figures ``k``, ``a`` with that ``tau`` on whole runs, the horizon the end-of-run NEES checks.
+5. **Gyro alias**: the true rate at a sample against the interval's mean rate.
+6. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
    (gyro heading, as the drive runs it) and of the fusion filter, replayed offline on the bags
    of other seeds with the fitted figures (a replay: the robot's path is that of wheel feedback).
 
 ``python bench/fit_estimation_noise.py [--seeds 100 101 102 103] [--bags DIR]`` records (bags
 already in ``DIR`` are reused) and prints the figures and their derivation;
-``--check 0 1`` replays seeds 0 and 1 with them.
+``--check 0 1`` replays seeds 0 and 1 with them; ``--yaw-scan`` shows how the fit seeds' end
+NEES moves with the heading's slip fraction (see :func:`yaw_slip_scan`).
 """
 
 from __future__ import annotations
@@ -56,8 +59,6 @@ from mecanum_kinematics.wheel_odometry import OdometryCalibration, WheelOdometry
 FloatArray = NDArray[np.float64]
 TRAJECTORIES = ("lemniscate", "square", "circle")
 JOINTS = ("wheel_fl_joint", "wheel_fr_joint", "wheel_rl_joint", "wheel_rr_joint")
-WINDOW_S = 2.0
-"""Length of the windows the slip's size is fitted on, s (>> its correlation time)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -337,11 +338,15 @@ class EndError:
         nees: NEES of ``(x, y, yaw)``.
         error: ``(x, y, yaw)`` error, m and rad.
         std: Square roots of the covariance's diagonal, m and rad.
+        position_mean_m: Mean position error over the run (what a tracker on it would add), m.
+        position_max_m: Largest position error over the run, m.
     """
 
     nees: float
     error: FloatArray
     std: FloatArray
+    position_mean_m: float
+    position_max_m: float
 
 
 def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
@@ -376,6 +381,7 @@ def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
     )
     estimators = {"wheel": wheels, "fused": fused}
     last: dict[str, Any] = {}
+    track: dict[str, list[tuple[float, float, float]]] = {name: [] for name in estimators}
     events = sorted(
         [(float(t), 0, i) for i, t in enumerate(rec.imu_t_s)]
         + [(float(t), 1, i) for i, t in enumerate(rec.wheel_t_s)]
@@ -389,13 +395,22 @@ def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
                 out = est.on_wheels(rec.wheel_q_rad[i], t, now_s=t)
             if out:
                 last[name] = out[-1]
+                track[name] += [(o.stamp_s, o.pose.x, o.pose.y) for o in out]
     ends = {}
     for name, sample in last.items():
         truth = rec.truth_at(np.array([sample.stamp_s]))[0]
         e = np.array([sample.pose.x, sample.pose.y, sample.pose.yaw]) - truth
         e[2] = float(wrap_angle(e[2]))
         cov = np.asarray(sample.pose_covariance)
-        ends[name] = EndError(float(pose_nees(e, cov)), e, np.sqrt(np.diag(cov)))
+        path = np.asarray(track[name])
+        along = np.hypot(*(path[:, 1:] - rec.truth_at(path[:, 0])[:, :2]).T)
+        ends[name] = EndError(
+            float(pose_nees(e, cov)),
+            e,
+            np.sqrt(np.diag(cov)),
+            float(np.mean(along)),
+            float(np.max(along)),
+        )
     return ends
 
 
@@ -410,7 +425,8 @@ def check(recordings: Sequence[Recording], noise: EstimationNoise) -> bool:
                 f"  {rec.label:<38} {name:<6} NEES {end.nees:6.2f}  error x/y/yaw "
                 f"{1e3 * end.error[0]:6.1f} {1e3 * end.error[1]:6.1f} mm "
                 f"{math.degrees(end.error[2]):6.3f} deg (std {1e3 * end.std[0]:5.1f} "
-                f"{1e3 * end.std[1]:5.1f} mm {math.degrees(end.std[2]):6.3f} deg)"
+                f"{1e3 * end.std[1]:5.1f} mm {math.degrees(end.std[2]):6.3f} deg); along the run "
+                f"{1e3 * end.position_mean_m:.1f}/{1e3 * end.position_max_m:.1f} mm mean/max"
             )
     ok = True
     for name, values in ends.items():
@@ -539,9 +555,44 @@ def rate_alias_std_rad_s(recordings: Sequence[Recording]) -> float:
     return float(np.sqrt(np.mean(np.square(np.concatenate(parts)))))
 
 
-def noise_of(result: Fit) -> EstimationNoise:
-    """The packaged noise with the fitted figures in place of its own."""
+YAW_SLIP_GRID = (0.0007, 0.0012, 0.0018, 0.0022, 0.0026, 0.0032, 0.0039)
+"""Heading slip fractions the consistency step tries (the two fits' values at the ends)."""
+
+
+def yaw_slip_scan(
+    recordings: Sequence[Recording], result: Fit, grid: Sequence[float] = YAW_SLIP_GRID
+) -> list[tuple[float, float, float]]:
+    """The replayed end NEES of both odometries on ``recordings`` for each heading slip fraction.
+
+    The heading's slip does not behave as a random walk: over 0.5-8 s it is as large as the
+    short-window fit says, over a whole run it cancels to the long-window fit's. No one figure
+    describes both, and the fusion filter weighs the wheels' heading against the gyro's with it;
+    this scan (``--yaw-scan``) shows how the end-of-run consistency moves between the two.
+
+    Returns:
+        Per grid value ``(fraction, wheel-only NEES, fused NEES)``.
+    """
+    table = []
+    for k in grid:
+        noise = noise_of(result, yaw_slip_fraction=k)
+        ends: dict[str, list[float]] = {"wheel": [], "fused": []}
+        for rec in recordings:
+            for name, end in replay(rec, noise).items():
+                ends[name].append(end.nees)
+        table.append((k, float(np.mean(ends["wheel"])), float(np.mean(ends["fused"]))))
+    return table
+
+
+def noise_of(result: Fit, *, yaw_slip_fraction: float | None = None) -> EstimationNoise:
+    """The packaged noise with the fitted figures in place of its own.
+
+    Args:
+        result: The fit.
+        yaw_slip_fraction: The heading's slip fraction (None: the long-window fit's).
+    """
     k = tuple(s.fraction for s in result.long_slip)
+    if yaw_slip_fraction is not None:
+        k = (k[0], k[1], yaw_slip_fraction)
     a = tuple(s.per_accel_s for s in result.long_slip)
     tau = tuple(s.correlation_s for s in result.long_slip)
     wheels = dataclasses.replace(
@@ -560,12 +611,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103])
     parser.add_argument("--bags", type=Path, default=Path("runs/fit_estimation"))
     parser.add_argument("--check", type=int, nargs="*", default=None, help="seeds to replay")
+    parser.add_argument(
+        "--yaw-scan", action="store_true", help="end NEES of the fit seeds against k_yaw"
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
     bags = record(args.seeds, args.bags)
     recordings = [load(b, int(b.parent.name.rsplit("seed", 1)[1])) for b in bags]
     result = fit(recordings)
     report(result, args.seeds)
+    if args.yaw_scan:
+        print("heading slip fraction against the fit seeds' replayed end NEES (3 = honest):")
+        for k, wheel, fused in yaw_slip_scan(recordings, result):
+            print(f"  k_yaw {k:.4f}: wheel-only {wheel:.2f}, fused {fused:.2f}")
+    noise = noise_of(result)
     ok = True
     if args.check is not None:
         seeds = args.check or [0, 1]
@@ -573,7 +632,7 @@ def main(argv: list[str] | None = None) -> int:
             load(b, int(b.parent.name.rsplit("seed", 1)[1])) for b in record(seeds, args.bags)
         ]
         print(f"replay on seeds {seeds} with the fitted figures:")
-        ok = check(checked, noise_of(result))
+        ok = check(checked, noise)
     print(f"{time.perf_counter() - start:.0f} s wall")
     return 0 if ok else 1
 
