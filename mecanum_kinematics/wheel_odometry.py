@@ -194,13 +194,10 @@ class WheelOdometry:
         cal = self.calibration
         dx, dy, dyaw = bx * cal.scale_x, by * cal.scale_y, byaw * cal.scale_yaw
         gyro = yaw_increment_rad is not None and math.isfinite(yaw_increment_rad)
-        wheel_dyaw = dyaw
         if yaw_increment_rad is not None and gyro:
             dyaw = float(yaw_increment_rad)
         twist = (dx / dt, dy / dt, dyaw / dt)
-        self._propagate_covariance(
-            (dx, dy, dyaw), twist, dt_s=dt, gyro_heading=gyro, wheel_dyaw_rad=wheel_dyaw
-        )
+        self._propagate_covariance((dx, dy, dyaw), twist, dt_s=dt, gyro_heading=gyro)
         x, y, yaw = self._pose
         step_x, step_y, step_yaw = arc_displacement_of(dx, dy, dyaw, yaw)
         self._pose = (x + step_x, y + step_y, wrap_angle_of(yaw + step_yaw))
@@ -248,7 +245,6 @@ class WheelOdometry:
         *,
         dt_s: float,
         gyro_heading: bool,
-        wheel_dyaw_rad: float,
     ) -> None:
         dx, dy, dyaw = delta_body
         yaw = self._pose[2]
@@ -276,20 +272,15 @@ class WheelOdometry:
             # and its bias and scale error (states 6, 7) drift the heading by b dt + s dyaw.
             imu = self.imu_noise
             scaled_yaw = 0.0  # nor the wheels' yaw scale error
-            if abs(dyaw) <= imu.deadband_rad_s * dt_s:
-                # The firmware reported the rate of the step as 0 (inside its deadband; the
-                # fusion filter takes such a reading as censored too, FusionFilter._correct):
-                # neither the bias nor the noise entered the heading, but the turn the robot
-                # made did not either. The wheels tell how large that turn was: their
-                # increment, and their own uncertainty of it.
-                qyaw = wheel_dyaw_rad * wheel_dyaw_rad + rate_yaw * dt2
-            else:
-                # White noise, and the rate wobble the sample aliases (one per interval).
-                qyaw = (
-                    imu.noise_density_rad_s_sqrt_hz**2 * dt_s
-                    + (imu.rate_alias_std_rad_s * dt_s) ** 2
-                )
-                gyro_dt, gyro_dyaw = dt_s, dyaw
+            # White noise, and the rate wobble the sample aliases (one sample per interval).
+            # The bias drifts the heading in every step, also while the firmware reports 0 (its
+            # deadband): the chassis' rate wobble (rate_alias_std_rad_s) dithers the deadband,
+            # so a bias of 0.25-2 LSB passes with a gain of 0.83 at a wobble of 3.7e-3 rad/s
+            # (0.5 at 2e-3, 0.96 at 7e-3; docs/odometry.md), nearly in full.
+            qyaw = (
+                imu.noise_density_rad_s_sqrt_hz**2 * dt_s + (imu.rate_alias_std_rad_s * dt_s) ** 2
+            )
+            gyro_dt, gyro_dyaw = dt_s, dyaw
         # State (x, y, yaw, ex, ey, eyaw, b, s): pose, the constant per-axis scale errors e,
         # which enter the body increment as diag(increment) @ e (g is the rotation by the
         # heading), and the gyro's bias and scale error.

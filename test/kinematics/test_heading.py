@@ -259,25 +259,18 @@ def test_warnings_say_when_the_imu_is_lost_or_gives_no_orientation() -> None:
     assert fused.take_warnings() == ["IMU sample not finite: ignored"]
 
 
-def test_gyro_readings_inside_the_deadband_leave_the_bias_out_of_the_heading() -> None:
-    # The firmware reports |rate| <= 3 LSB as 0: a robot holding its heading sees zeros, so the
-    # bias never enters the heading; what the heading misses is the turn the wheels saw.
-    held, turning = WheelOdometry(G), WheelOdometry(G)
-    wobble = 0.5 * held.imu_noise.deadband_rad_s  # a slow true turn, inside the deadband
+def test_gyro_readings_inside_the_deadband_still_carry_the_bias() -> None:
+    # The firmware reports |rate| <= 3 LSB as 0, but the chassis' rate wobble dithers the
+    # deadband and the bias gets through nearly in full (docs/odometry.md): a robot holding its
+    # heading on zeros drifts by b t all the same, and its heading variance says so.
+    held = WheelOdometry(G)
     for k in range(501):
         t = k / RATE_HZ
-        held.update(wheel_positions((0.2, 0.0, wobble), t), t, yaw_increment_rad=0.0)
-        increment = None if k == 0 else 0.4 / RATE_HZ
-        turning.update(wheel_positions((0.2, 0.0, 0.4), t), t, yaw_increment_rad=increment)
-    imu, n = held.imu_noise, held.noise
-    bias_var = (imu.bias_std_rad_s * 10.0) ** 2
-    assert turning.pose_covariance[2, 2] > bias_var
-    # The held robot: the wheels' 500 increments (squared) and their own noise (encoders,
-    # slip at the surface speed of the odometry's twist), nothing of the bias.
-    dt = 1.0 / RATE_HZ
-    _, _, wheel_rate_var = n.velocity_variances(
-        G, (1.0, 1.0, 1.0), (0.2, 0.0, 0.0), accel_m_s2=0.0, dt_s=dt
+        held.update(wheel_positions((0.2, 0.0, 0.0), t), t, yaw_increment_rad=0.0)
+    imu = held.imu_noise
+    expected = (
+        (imu.bias_std_rad_s * 10.0) ** 2
+        + imu.noise_density_rad_s_sqrt_hz**2 * 10.0
+        + 500 * (imu.rate_alias_std_rad_s / RATE_HZ) ** 2
     )
-    expected = 500 * ((wobble * dt) ** 2 + wheel_rate_var * dt**2)
-    assert held.pose_covariance[2, 2] == pytest.approx(expected, rel=1e-6)
-    assert held.pose_covariance[2, 2] < 0.5 * bias_var
+    assert held.pose_covariance[2, 2] == pytest.approx(expected, rel=1e-3)
