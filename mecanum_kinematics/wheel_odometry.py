@@ -271,8 +271,15 @@ class WheelOdometry:
             # The gyro does not see wheel slip: its white noise integrates into a random walk,
             # and its bias and scale error (states 6, 7) drift the heading by b dt + s dyaw.
             imu = self.imu_noise
-            qyaw = imu.noise_density_rad_s_sqrt_hz**2 * dt_s
             scaled_yaw = 0.0  # nor the wheels' yaw scale error
+            # White noise, and the rate wobble the sample aliases (one sample per interval).
+            # The bias drifts the heading in every step, also while the firmware reports 0 (its
+            # deadband): the chassis' rate wobble (rate_alias_std_rad_s) dithers the deadband,
+            # so a bias of 0.25-2 LSB passes with a gain of 0.83 at a wobble of 3.7e-3 rad/s
+            # (0.5 at 2e-3, 0.96 at 7e-3; docs/odometry.md), nearly in full.
+            qyaw = (
+                imu.noise_density_rad_s_sqrt_hz**2 * dt_s + (imu.rate_alias_std_rad_s * dt_s) ** 2
+            )
             gyro_dt, gyro_dyaw = dt_s, dyaw
         # State (x, y, yaw, ex, ey, eyaw, b, s): pose, the constant per-axis scale errors e,
         # which enter the body increment as diag(increment) @ e (g is the rotation by the
