@@ -198,12 +198,13 @@ def run_graph(
         stopper = add(Node("mecanum_bringup", context=context))
         zero_pub = stopper.create_publisher(TwistStamped, CMD_VEL.name, qos_profile(CMD_VEL.qos))
         _wait_for_topics(executor, recorder, drive, timeout_s=10.0)
-        add(
+        robot = add(
             spec.robot_factory(
                 parameter_overrides=_overrides(spec.parameters[spec.robot_name], sim_time=False),
                 context=context,
             )
         )
+        _wait_for_matches((robot, drive), (drive, tracker), timeout_s=10.0)
         # Subscribe to the robot's topics now, before anything spins: its first state goes out
         # as soon as the drive listens, long before the recorder's next graph poll.
         recorder.poll()
@@ -250,6 +251,32 @@ def _wait_for_topics(
         if drive.count_publishers(CMD_VEL.name) >= 2:
             return
     msg = f"the tracker's {CMD_VEL.name} did not reach mecanum_drive within {timeout_s:g} s"
+    raise RunError(msg)
+
+
+def _wait_for_matches(
+    producers: tuple[Node, ...], consumers: tuple[Node, ...], *, timeout_s: float
+) -> None:
+    """Wait, without spinning, until each consumer's reader of a producer's topic is matched.
+
+    Nothing is published before the executor spins, so the robot's first state, and the
+    drive's first odometry, reach the drive and the tracker. Without this a lockstep run could
+    start one state late under load: the simulator publishes its first state as soon as any
+    reader (the recorder's) is matched, the drive's reader could still be matching and miss it,
+    and the drive's start-up command answered that state; the trajectory then began a period
+    later (one circle run read 1.65 mm instead of 1.50 mm). DDS matches in its own threads.
+    """
+    published = {pub.topic_name for node in producers for pub in node.publishers}
+    readers = [
+        sub for node in consumers for sub in node.subscriptions if sub.topic_name in published
+    ]
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        waiting = [sub.topic_name for sub in readers if sub.get_publisher_count() < 1]
+        if not waiting:
+            return
+        time.sleep(0.002)
+    msg = f"no publisher matched {', '.join(sorted(set(waiting)))} within {timeout_s:g} s"
     raise RunError(msg)
 
 
