@@ -78,9 +78,25 @@ def test_mpc_run_reports_its_solve_times_and_is_deterministic(tmp_path: Path) ->
         assert second[key] == first[key], key
 
 
+def _first_stamps_s(bag: Path, topics: tuple[str, ...]) -> dict[str, float]:
+    """Header stamp of each topic's first message in the bag, s."""
+    first: dict[str, float] = {}
+    with AnyReader([bag]) as reader:
+        wanted = [c for c in reader.connections if c.topic in topics]
+        for connection, _, raw in reader.messages(connections=wanted):
+            if connection.topic not in first:
+                stamp = reader.deserialize(raw, connection.msgtype).header.stamp
+                first[connection.topic] = stamp.sec + 1e-9 * stamp.nanosec
+    return first
+
+
 def test_wheel_odometry_feedback_run(tmp_path: Path) -> None:
     summary = short_run(tmp_path, "wheel", OdomSource.WHEEL)
     assert summary["odom_source"] == "wheel"
+    # The drive answered the simulator's first state (not its start-up command): the run
+    # started where the next one will (runs once started a period late under load).
+    first = _first_stamps_s(Path(summary["bag"]), ("/joint_states", "/odom"))
+    assert first == {"/joint_states": 0.0, "/odom": 0.0}, first
     # Calibrated wheel odometry with the gyro's heading: within the thesis's circle (Table IV).
     assert summary["mean_error_m"] < 0.00575
     assert summary["max_error_m"] < 0.01667
