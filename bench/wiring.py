@@ -166,9 +166,10 @@ def scales(seeds: int) -> None:
         f"{'other':>8}  verdict"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        for what, scale in [("radius", 1.0)] + [
+        cases = [("radius", 1.0)] + [
             (w, s) for w in ("radius", "lx+ly") for s in (0.95, 0.96, 1.04, 1.05)
-        ]:
+        ]
+        for what, scale in cases:
             plant = _scaled_plant(Path(tmp), what, scale)
             for seed in range(seeds):
                 robot = SimRobot(plant, realistic=True, seed=seed)
@@ -218,7 +219,7 @@ def scales(seeds: int) -> None:
                 f"{what}: error found / as built mean {sum(errs) / len(errs):+.2f} %, "
                 f"worst {max(errs, key=abs):+.2f} % ({len(errs)} found)"
             )
-    runs = (1 + 8) * seeds
+    runs = len(cases) * seeds
     print(f"verdicts right: {right}/{decided} scored; {elapsed / runs:.1f} s wall per case")
 
 

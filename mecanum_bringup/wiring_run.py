@@ -187,6 +187,12 @@ def _fill_missed(values: FloatArray, samples: list[Sample]) -> FloatArray:
     return out
 
 
+def _mean_turn_rad(wiring: Wiring, sample: Sample, start: Sample) -> float:
+    """How far the wheels turned forward from ``start`` to ``sample``, on average, rad."""
+    sign = np.asarray(wiring.wheel_sign, dtype=np.float64)
+    return float(np.mean(sign * (sample.wheel_positions - start.wheel_positions)))
+
+
 def _speed_scale(
     samples: list[Sample], start: Sample, wiring: Wiring, radius_m: float, steady: NDArray[np.bool_]
 ) -> float:
@@ -200,8 +206,7 @@ def _speed_scale(
     """
     accel = _fill_missed(np.array([_linear_accel(s)[0] for s in samples]), samples)
     v_accel = np.cumsum(accel) * PERIOD_S
-    sign = np.asarray(wiring.wheel_sign, dtype=np.float64)
-    turned = [float(np.mean(sign * (s.wheel_positions - start.wheel_positions))) for s in samples]
+    turned = [_mean_turn_rad(wiring, s, start) for s in samples]
     turned_rad = _fill_missed(np.array(turned), samples)
     v_wheels = radius_m * np.gradient(np.concatenate([[0.0], turned_rad]), PERIOD_S)[1:]
     t = PERIOD_S * np.arange(1, len(samples) + 1)
@@ -220,13 +225,11 @@ def drive_forward(rec: _Recorder, wiring: Wiring, radius_m: float) -> MotionObse
     scales: list[float] = []
     start = rest[-1]
     settle = round(SETTLE_S / PERIOD_S)
-    sign = np.asarray(wiring.wheel_sign, dtype=np.float64)
     turned_rad = 0.0
     for sense in (1.0, -1.0):
         samples, up_end, hold_end = _leg(rec, wiring, sense)
         if sense > 0.0:
-            moved = samples[hold_end].wheel_positions - start.wheel_positions
-            turned_rad = float(np.mean(sign * moved))
+            turned_rad = _mean_turn_rad(wiring, samples[hold_end], start)
         steady = np.zeros(len(samples), dtype=bool)
         steady[up_end + settle : hold_end] = True
         steady[hold_end + up_end + settle :] = True  # the rest after the ramp down (as long)

@@ -218,7 +218,7 @@ class MecanumSim:
         mujoco.mj_forward(self.model, self.data)
         self._step_start = None
 
-    def step(self, wheel_speeds: ArrayLike, seconds: float) -> None:
+    def step(self, wheel_speeds: ArrayLike, seconds: float, *, imu_window: bool = True) -> None:
         """Command the wheel speeds and simulate for ``seconds``.
 
         Args:
@@ -226,6 +226,10 @@ class MecanumSim:
                 clamp them to their velocity limit and follow within their torque.
             seconds: Duration, s; rounded to a whole number of physics steps (``time_s`` says
                 where the simulation is).
+            imu_window: The accelerometer of :attr:`imu` reads its mean over this step. False
+                for a caller that keeps its own window with :meth:`specific_force_since` (the
+                realistic chain, which steps one physics step at a time): it saves a velocity
+                read per step, and :attr:`imu` then reports MuJoCo's own sensor.
 
         Raises:
             SimValueError: Wrong shape, a non-finite speed, or a negative duration.
@@ -236,7 +240,7 @@ class MecanumSim:
         self.set_command(wheel_speeds)
         steps = round(seconds / self._dt)
         if steps > 0:
-            self._step_start = (self.time_s, self.imu_velocity_world)
+            self._step_start = (self.time_s, self.imu_velocity_world) if imu_window else None
             mujoco.mj_step(self.model, self.data, nstep=steps)
 
     def set_command(self, wheel_speeds: ArrayLike) -> None:
@@ -317,7 +321,8 @@ class MecanumSim:
         """Gyro, accelerometer and orientation at ``imu_link``.
 
         The accelerometer reads the mean specific force over the last :meth:`step` (see
-        :meth:`specific_force_since`); before the first step, MuJoCo's own sensor.
+        :meth:`specific_force_since`); before the first step, or after one without
+        ``imu_window``, MuJoCo's own sensor.
         """
         s = self.data.sensordata
         w, x, y, z = s[self.index.quat]

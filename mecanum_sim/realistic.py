@@ -122,7 +122,7 @@ class RealisticChain:
             now = sim.time_s + 0.5 * dt
             while self._pending and self._pending[0][0] <= now:
                 self._goal = self._pending.pop(0)[1]
-            sim.step(self.lag.step(self._goal, dt), dt)
+            sim.step(self.lag.step(self._goal, dt), dt, imu_window=False)
         if observed is None:
             observed = self.observe(sim, sim.time_s)
         if timing.missed and self._observed is not None:
