@@ -42,7 +42,7 @@ from mecanum_kinematics.estimator import HeadingSource, OdometrySample, Odometry
 from mecanum_kinematics.frames import wrap_angle
 from mecanum_kinematics.geometry import MecanumGeometry
 from mecanum_kinematics.heading import GyroIntegrator, GyroWheelOdometry, ImuYawTrack
-from mecanum_kinematics.noise import EstimationNoise
+from mecanum_kinematics.noise import EstimationNoise, normal_cdf
 from mecanum_kinematics.pose import Pose2D, arc_displacement
 from mecanum_kinematics.wheel_odometry import OdometryCalibration
 
@@ -271,6 +271,13 @@ class FusionFilter:
             # Inside the firmware's deadband the reading is 0 whatever the rate: a censored
             # measurement. Its likelihood (the chance that rate + noise rounds into the
             # deadband) is taken on a grid and matched to an equivalent Gaussian measurement.
+            # Only at standstill: moving, the chassis' rate wobbles (rollers, 2-8 Hz, std
+            # rate_alias_std_rad_s, more than the deadband), so successive zeros are not
+            # independent looks at the bias, and taking each as one made the heading
+            # overconfident (end-of-run NEES of the heading 2.8x its honest share on realistic
+            # robots, docs/odometry.md). A standing robot does not wobble.
+            if self._still_s < STANDSTILL_S:
+                return
             prior_var = float((h_g @ self.P @ h_g.T)[0, 0])
             equivalent = _censored_measurement(
                 predicted,
@@ -309,7 +316,7 @@ def _censored_measurement(
     y = mean + std * np.linspace(-6.0, 6.0, 121)
     prior = np.exp(-0.5 * ((y - mean) / std) ** 2)
     noise_std = math.sqrt(noise_var)
-    like = _normal_cdf((edge - y) / noise_std) - _normal_cdf((-edge - y) / noise_std)
+    like = normal_cdf((edge - y) / noise_std) - normal_cdf((-edge - y) / noise_std)
     post = prior * like
     total = float(np.sum(post))
     if not total > 0.0:
@@ -321,12 +328,6 @@ def _censored_measurement(
     r = 1.0 / (1.0 / post_var - 1.0 / var)
     z = mean + (post_mean - mean) * (var + r) / var
     return z, r
-
-
-def _normal_cdf(u: FloatArray) -> FloatArray:
-    erf = np.vectorize(math.erf, otypes=[np.float64])
-    out: FloatArray = 0.5 * (1.0 + erf(u / math.sqrt(2.0)))
-    return out
 
 
 class FusedOdometry(GyroWheelOdometry):

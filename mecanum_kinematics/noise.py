@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -194,10 +195,55 @@ class ImuNoise:
         # The alias is taken at its full size: one sample per interval (the state rate).
         return white + self.quantization_rad_s**2 / 12.0 + self.rate_alias_std_rad_s**2
 
+    @cached_property
+    def deadband_bias_gain(self) -> float:
+        """How much of the bias a heading integrated from the reported rates drifts by, 0..1.
+
+        While the robot holds its heading the firmware reports most rates as 0 (within its
+        deadband), yet the chassis' rate wobble (``rate_alias_std_rad_s``) and the sensor's
+        noise dither the deadband, so part of the bias still gets through: the mean reported
+        rate of a true rate ``r ~ N(0, wobble^2 + noise^2)`` plus a bias ``b``, rounded to whole
+        LSB with the deadband zeroed, is ``m(b)``. Returned: the gain ``sqrt(E[m(b)^2] / E[b^2])``
+        over the bias prior ``N(0, bias_std^2)``, the factor on the drift's std. 1 without a
+        deadband; 0.85 for the packaged figures (0.82 for their wobble alone, docs/odometry.md).
+        """
+        lsb, band = self.quantization_rad_s, self.deadband_rad_s
+        if not (band > 0.0 and lsb > 0.0):
+            return 1.0
+        sigma = math.sqrt(
+            self.rate_alias_std_rad_s**2 + self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
+        )
+        # The bias prior on Gauss-Hermite nodes; the reported rate on the LSB grid.
+        nodes, weights = np.polynomial.hermite_e.hermegauss(40)
+        bias = self.bias_std_rad_s * nodes
+        reach = band + 8.0 * sigma + 4.0 * self.bias_std_rad_s
+        k = np.arange(-math.ceil(reach / lsb), math.ceil(reach / lsb) + 1)
+        reported = np.where(np.abs(k * lsb) <= band, 0.0, k * lsb)
+        upper = ((k[None, :] + 0.5) * lsb - bias[:, None]) / sigma
+        lower = ((k[None, :] - 0.5) * lsb - bias[:, None]) / sigma
+        chance = normal_cdf(upper) - normal_cdf(lower)
+        mean = chance @ reported
+        gain = math.sqrt(float(weights @ mean**2) / float(weights @ bias**2))
+        return min(1.0, gain)
+
+    @property
+    def dither_rate_rad_s(self) -> float:
+        """Below this reported rate the deadband is dithered (:attr:`deadband_bias_gain`), rad/s."""
+        return self.deadband_rad_s + 2.0 * math.sqrt(
+            self.rate_alias_std_rad_s**2 + self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
+        )
+
     def rate_covariance_3x3(self, rate_hz: float) -> list[float]:
         """``sensor_msgs/Imu.angular_velocity_covariance`` of samples at ``rate_hz`` (row-major)."""
         var = self.mean_rate_var(1.0 / rate_hz)
         return [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
+
+
+def normal_cdf(u: FloatArray) -> FloatArray:
+    """The standard normal distribution function, elementwise."""
+    erf = np.vectorize(math.erf, otypes=[np.float64])
+    out: FloatArray = 0.5 * (1.0 + erf(u / math.sqrt(2.0)))
+    return out
 
 
 @dataclass(frozen=True)

@@ -275,12 +275,14 @@ class WheelOdometry:
             # White noise, and the rate wobble the sample aliases (one sample per interval).
             # The bias drifts the heading in every step, also while the firmware reports 0 (its
             # deadband): the chassis' rate wobble (rate_alias_std_rad_s) dithers the deadband,
-            # so a bias of 0.25-2 LSB passes with a gain of 0.83 at a wobble of 3.7e-3 rad/s
-            # (0.5 at 2e-3, 0.96 at 7e-3; docs/odometry.md), nearly in full.
+            # so while the heading is held the bias passes with the gain that dither gives
+            # (ImuNoise.deadband_bias_gain: 0.85 for the packaged figures), in full when turning.
             qyaw = (
                 imu.noise_density_rad_s_sqrt_hz**2 * dt_s + (imu.rate_alias_std_rad_s * dt_s) ** 2
             )
-            gyro_dt, gyro_dyaw = dt_s, dyaw
+            held = abs(dyaw) <= imu.dither_rate_rad_s * dt_s
+            gyro_dt = dt_s * imu.deadband_bias_gain if held else dt_s
+            gyro_dyaw = dyaw
         # State (x, y, yaw, ex, ey, eyaw, b, s): pose, the constant per-axis scale errors e,
         # which enter the body increment as diag(increment) @ e (g is the rotation by the
         # heading), and the gyro's bias and scale error.

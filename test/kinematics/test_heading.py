@@ -4,11 +4,13 @@ samples with their IMU data; also the wheel odometry's calibration."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from mecanum_kinematics import MecanumGeometry, OdometryUpdate, Pose2D, WheelOdometry
+from mecanum_kinematics.noise import ImuNoise
 from mecanum_kinematics.odometry import (
     GyroIntegrator,
     GyroWheelOdometry,
@@ -261,16 +263,33 @@ def test_warnings_say_when_the_imu_is_lost_or_gives_no_orientation() -> None:
 
 def test_gyro_readings_inside_the_deadband_still_carry_the_bias() -> None:
     # The firmware reports |rate| <= 3 LSB as 0, but the chassis' rate wobble dithers the
-    # deadband and the bias gets through nearly in full (docs/odometry.md): a robot holding its
-    # heading on zeros drifts by b t all the same, and its heading variance says so.
-    held = WheelOdometry(G)
-    for k in range(501):
-        t = k / RATE_HZ
-        held.update(wheel_positions((0.2, 0.0, 0.0), t), t, yaw_increment_rad=0.0)
-    imu = held.imu_noise
-    expected = (
-        (imu.bias_std_rad_s * 10.0) ** 2
-        + imu.noise_density_rad_s_sqrt_hz**2 * 10.0
-        + 500 * (imu.rate_alias_std_rad_s / RATE_HZ) ** 2
+    # deadband and most of the bias gets through (docs/odometry.md): a robot holding its heading
+    # on zeros drifts by g b t all the same (g the dither's gain), and its heading variance says
+    # so; turning, the bias passes in full.
+    imu = ImuNoise()
+    gain = imu.deadband_bias_gain
+    assert 0.75 < gain < 0.95  # the packaged wobble: 0.82 without the sensor's noise (docs)
+    no_wobble = replace(imu, rate_alias_std_rad_s=0.0, noise_density_rad_s_sqrt_hz=1e-7)
+    # Without dither only a bias beyond the deadband itself (a 3-sigma one) gets through.
+    assert no_wobble.deadband_bias_gain < 0.15
+    assert replace(imu, deadband_rad_s=0.0).deadband_bias_gain == 1.0
+
+    def heading_variance(turn_rad_s: float) -> float:
+        odometry = WheelOdometry(G)
+        for k in range(501):
+            t = k / RATE_HZ
+            odometry.update(
+                wheel_positions((0.2, 0.0, 0.0), t), t, yaw_increment_rad=turn_rad_s / RATE_HZ
+            )
+        return float(odometry.pose_covariance[2, 2])
+
+    white = (
+        imu.noise_density_rad_s_sqrt_hz**2 * 10.0 + 500 * (imu.rate_alias_std_rad_s / RATE_HZ) ** 2
     )
-    assert held.pose_covariance[2, 2] == pytest.approx(expected, rel=1e-3)
+    held = heading_variance(0.0)
+    assert held == pytest.approx((gain * imu.bias_std_rad_s * 10.0) ** 2 + white, rel=1e-3)
+    turning = heading_variance(0.5)  # 0.5 rad/s: the bias in full, and the scale error
+    scale_share = (imu.scale_std * 0.5 * 10.0) ** 2
+    assert turning == pytest.approx(
+        (imu.bias_std_rad_s * 10.0) ** 2 + white + scale_share, rel=0.05
+    )
