@@ -101,6 +101,23 @@ def test_the_bias_is_learnt_at_rest_and_the_heading_does_not_drift(deadband: boo
     assert abs(fused.gyro_bias_rad_s - run.bias_rad_s) < 4.0 * std
 
 
+def test_deadband_zeros_teach_the_bias_only_while_the_robot_stands() -> None:
+    # Moving, the chassis' rate wobble (more than the deadband) makes successive zeros one
+    # correlated look at the bias, not fifty a second: taken each as new, they made the heading
+    # overconfident on realistic robots (docs/odometry.md). So a robot driving straight on zero
+    # readings learns nothing of its bias, and the same zeros at standstill do teach it.
+    rate_hz = 50.0
+    driving, standing = FusionFilter(G), FusionFilter(G)
+    prior = driving.P[6, 6]
+    speeds = G.wheel_speeds_from_twist((0.2, 0.0, 0.0))
+    for k in range(1, 501):  # 10 s; every reading 0 (within the deadband)
+        t = k / rate_hz
+        driving.update(speeds * t, t, yaw_increment_rad=0.0)
+        standing.update(np.zeros(4), t, yaw_increment_rad=0.0)
+    assert driving.P[6, 6] == pytest.approx(prior, rel=0.01)  # only its random walk added
+    assert standing.P[6, 6] < 0.5 * prior
+
+
 def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
     run = synthetic_run(lambda _t: (0.1, 0.0, 0.0), 4.0, seed=3)
     plain, jumped = FusionFilter(G), FusionFilter(G)
