@@ -1,27 +1,42 @@
 """Wheel + IMU fusion: an extended Kalman filter with an honest covariance. Pure numpy.
 
-State (11): planar pose ``(x, y, yaw)``, body velocity ``(vx, vy, wz)``, the z gyro's bias
-``b``, the robot's per-axis odometry scale errors ``e = (ex, ey, eyaw)`` and the gyro's scale
-error ``s``.
+State (11): planar pose ``(x, y, yaw)``, the body velocity in the wheels' scale
+``u = (1 + e) v`` (what the calibrated kinematics read from the encoders, ``v`` the true
+``(vx, vy, wz)``), the z gyro's bias ``b``, the robot's per-axis odometry scale errors
+``e = (ex, ey, eyaw)`` and the gyro's scale relative to the wheels' heading,
+``r = (1 + s) / (1 + eyaw) - 1`` (``s`` the gyro's own scale error).
 
 Per wheel sample over ``dt`` (the encoders' increments ``dq``):
 
-- **Predict**: the velocity is a random walk driven by the acceleration the drive allows
-  (``accel_std``); the pose moves along the exact arc of that velocity
+- **Predict**: ``u`` is a random walk driven by the acceleration the drive allows
+  (``accel_std``); the pose moves along the exact arc of the true velocity ``u (1 - e)``
   (:func:`~mecanum_kinematics.pose.arc_displacement`); the bias walks; ``e`` is constant.
 - **Update, wheels**: the body velocity of the increments through the kinematics,
-  ``C J+ dq / dt = v * (1 + e) + n``, with ``n`` the encoders' quantisation mapped through the
+  ``C J+ dq / dt = u + n``, with ``n`` the encoders' quantisation mapped through the
   kinematic pseudo-inverse ``J+`` plus a slip term growing with the surface speed and the
   acceleration (:meth:`~mecanum_kinematics.noise.OdometryNoise.velocity_covariance`).
 - **Update, gyro**: the heading change the IMU measured over the same interval (the integral of
-  its rate, or the change of its own orientation), ``dyaw / dt = (1 + s) wz + b + n_g``. The
+  its rate, or the change of its own orientation), ``dyaw / dt = (1 + r) u_z + b + n_g``. The
   firmware reports |rate| <= 3 LSB as 0: such a reading is censored (the rate plus noise lies
-  somewhere in the deadband), taken as its exact likelihood on a grid and moment-matched.
+  somewhere in the deadband), taken as its exact likelihood on a grid and moment-matched, while
+  the robot stands (see :meth:`FusionFilter._correct`).
+
+Why ``u`` and ``r`` rather than ``v``, ``s``: the common scale of the wheels and the gyro is
+not observable (both may read 1 % high), only the ratio of the two is. Measured as
+``(1 + e) v`` and ``(1 + s) v_z``, that ratio is a product of estimates whose linearisation
+point moves with every sample, and the filter gained information on the common scale that no
+measurement holds (the classic EKF inconsistency in an unobservable direction): on the
+synthetic robot its heading's share of the NEES was 2.03 over seeds 0-59, against 1.44 for the
+wheel-only odometry on the same runs (1.48 now), and 1.19 over seeds 1000-1079 (0.96 now);
+``bench/estimation.py --synthetic`` averaged NEES 4.56, outside the band (3.73 now, inside).
+Here the measurements are linear in ``u`` and ``e`` enters only the prediction, so nothing
+observes it; ``r`` starts correlated with ``eyaw`` (``r ~ s - eyaw``), so learning ``r`` tells
+what it should of ``eyaw``.
 
 At rest no encoder moves: the wheels say ``v = 0`` tightly (a standstill measurement), so the
 heading does not drift whatever the gyro does, and the gyro's readings show its bias (through
 the deadband, as the share of zeros and the tails of the noise), which is learnt. Turning, only
-the difference of the gyro's and the wheels' scale errors is observable, so the heading's scale
+the ratio of the gyro's and the wheels' scales (``r``) is observable, so the heading's scale
 uncertainty is their weighted combination. The unobservable ``ex``, ``ey`` stay at their prior
 (the robot-as-built tolerance), so the position covariance grows with the distance as the real
 error does. Without the IMU the filter runs on the wheels alone and its heading covariance grows
@@ -95,8 +110,12 @@ class FusionFilter:
         """Samples updated with a gyro heading change."""
         # The robot's own unknowns start at their prior; a reset keeps what was learnt of them.
         self.P[_BIAS, _BIAS] = self.noise.imu.bias_std_rad_s**2
-        self.P[_SCALE, _SCALE] = self.noise.wheels.scale_covariance()
-        self.P[_GYRO_SCALE, _GYRO_SCALE] = self.noise.imu.scale_std**2
+        scale_cov = self.noise.wheels.scale_covariance()
+        self.P[_SCALE, _SCALE] = scale_cov
+        # The gyro's scale relative to the wheels' heading, r = (1 + s) / (1 + e_yaw) - 1, about
+        # s - e_yaw: its prior is the sum of the two and it is correlated with e_yaw.
+        self.P[_GYRO_SCALE, _GYRO_SCALE] = self.noise.imu.scale_std**2 + scale_cov[2, 2]
+        self.P[_GYRO_SCALE, 9] = self.P[9, _GYRO_SCALE] = -scale_cov[2, 2]
         self.reset()
 
     # -- the interface GyroWheelOdometry drives -------------------------------------------
@@ -133,7 +152,7 @@ class FusionFilter:
     @property
     def twist(self) -> FloatArray:
         """Estimated body velocity ``(vx, vy, wz)``, m/s and rad/s."""
-        return np.array(self.x[_VEL])
+        return np.asarray(self.x[_VEL] * (1.0 - self.x[_SCALE]), dtype=np.float64)
 
     @property
     def gyro_bias_rad_s(self) -> float:
@@ -148,7 +167,15 @@ class FusionFilter:
     @property
     def twist_covariance(self) -> FloatArray:
         """Covariance of ``(vx, vy, wz)``, shape (3, 3)."""
-        return np.array(self.P[_VEL, _VEL])
+        j = self._true_velocity_jacobian()
+        return np.asarray(j @ self.P[3:10, 3:10] @ j.T, dtype=np.float64)
+
+    def _true_velocity_jacobian(self) -> FloatArray:
+        """d(true velocity) / d(u, b, e): the true velocity is ``u (1 - e)``, shape (3, 7)."""
+        j = np.zeros((3, 7))
+        j[:, 0:3] = np.diag(1.0 - self.x[_SCALE])
+        j[:, 4:7] = -np.diag(self.x[_VEL])
+        return j
 
     def sample(
         self, stamp_s: float, result: OdometryUpdate, heading: HeadingSource | None = None
@@ -207,7 +234,8 @@ class FusionFilter:
     def _predict(self, dt: float) -> None:
         x = self.x
         yaw = float(x[2])
-        v = x[_VEL]
+        u, e = x[_VEL], x[_SCALE]
+        v = u * (1.0 - e)  # the true velocity, first order in the scale errors
         delta = v * dt
         c, s = math.cos(yaw), math.sin(yaw)
         step = arc_displacement(delta, yaw)
@@ -221,7 +249,8 @@ class FusionFilter:
         f = np.eye(STATE_SIZE)
         f[0, 2] = -step[1]
         f[1, 2] = step[0]
-        f[_POSE, _VEL] = g * dt
+        f[_POSE, _VEL] = g @ np.diag(1.0 - e) * dt
+        f[_POSE, _SCALE] = -g @ np.diag(u) * dt
         n = self.noise
         accel_var = np.array(
             [n.wheels.accel_std_m_s2, n.wheels.accel_std_m_s2, n.wheels.angular_accel_std_rad_s2]
@@ -229,7 +258,7 @@ class FusionFilter:
         qv = np.diag(np.square(accel_var * dt))
         # The velocity noise w enters the velocity and, through this step, the pose.
         lw = np.zeros((STATE_SIZE, 3))
-        lw[_POSE, :] = g * dt
+        lw[_POSE, :] = g @ np.diag(1.0 - e) * dt
         lw[_VEL, :] = np.eye(3)
         self.P = f @ self.P @ f.T + lw @ qv @ lw.T
         self.P[_BIAS, _BIAS] += n.imu.bias_walk_rad_s_sqrt_s**2 * dt
@@ -240,7 +269,6 @@ class FusionFilter:
         """The wheel update, then the gyro update (sequential: their noises are independent)."""
         x = self.x
         if wheels is not None:
-            v, e = x[_VEL], x[_SCALE]
             accel = float(np.hypot(*(wheels[:2] - self._wheel_velocity[:2]))) / dt
             self._wheel_velocity = wheels
             r_w = self.noise.wheels.velocity_covariance(
@@ -254,9 +282,8 @@ class FusionFilter:
                 # robot. (One sample without a tick is not enough: a slow wheel has those too.)
                 r_w = np.diag(np.square(self.noise.wheels.standstill_std))
             h = np.zeros((3, STATE_SIZE))
-            h[:, _VEL] = np.diag(1.0 + e)
-            h[:, _SCALE] = np.diag(v)
-            self._update(h, wheels - v * (1.0 + e), r_w)
+            h[:, _VEL] = np.eye(3)
+            self._update(h, wheels - x[_VEL], r_w)
         if gyro_rate is None:
             return
         x = self.x

@@ -118,6 +118,23 @@ def test_deadband_zeros_teach_the_bias_only_while_the_robot_stands() -> None:
     assert standing.P[6, 6] < 0.5 * prior
 
 
+def test_turning_teaches_the_ratio_of_gyro_and_wheel_scales_never_their_common_scale() -> None:
+    # Both sensors may read 1 % high together: no measurement tells. Knowing their ratio
+    # exactly leaves the wheels' heading scale with the variance se^2 ss^2 / (se^2 + ss^2), and
+    # two minutes of turning must bring it down to that floor, not below it (an EKF measuring
+    # (1 + e) v and (1 + s) wz went to 0.82-0.84 of it: information no sensor gave).
+    noise = EstimationNoise()
+    se, ss = noise.wheels.scale_std[2], noise.imu.scale_std
+    floor = se**2 * ss**2 / (se**2 + ss**2)
+
+    def turning(t: float) -> tuple[float, float, float]:
+        return (0.0, 0.0, 0.0) if t < 5.0 else (0.05, 0.0, math.sin(0.5 * t))
+
+    run = synthetic_run(turning, 120.0, seed=1, noise=noise)
+    fused, _, _, _ = replay(run, noise)
+    assert fused.P[9, 9] == pytest.approx(floor, rel=0.01)
+
+
 def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
     run = synthetic_run(lambda _t: (0.1, 0.0, 0.0), 4.0, seed=3)
     plain, jumped = FusionFilter(G), FusionFilter(G)
