@@ -128,6 +128,7 @@ def realistic(seeds: int) -> int:
         return 2
     start = time.perf_counter()
     ends: Ends = {"wheel": [], "fused": []}
+    along: dict[str, list[float]] = {"wheel": [], "fused": []}  # summary's odom_nees_mean
     track: Track = {}
     drift: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -148,6 +149,7 @@ def realistic(seeds: int) -> int:
                     end = _end_error(result.bag) if odom is not OdomSource.GROUND_TRUTH else None
                     if end is not None:
                         ends[odom.value].append(end)
+                        along[odom.value].append(float(np.mean(result.analysis.odom_nees)))
             # 10 minutes at rest (the tracker's start delay) before a short circle.
             options = SimRunOptions(  # type: ignore[call-arg]
                 trajectory="circle",
@@ -160,7 +162,7 @@ def realistic(seeds: int) -> int:
                 options, Path(tmp) / (options.label + "-rest"), show_progress=False, figures=False
             )
             drift.append(_rest_drift_deg(result.bag, 600.0))
-    return _report(seeds, ends, track, drift, time.perf_counter() - start)
+    return _report(seeds, ends, along, track, drift, time.perf_counter() - start)
 
 
 def _rest_drift_deg(bag: Path, rest_s: float) -> float:
@@ -180,7 +182,14 @@ Ends = dict[str, list[tuple[float, float]]]
 Track = dict[tuple[str, str], list[tuple[float, float]]]
 
 
-def _report(seeds: int, ends: Ends, track: Track, drift: list[float], wall_s: float) -> int:
+def _report(
+    seeds: int,
+    ends: Ends,
+    along: dict[str, list[float]],
+    track: Track,
+    drift: list[float],
+    wall_s: float,
+) -> int:
     ok = True
     runs = {k: len(v) for k, v in ends.items()}
     print(f"realistic seeded robots: {seeds} seeds x 3 thesis trajectories")
@@ -196,6 +205,12 @@ def _report(seeds: int, ends: Ends, track: Track, drift: list[float], wall_s: fl
             f"  {name:<6} average NEES {mean:7.2f} over {runs[name]} runs (band {low:.2f}.."
             f"{high:.2f}: {'inside' if inside else 'OUTSIDE'}), mean |heading error| "
             f"{math.degrees(float(np.mean(values[:, 1]))):.3f} deg"
+        )
+        # The time series too: a navigation stack weighs /odom by its covariance at every
+        # moment, not only at the end of a run (not a band: the samples of a run correlate).
+        print(
+            f"  {'':<6} NEES along the runs (summary.json odom_nees_mean), mean over runs "
+            f"{float(np.mean(along[name])):.2f}, worst run {max(along[name]):.2f} (3 = honest)"
         )
     if ends["wheel"] and ends["fused"]:
         ratio = float(

@@ -20,7 +20,8 @@ script measures them on the lockstep graph with the realistic profile (``--reali
    ``r`` is Gaussian with variance ``2 sigma^2 tau (T - tau (1 - exp(-T / tau)))``, ``sigma = k s
    + a |acc|`` (``s`` the wheel surface speed, ``acc`` the acceleration). Maximum likelihood on a
    grid: ``tau`` (and a first ``k``, ``a``) on windows of 0.5-8 s, whose growth shows it; the
-   figures ``k``, ``a`` with that ``tau`` on whole runs, the horizon the end-of-run NEES checks.
+   figures ``k``, ``a`` with that ``tau`` on whole runs, the horizon the end-of-run NEES checks,
+   for x and y; the heading keeps the windows' ``k`` (:func:`noise_of` says why).
 5. **Gyro alias**: the true rate at a sample against the interval's mean rate.
 6. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
    (gyro heading, as the drive runs it) and of the fusion filter, replayed offline on the bags
@@ -340,6 +341,8 @@ class EndError:
         std: Square roots of the covariance's diagonal, m and rad.
         position_mean_m: Mean position error over the run (what a tracker on it would add), m.
         position_max_m: Largest position error over the run, m.
+        nees_along: Mean NEES along the run (every 10th estimate after the first second,
+            against the truth at its stamp): what a consumer of ``/odom`` meets at any moment.
     """
 
     nees: float
@@ -347,6 +350,7 @@ class EndError:
     std: FloatArray
     position_mean_m: float
     position_max_m: float
+    nees_along: float
 
 
 def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
@@ -382,6 +386,7 @@ def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
     estimators = {"wheel": wheels, "fused": fused}
     last: dict[str, Any] = {}
     track: dict[str, list[tuple[float, float, float]]] = {name: [] for name in estimators}
+    every: dict[str, list[Any]] = {name: [] for name in estimators}
     events = sorted(
         [(float(t), 0, i) for i, t in enumerate(rec.imu_t_s)]
         + [(float(t), 1, i) for i, t in enumerate(rec.wheel_t_s)]
@@ -396,6 +401,7 @@ def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
             if out:
                 last[name] = out[-1]
                 track[name] += [(o.stamp_s, o.pose.x, o.pose.y) for o in out]
+                every[name] += out
     ends = {}
     for name, sample in last.items():
         truth = rec.truth_at(np.array([sample.stamp_s]))[0]
@@ -410,8 +416,24 @@ def replay(rec: Recording, noise: EstimationNoise) -> dict[str, EndError]:
             np.sqrt(np.diag(cov)),
             float(np.mean(along)),
             float(np.max(along)),
+            _nees_along(rec, every[name]),
         )
     return ends
+
+
+def _nees_along(rec: Recording, samples: Sequence[Any]) -> float:
+    """Mean NEES of every 10th estimate after the first second (the first have no spread)."""
+    if not samples:
+        return math.nan
+    start = samples[0].stamp_s + 1.0
+    picked = [o for o in samples if o.stamp_s >= start][::10]
+    if not picked:
+        return math.nan
+    stamps = np.array([o.stamp_s for o in picked])
+    e = np.array([[o.pose.x, o.pose.y, o.pose.yaw] for o in picked]) - rec.truth_at(stamps)
+    e[:, 2] = np.angle(np.exp(1j * e[:, 2]))
+    cov = np.array([np.asarray(o.pose_covariance) for o in picked])
+    return float(np.mean(pose_nees(e, cov)))
 
 
 def check(recordings: Sequence[Recording], noise: EstimationNoise) -> bool:
@@ -439,7 +461,8 @@ def check(recordings: Sequence[Recording], noise: EstimationNoise) -> bool:
             f"  {name:<6} mean NEES {mean:5.2f} (band {low:.2f}..{high:.2f}: "
             f"{'inside' if inside else 'OUTSIDE'}); per axis (error/std)^2 "
             f"{z2[0]:.2f} {z2[1]:.2f} {z2[2]:.2f}; mean |yaw error| "
-            f"{math.degrees(float(np.mean([abs(v.error[2]) for v in values]))):.3f} deg"
+            f"{math.degrees(float(np.mean([abs(v.error[2]) for v in values]))):.3f} deg; "
+            f"NEES along the runs {float(np.mean([v.nees_along for v in values])):.2f}"
         )
     ratio = float(
         np.mean([abs(v.error[2]) for v in ends["fused"]])
@@ -586,11 +609,20 @@ def yaw_slip_scan(
 def noise_of(result: Fit, *, yaw_slip_fraction: float | None = None) -> EstimationNoise:
     """The packaged noise with the fitted figures in place of its own.
 
+    x and y take the whole-run fit (it is the larger of the two on every horizon); the heading
+    takes the windows' fit. Over a whole closed run the heading's slip cancels (the whole-run
+    fit is 5x smaller), but in between it wanders by up to 2 deg, and a filter told the
+    whole-run figure trusted the wheels' heading through that wander: its NEES along the run
+    averaged 21 on seeds 0-4 (heading share 19) while the end of the run read 2.9. With the
+    windows' figure: 2.15 along the run, 0.97 at the end (cautious, which a navigation stack
+    can live with; docs/odometry.md).
+
     Args:
         result: The fit.
-        yaw_slip_fraction: The heading's slip fraction (None: the long-window fit's).
+        yaw_slip_fraction: The heading's slip fraction (None: the windows' fit's).
     """
     k = tuple(s.fraction for s in result.long_slip)
+    k = (k[0], k[1], result.short_slip[2].fraction)
     if yaw_slip_fraction is not None:
         k = (k[0], k[1], yaw_slip_fraction)
     a = tuple(s.per_accel_s for s in result.long_slip)

@@ -150,7 +150,7 @@ class EstimationConfig:
     """
 
     encoder_ticks_per_rev: int = 4096
-    slip_fraction: tuple[float, float, float] = (0.0134, 0.0147, 0.0007)
+    slip_fraction: tuple[float, float, float] = (0.0134, 0.0147, 0.0039)
     slip_per_accel_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     slip_correlation_s: tuple[float, float, float] = (0.5, 0.5, 2.0)
     scale_std: tuple[float, float, float] = (0.0062, 0.0165, 0.0079)

@@ -309,7 +309,7 @@ class FusionFilter:
             equivalent = _censored_measurement(
                 predicted,
                 prior_var,
-                noise_var=r_g,
+                noise_var=imu.still_rate_var(dt),
                 edge=imu.deadband_rad_s + imu.quantization_rad_s / 2,
             )
             if equivalent is None:

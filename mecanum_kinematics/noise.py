@@ -195,6 +195,15 @@ class ImuNoise:
         # The alias is taken at its full size: one sample per interval (the state rate).
         return white + self.quantization_rad_s**2 / 12.0 + self.rate_alias_std_rad_s**2
 
+    def still_rate_var(self, dt_s: float) -> float:
+        """Variance of the gyro's mean rate over ``dt_s`` on a standing robot (no rate wobble).
+
+        :meth:`mean_rate_var` without the alias: a robot held still by its servos does not
+        wobble, so only the sensor's own noise and quantisation dither the firmware's deadband.
+        """
+        white = self.noise_density_rad_s_sqrt_hz**2 * min(self.bandwidth_hz, 1.0 / dt_s)
+        return white + self.quantization_rad_s**2 / 12.0
+
     @cached_property
     def deadband_bias_gain(self) -> float:
         """How much of the bias a heading integrated from the reported rates drifts by, 0..1.

@@ -176,8 +176,11 @@ estimation:
   # checks; the correlation times come from windows of 0.5-8 s. Over such short windows the slip
   # is larger (x: k 0.011 with a 0.0095 s; y: 0.006, 0.0115 s; yaw: 0.0039 over 2 s): it
   # depends on the direction of travel and largely cancels over a closed path, which a
-  # random-walk slip cannot express; the heading's cancels almost wholly (30x less variance).
-  slip_fraction: [0.0134, 0.0147, 0.0007]
+  # random-walk slip cannot express; the heading's cancels almost wholly (whole runs: 0.0007,
+  # 30x less variance). The heading keeps the windows' 0.0039: with the whole-run figure the
+  # fused filter trusted the wheels' heading through its mid-run wander (up to 2 deg) and its
+  # NEES along the run averaged 21 (docs/odometry.md).
+  slip_fraction: [0.0134, 0.0147, 0.0039]
   slip_per_accel_s: [0.0, 0.0, 0.0]   # whole runs: no acceleration share left to see
   slip_correlation_s: [0.5, 0.5, 2.0]
   # Per-axis scale errors of a realistic robot against the calibrated kinematics (the odometry

@@ -123,7 +123,10 @@ def test_turning_teaches_the_ratio_of_gyro_and_wheel_scales_never_their_common_s
     # exactly leaves the wheels' heading scale with the variance se^2 ss^2 / (se^2 + ss^2), and
     # two minutes of turning must bring it down to that floor, not below it (an EKF measuring
     # (1 + e) v and (1 + s) wz went to 0.82-0.84 of it: information no sensor gave).
-    noise = EstimationNoise()
+    packaged = EstimationNoise()
+    # Wheels whose heading barely slips, so that the turning tells the ratio nearly exactly.
+    k = packaged.wheels.slip_fraction
+    noise = replace(packaged, wheels=replace(packaged.wheels, slip_fraction=(k[0], k[1], 0.0007)))
     se, ss = noise.wheels.scale_std[2], noise.imu.scale_std
     floor = se**2 * ss**2 / (se**2 + ss**2)
 
