@@ -28,7 +28,8 @@ point moves with every sample, and the filter gained information on the common s
 measurement holds (the classic EKF inconsistency in an unobservable direction): on the
 synthetic robot its heading's share of the NEES was 2.03 over seeds 0-59, against 1.44 for the
 wheel-only odometry on the same runs (1.48 now), and 1.19 over seeds 1000-1079 (0.96 now);
-``bench/estimation.py --synthetic`` averaged NEES 4.56, outside the band (3.73 now, inside).
+``bench/estimation.py --synthetic`` averaged NEES 4.56, outside the band (3.73 after the change
+with the same noise figures, inside).
 Here the measurements are linear in ``u`` and ``e`` enters only the prediction, so nothing
 observes it; ``r`` starts correlated with ``eyaw`` (``r ~ s - eyaw``), so learning ``r`` tells
 what it should of ``eyaw``.
@@ -69,6 +70,8 @@ _VEL = slice(3, 6)
 _BIAS = 6
 _SCALE = slice(7, 10)
 _GYRO_SCALE = 10
+_EYAW = 9  # the wheels' heading scale error, within _SCALE
+_VEL_TO_SCALE = slice(3, 10)  # u, b, e: what the true velocity depends on
 STANDSTILL_S = 0.25
 """No encoder tick for this long means the robot stands, s."""
 
@@ -115,7 +118,7 @@ class FusionFilter:
         # The gyro's scale relative to the wheels' heading, r = (1 + s) / (1 + e_yaw) - 1, about
         # s - e_yaw: its prior is the sum of the two and it is correlated with e_yaw.
         self.P[_GYRO_SCALE, _GYRO_SCALE] = self.noise.imu.scale_std**2 + scale_cov[2, 2]
-        self.P[_GYRO_SCALE, 9] = self.P[9, _GYRO_SCALE] = -scale_cov[2, 2]
+        self.P[_GYRO_SCALE, _EYAW] = self.P[_EYAW, _GYRO_SCALE] = -scale_cov[2, 2]
         self.reset()
 
     # -- the interface GyroWheelOdometry drives -------------------------------------------
@@ -168,7 +171,7 @@ class FusionFilter:
     def twist_covariance(self) -> FloatArray:
         """Covariance of ``(vx, vy, wz)``, shape (3, 3)."""
         j = self._true_velocity_jacobian()
-        return np.asarray(j @ self.P[3:10, 3:10] @ j.T, dtype=np.float64)
+        return np.asarray(j @ self.P[_VEL_TO_SCALE, _VEL_TO_SCALE] @ j.T, dtype=np.float64)
 
     def _true_velocity_jacobian(self) -> FloatArray:
         """d(true velocity) / d(u, b, e): the true velocity is ``u (1 - e)``, shape (3, 7)."""

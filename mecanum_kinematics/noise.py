@@ -219,9 +219,7 @@ class ImuNoise:
         lsb, band = self.quantization_rad_s, self.deadband_rad_s
         if not (band > 0.0 and lsb > 0.0):
             return 1.0
-        sigma = math.sqrt(
-            self.rate_alias_std_rad_s**2 + self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
-        )
+        sigma = self.dither_std_rad_s
         # The bias prior on Gauss-Hermite nodes; the reported rate on the LSB grid.
         nodes, weights = np.polynomial.hermite_e.hermegauss(40)
         bias = self.bias_std_rad_s * nodes
@@ -235,12 +233,17 @@ class ImuNoise:
         gain = math.sqrt(float(weights @ mean**2) / float(weights @ bias**2))
         return min(1.0, gain)
 
-    @property
-    def dither_rate_rad_s(self) -> float:
-        """Below this reported rate the deadband is dithered (:attr:`deadband_bias_gain`), rad/s."""
-        return self.deadband_rad_s + 2.0 * math.sqrt(
+    @cached_property
+    def dither_std_rad_s(self) -> float:
+        """Std of what dithers the deadband of a moving robot: its rate wobble and the noise."""
+        return math.sqrt(
             self.rate_alias_std_rad_s**2 + self.noise_density_rad_s_sqrt_hz**2 * self.bandwidth_hz
         )
+
+    @cached_property
+    def dither_rate_rad_s(self) -> float:
+        """Below this reported rate the deadband is dithered (:attr:`deadband_bias_gain`), rad/s."""
+        return self.deadband_rad_s + 2.0 * self.dither_std_rad_s
 
     def rate_covariance_3x3(self, rate_hz: float) -> list[float]:
         """``sensor_msgs/Imu.angular_velocity_covariance`` of samples at ``rate_hz`` (row-major)."""
