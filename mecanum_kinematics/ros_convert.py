@@ -7,6 +7,7 @@ odometry, and QoS profiles from the contract (:mod:`mecanum_description.interfac
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Protocol
 
@@ -418,7 +419,10 @@ class CommandHandshake:
     yet. :meth:`check` publishes one zero command (the probe) once a consumer
     (:func:`is_command_consumer`) is matched, then is true once every matched subscriber
     acknowledged it: a reliable subscriber acknowledges only a publisher it has matched, and the
-    probe is resent until it does.
+    probe is resent until it does. A fresh probe is published every :attr:`REPROBE_S` until then:
+    a subscriber that matched after the probe was written (a recorder on the other host, over a
+    slow link) never received it, and a two-host run once waited 30 s for its acknowledgement
+    (CI, 2026-12-22, 50 ms delay each way); a new probe is sent to every subscriber matched now.
 
     Args:
         node: The node of the publisher (its graph tells who subscribes).
@@ -428,11 +432,15 @@ class CommandHandshake:
             writer resends what the consumer missed).
     """
 
+    REPROBE_S = 1.0
+    """Seconds without every acknowledgement after which a fresh probe is published."""
+
     def __init__(self, node: Node, publisher: Publisher, probe: Any | None) -> None:
         self._node = node
         self._publisher = publisher
         self._probe = probe
         self._sent = False
+        self._sent_at_s = 0.0
         self.heard = False
 
     def consumer_matched(self) -> bool:
@@ -455,9 +463,11 @@ class CommandHandshake:
                 self.heard = True
                 return True
             self._publisher.publish(self._probe)
-            self._sent = True
+            self._sent, self._sent_at_s = True, time.monotonic()
             return False
         self.heard = self._publisher.wait_for_all_acked(Duration(seconds=0))
+        if not self.heard and time.monotonic() - self._sent_at_s >= self.REPROBE_S:
+            self._sent = False  # the next check publishes a fresh probe to whoever is matched
         return self.heard
 
 
