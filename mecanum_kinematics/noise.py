@@ -191,9 +191,8 @@ class ImuNoise:
         Samples closer than the noise bandwidth allows are correlated: a mean over less than
         ``1 / bandwidth`` is no better than one sample.
         """
-        white = self.noise_density_rad_s_sqrt_hz**2 * min(self.bandwidth_hz, 1.0 / dt_s)
         # The alias is taken at its full size: one sample per interval (the state rate).
-        return white + self.quantization_rad_s**2 / 12.0 + self.rate_alias_std_rad_s**2
+        return self.still_rate_var(dt_s) + self.rate_alias_std_rad_s**2
 
     def still_rate_var(self, dt_s: float) -> float:
         """Variance of the gyro's mean rate over ``dt_s`` on a standing robot (no rate wobble).

@@ -76,7 +76,7 @@ def synthetic_run(
     pose = np.zeros(3)
     wheel_body = np.zeros(3)  # integrated body increments the wheels report (their frame)
     slip = np.zeros(3)
-    tau = np.asarray(n.wheels.slip_correlation_s)
+    decay = np.exp(-h / np.asarray(n.wheels.slip_correlation_s))  # of the slip, per substep
     slip_k = np.asarray(n.wheels.slip_fraction)
     slip_a = np.asarray(n.wheels.slip_per_accel_s)
     lever = G.lx + G.ly
@@ -100,8 +100,8 @@ def synthetic_run(
         for _ in range(substeps):
             surface = abs(v_cmd[0]) + abs(v_cmd[1]) + lever * abs(v_cmd[2])
             sigma = slip_k * surface + slip_a * accel
-            a = np.exp(-h / tau)
-            slip = a * slip + np.sqrt(1 - a * a) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
+            kick = np.sqrt(1 - decay * decay) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
+            slip = decay * slip + kick
             v_true = v_cmd + slip
             # The wheels report the true motion with the robot's scale errors, minus the slip.
             wheel_body += v_cmd * (1.0 + scale_err) * h
