@@ -1,8 +1,9 @@
 """Fit the ``estimation:`` noise figures of robot.yaml to realistic seeded robots.
 
 The wheel odometry's covariance (and the fusion filter's wheel update) rest on a few figures: the
-per-axis scale errors of a robot as built (``scale_std``) and the roller slip left after them
-(``slip_fraction`` of the wheel surface speed, ``slip_per_accel_s`` per m/s^2, persisting for
+per-axis scale errors of a robot as built (``scale_std``), the turn its wheels count per metre
+travelled (``heading_coupling_std_rad_m``), the roller slip left after them (``slip_fraction``
+of the wheel surface speed, ``slip_per_accel_s`` per m/s^2, persisting for
 ``slip_correlation_s``), and the gyro's rate alias (``gyro_rate_alias_std_rad_s``). This
 script measures them on the lockstep graph with the realistic profile (``--realism realistic
 --seed N``), seeds kept apart from those ``bench/estimation.py`` validates on (0, 1, ...):
@@ -15,15 +16,18 @@ script measures them on the lockstep graph with the realistic profile (``--reali
 3. **Scale**: per robot and axis, the least-squares factor of true over odometry increments
    (all three trajectories together); ``scale_std`` is their RMS over the robots, beside what
    the ``realism: tolerances:`` give (Monte Carlo over the drawn wheel radii and spacing).
-4. **Slip**: what is left once each robot's own scale is taken out, ``r = true - (1 + e) odo``
-   (a velocity), per axis. The model the covariance uses: over a window ``T`` the integral of
-   ``r`` is Gaussian with variance ``2 sigma^2 tau (T - tau (1 - exp(-T / tau)))``, ``sigma = k s
-   + a |acc|`` (``s`` the wheel surface speed, ``acc`` the acceleration). Maximum likelihood on a
-   grid: ``tau`` (and a first ``k``, ``a``) on windows of 0.5-8 s, whose growth shows it; the
-   figures ``k``, ``a`` with that ``tau`` on whole runs, the horizon the end-of-run NEES checks,
-   for x and y; the heading keeps the windows' ``k`` (:func:`noise_of` says why).
-5. **Gyro alias**: the true rate at a sample against the interval's mean rate.
-6. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
+4. **Coupling**: per robot, the turn its wheels miscount per metre of forward and sideways
+   travel, ``true - odo`` heading increments on ``(dx, dy)``; ``heading_coupling_std_rad_m`` is
+   the tolerances' std (Monte Carlo over the drawn radii), printed beside the fitted ones.
+5. **Slip**: what is left once each robot's own scale and coupling are taken out,
+   ``r = true - (1 + e) odo`` (a velocity), per axis. The model the covariance uses: over a
+   window ``T`` the integral of ``r`` is Gaussian with variance
+   ``2 sigma^2 tau (T - tau (1 - exp(-T / tau)))``, ``sigma = k s + a |acc|`` (``s`` the wheel
+   surface speed, ``acc`` the acceleration). Maximum likelihood on a grid: ``tau`` (and a first
+   ``k``, ``a``) on windows of 0.5-8 s, whose growth shows it; the figures ``k``, ``a`` with
+   that ``tau`` on whole runs, the horizon the end-of-run NEES checks.
+6. **Gyro alias**: the true rate at a sample against the interval's mean rate.
+7. **Check** (``--check``): the end-of-run NEES and heading error of the wheel-only odometry
    (gyro heading, as the drive runs it) and of the fusion filter, replayed offline on the bags
    of other seeds with the fitted figures (a replay: the robot's path is that of wheel feedback).
 
@@ -225,6 +229,23 @@ def tolerance_scale_std(draws: int = 20000, seed: int = 0) -> FloatArray:
     return np.array([np.std(d), np.std(d), np.std(yaw)])
 
 
+def tolerance_coupling_std_rad_m(draws: int = 20000, seed: int = 0) -> FloatArray:
+    """Std of the heading coupling ``(kx, ky)`` the ``realism: tolerances:`` give, (2,), rad/m.
+
+    Wheels of radius ``R (1 + d_i)`` turn at ``J v / (1 + d_i)`` for a body twist ``v``; the
+    nominal kinematics read ``J+ diag(1 / (1 + d)) J v`` back, whose heading row holds the
+    turn counted per metre of forward and of sideways travel (with the sign flipped: the
+    coupling is what the truth has more).
+    """
+    tol = DEFAULT_ROBOT.realism.tolerances
+    _, geometry = _robot()
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(-tol.wheel_radius_rel, tol.wheel_radius_rel, (draws, 4))
+    j, j_inv = geometry.jacobian, geometry.inverse_jacobian
+    read = np.einsum("ij,nj,jk->nik", j_inv, 1.0 / (1.0 + d), j)
+    return np.asarray(np.std(-read[:, 2, :2], axis=0), dtype=np.float64)
+
+
 def _robot() -> tuple[Any, MecanumGeometry]:
     from mecanum_bringup.run_plan import robot_description  # noqa: PLC0415
 
@@ -255,12 +276,28 @@ class SlipFit:
     nis: float
 
 
-def residuals(parts: Sequence[Increments], scales: Sequence[FloatArray]) -> list[FloatArray]:
-    """``r = (true - (1 + e) odo) / dt`` per recording, (N, 3), m/s (yaw: x L, in m/s too)."""
+def fit_coupling(parts: Sequence[Increments]) -> FloatArray:
+    """Heading coupling ``(kx, ky)``: true - odometry heading = ``kx dx + ky dy``, (2,), rad/m.
+
+    Fitted on the body increments (dx, dy) alone: a regression on the odometry's own heading
+    increment as well would fit the encoders' quantisation, which is in both sides.
+    """
+    odo = np.concatenate([p.odo for p in parts])
+    true = np.concatenate([p.true for p in parts])
+    k, *_ = np.linalg.lstsq(odo[:, :2], true[:, 2] - odo[:, 2], rcond=None)
+    return np.asarray(k, dtype=np.float64)
+
+
+def residuals(
+    parts: Sequence[Increments], scales: Sequence[FloatArray], couplings: Sequence[FloatArray]
+) -> list[FloatArray]:
+    """``r = (true - (1 + e) odo - k . (dx, dy)) / dt`` per recording (the coupling on the
+    heading only), (N, 3), m/s (yaw: x L, in m/s too)."""
     _, geometry = _robot()
     out = []
-    for p, e in zip(parts, scales, strict=True):
+    for p, e, k in zip(parts, scales, couplings, strict=True):
         r = (p.true - (1.0 + e) * p.odo) / p.dt_s[:, None]
+        r[:, 2] -= p.odo[:, :2] @ k / p.dt_s
         r[:, 2] *= geometry.l_sum
         out.append(r)
     return out
@@ -481,6 +518,11 @@ class Fit:
         scale_errors: Per robot, the fitted scale errors ``(ex, ey)``, (R, 2).
         scale_std_fitted: RMS of the fitted ``(ex, ey)`` over the robots.
         tolerance_scale_std: Std of ``(ex, ey, eyaw)`` from ``realism: tolerances:``.
+        couplings: Per robot, the fitted heading coupling ``(kx, ky)``, (R, 2), rad/m.
+        coupling_std_fitted: RMS of the fitted ``(kx, ky)`` over the robots, rad/m.
+        tolerance_coupling_std: Std of ``(kx, ky)`` from ``realism: tolerances:``, rad/m.
+        heading_drift: Per recording, its label and the RMS over the run of the wheels'
+            cumulative heading error without and with its robot's coupling taken out, rad.
         short_slip: Per axis (x, y, yaw), the slip fit on windows of :data:`WINDOWS_S` (yaw
             in m/s at the lever ``L``): the correlation times.
         long_slip: Per axis, the slip fit on whole runs with those correlation times: the
@@ -491,37 +533,53 @@ class Fit:
     scale_errors: FloatArray
     scale_std_fitted: tuple[float, float]
     tolerance_scale_std: FloatArray
+    couplings: FloatArray
+    coupling_std_fitted: tuple[float, float]
+    tolerance_coupling_std: FloatArray
+    heading_drift: list[tuple[str, float, float]]
     short_slip: tuple[SlipFit, SlipFit, SlipFit]
     long_slip: tuple[SlipFit, SlipFit, SlipFit]
     rate_alias_std_rad_s: float
 
 
 def fit(recordings: Sequence[Recording]) -> Fit:
-    """Fit the scale and slip figures (module docstring, steps 2 to 4)."""
+    """Fit the scale, coupling and slip figures (module docstring, steps 2 to 5)."""
     _, geometry = _robot()
     cal = _calibration()
     parts = [increments(r, geometry, cal) for r in recordings]
     seeds = sorted({r.seed for r in recordings})
-    per_robot, scales = [], []
+    per_robot, coupling = [], []
     for seed in seeds:
         own = [p for p, r in zip(parts, recordings, strict=True) if r.seed == seed]
         e = fit_scale(own)
         e[2] = 0.0  # fixed-heading runs do not turn: no yaw scale to see
         per_robot.append(e[:2])
+        coupling.append(fit_coupling(own))
     by_seed = dict(zip(seeds, per_robot, strict=True))
-    for r in recordings:
-        scales.append(np.array([*by_seed[r.seed], 0.0]))
-    res = residuals(parts, scales)
+    k_by_seed = dict(zip(seeds, coupling, strict=True))
+    scales = [np.array([*by_seed[r.seed], 0.0]) for r in recordings]
+    res = residuals(parts, scales, [k_by_seed[r.seed] for r in recordings])
     short = tuple(fit_slip(parts, res, axis) for axis in range(3))
     long = tuple(
         fit_slip(parts, res, axis, long=True, tau_s=short[axis].correlation_s) for axis in range(3)
     )
     errors = np.asarray(per_robot)
     sx, sy = np.sqrt(np.mean(errors**2, axis=0)).tolist()
+    drift = []
+    for p, r in zip(parts, recordings, strict=True):
+        err = np.cumsum(p.true[:, 2] - p.odo[:, 2])
+        rest = err - np.cumsum(p.odo[:, :2] @ k_by_seed[r.seed])
+        drift.append((r.label, float(np.sqrt(np.mean(err**2))), float(np.sqrt(np.mean(rest**2)))))
+    ks = np.asarray(coupling)
+    kx, ky = np.sqrt(np.mean(ks**2, axis=0)).tolist()
     return Fit(
         errors,
         (sx, sy),
         tolerance_scale_std(),
+        ks,
+        (kx, ky),
+        tolerance_coupling_std_rad_m(),
+        drift,
         (short[0], short[1], short[2]),
         (long[0], long[1], long[2]),
         rate_alias_std_rad_s(recordings),
@@ -540,7 +598,19 @@ def report(result: Fit, seeds: Sequence[int]) -> None:
         f"  RMS over robots: ex {100 * sx:.3f} %, ey {100 * sy:.3f} % (the tolerances alone: "
         f"{100 * tx:.3f} %, {100 * ty:.3f} %; yaw {100 * tyaw:.3f} %, not seen at fixed heading)"
     )
-    print("roller slip left after each robot's scale (yaw as a velocity at L = lx + ly):")
+    print("heading coupling per robot (true - odometry heading per metre of dx, dy):")
+    for seed, (kx, ky) in zip(seeds, result.couplings, strict=True):
+        print(f"  seed {seed}: kx {kx:+.4f}  ky {ky:+.4f} rad/m")
+    cx, cy = result.coupling_std_fitted
+    qx, qy = result.tolerance_coupling_std
+    print(
+        f"  RMS over robots: kx {cx:.4f}, ky {cy:.4f} rad/m (the tolerances alone: "
+        f"{qx:.4f}, {qy:.4f})"
+    )
+    print("the wheels' cumulative heading error along each run (RMS), without -> with coupling:")
+    for label, before, after in result.heading_drift:
+        print(f"  {label:<38} {math.degrees(before):.2f} -> {math.degrees(after):.2f} deg")
+    print("roller slip left after each robot's scale and coupling (yaw as a velocity at L):")
     for label, fits in (
         (f"windows of {', '.join(f'{w:g}' for w in WINDOWS_S)} s", result.short_slip),
         ("whole runs, with those correlation times", result.long_slip),
@@ -560,6 +630,10 @@ def report(result: Fit, seeds: Sequence[int]) -> None:
     print(f"  slip_per_accel_s: [{', '.join(f'{v:.4f}' for v in w.slip_per_accel_s)}]")
     print(f"  slip_correlation_s: [{', '.join(f'{v:.2f}' for v in w.slip_correlation_s)}]")
     print(f"  scale_std: [{', '.join(f'{v:.4f}' for v in w.scale_std)}]")
+    print(
+        "  heading_coupling_std_rad_m: "
+        f"[{', '.join(f'{v:.4f}' for v in w.heading_coupling_std_rad_m)}]"
+    )
     print(f"  gyro_rate_alias_std_rad_s: {g.rate_alias_std_rad_s:.2e}")
 
 
@@ -578,8 +652,8 @@ def rate_alias_std_rad_s(recordings: Sequence[Recording]) -> float:
     return float(np.sqrt(np.mean(np.square(np.concatenate(parts)))))
 
 
-YAW_SLIP_GRID = (0.0007, 0.0012, 0.0018, 0.0022, 0.0026, 0.0032, 0.0039)
-"""Heading slip fractions the consistency step tries (the two fits' values at the ends)."""
+YAW_SLIP_GRID = (0.0007, 0.0014, 0.0021, 0.0028, 0.0035, 0.0042)
+"""Heading slip fractions the consistency scan tries (around the fitted 0.0028)."""
 
 
 def yaw_slip_scan(
@@ -587,10 +661,8 @@ def yaw_slip_scan(
 ) -> list[tuple[float, float, float]]:
     """The replayed end NEES of both odometries on ``recordings`` for each heading slip fraction.
 
-    The heading's slip does not behave as a random walk: over 0.5-8 s it is as large as the
-    short-window fit says, over a whole run it cancels to the long-window fit's. No one figure
-    describes both, and the fusion filter weighs the wheels' heading against the gyro's with it;
-    this scan (``--yaw-scan``) shows how the end-of-run consistency moves between the two.
+    The fusion filter weighs the wheels' heading against the gyro's with this figure; the scan
+    (``--yaw-scan``) shows how the end-of-run consistency moves with it.
 
     Returns:
         Per grid value ``(fraction, wheel-only NEES, fused NEES)``.
@@ -606,33 +678,48 @@ def yaw_slip_scan(
     return table
 
 
+HEADING_SLIP_CORRELATION_S = 2.0
+"""The heading slip's correlation time, s: not the fit's (0.1 s), for the fused feedback loop.
+
+Statistically the heading's slip is short-lived once the coupling is out; but in a yaw
+transient the wheels' heading rate lags the chassis' by 20-40 ms (one to two samples), which
+no white slip describes. Told 0.1 s, the filter follows the wheels' rate and the heading loop of a
+tracker on it oscillates at ~3 Hz: fused feedback on lemniscate seeds 1-3 erred by 48, 75, 42
+mm (mean) against 11, 9, 12 mm with 2 s (2026-12-25, docs/odometry.md). With 2 s the wheels
+tell the filter the heading's slow course, the gyro its fast changes."""
+
+
 def noise_of(result: Fit, *, yaw_slip_fraction: float | None = None) -> EstimationNoise:
     """The packaged noise with the fitted figures in place of its own.
 
-    x and y take the whole-run fit (it is the larger of the two on every horizon); the heading
-    takes the windows' fit. Over a whole closed run the heading's slip cancels (the whole-run
-    fit is 5x smaller), but in between it wanders by up to 2 deg, and a filter told the
-    whole-run figure trusted the wheels' heading through that wander: its NEES along the run
-    averaged 21 on seeds 0-4 (heading share 19) while the end of the run read 2.9. With the
-    windows' figure: 2.15 along the run, 0.97 at the end (cautious, which a navigation stack
-    can live with; docs/odometry.md).
+    The slip takes the whole-run fit (for x and y the larger of the two on every horizon; the
+    heading's, with each robot's coupling taken out, is the same on windows and whole runs).
+    Before the coupling was modelled, the heading's slip read 0.0039 on windows and 0.0007 on
+    whole runs: the coupling's error follows the path and comes back with it, and no random
+    walk describes both. The heading's correlation time is
+    :data:`HEADING_SLIP_CORRELATION_S`, not the fit's. The coupling's prior is the tolerances'
+    figure (a population std; four fitted robots are too few to replace it).
 
     Args:
         result: The fit.
         yaw_slip_fraction: The heading's slip fraction (None: the windows' fit's).
     """
     k = tuple(s.fraction for s in result.long_slip)
-    k = (k[0], k[1], result.short_slip[2].fraction)
     if yaw_slip_fraction is not None:
         k = (k[0], k[1], yaw_slip_fraction)
     a = tuple(s.per_accel_s for s in result.long_slip)
     tau = tuple(s.correlation_s for s in result.long_slip)
+    tau = (tau[0], tau[1], HEADING_SLIP_CORRELATION_S)
     wheels = dataclasses.replace(
         OdometryNoise(),
         slip_fraction=(k[0], k[1], k[2]),
         slip_per_accel_s=(a[0], a[1], a[2]),
         slip_correlation_s=(tau[0], tau[1], tau[2]),
         scale_std=(*result.scale_std_fitted, float(result.tolerance_scale_std[2])),
+        heading_coupling_std_rad_m=(
+            float(result.tolerance_coupling_std[0]),
+            float(result.tolerance_coupling_std[1]),
+        ),
     )
     imu = dataclasses.replace(ImuNoise(), rate_alias_std_rad_s=result.rate_alias_std_rad_s)
     return EstimationNoise(wheels, imu)

@@ -134,6 +134,8 @@ class EstimationConfig:
         slip_correlation_s: How long a slip persists (its errors do not average out faster),
             per axis, s.
         scale_std: Std of the per-axis odometry scale errors of a robot as built (x, y, yaw).
+        heading_coupling_std_rad_m: Std of the heading the wheels count per metre of forward
+            and of sideways travel on a robot as built (wheels of unequal radius), rad/m.
         accel_std_m_s2: Std of the robot's linear acceleration (how fast vx, vy change), m/s^2.
         angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
         standstill_std: Std of ``(vx, vy, wz)`` while no encoder moves (m/s, m/s, rad/s).
@@ -150,10 +152,11 @@ class EstimationConfig:
     """
 
     encoder_ticks_per_rev: int = 4096
-    slip_fraction: tuple[float, float, float] = (0.0134, 0.0147, 0.0039)
+    slip_fraction: tuple[float, float, float] = (0.0134, 0.0147, 0.0029)
     slip_per_accel_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     slip_correlation_s: tuple[float, float, float] = (0.5, 0.5, 2.0)
     scale_std: tuple[float, float, float] = (0.0062, 0.0165, 0.0079)
+    heading_coupling_std_rad_m: tuple[float, float] = (0.0131, 0.0132)
     accel_std_m_s2: float = 1.0
     angular_accel_std_rad_s2: float = 4.5
     standstill_std: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
@@ -257,6 +260,11 @@ class _Reader:
         why = f"must be one number or 3 numbers (x, y, yaw) in [{low:g}, {high:g}]"
         x, y, z = self._numbers(key, 3, low, high, why)
         return (x, y, z)
+
+    def pair(self, key: str, low: float, high: float) -> tuple[float, float]:
+        why = f"must be 2 numbers (x, y) in [{low:g}, {high:g}]"
+        x, y = self._numbers(key, 2, low, high, why)
+        return (x, y)
 
     def factors4(self, key: str, low: float, high: float) -> tuple[float, float, float, float]:
         why = f"must be 4 numbers in [{low:g}, {high:g}] (FL FR RL RR)"
@@ -383,6 +391,11 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
             slip_per_accel_s=e.per_axis("slip_per_accel_s", 0.0, 10.0),
             slip_correlation_s=e.per_axis("slip_correlation_s", 1e-3, 100.0),
             scale_std=scale,
+            heading_coupling_std_rad_m=(
+                e.pair("heading_coupling_std_rad_m", 0.0, 1.0)
+                if "heading_coupling_std_rad_m" in e.data
+                else (0.0, 0.0)  # an older robot file: no coupling
+            ),
             accel_std_m_s2=e.number("accel_std_m_s2", 1e-3, 100.0),
             angular_accel_std_rad_s2=e.number("angular_accel_std_rad_s2", 1e-3, 1000.0),
             standstill_std=standstill,

@@ -1,25 +1,28 @@
 """Wheel + IMU fusion: an extended Kalman filter with an honest covariance. Pure numpy.
 
-State (11): planar pose ``(x, y, yaw)``, the body velocity in the wheels' scale
+State (13): planar pose ``(x, y, yaw)``, the body velocity in the wheels' scale
 ``u = (1 + e) v`` (what the calibrated kinematics read from the encoders, ``v`` the true
 ``(vx, vy, wz)``), the z gyro's bias ``b``, the robot's per-axis odometry scale errors
-``e = (ex, ey, eyaw)`` and the gyro's scale relative to the wheels' heading,
-``r = (1 + s) / (1 + eyaw) - 1`` (``s`` the gyro's own scale error).
+``e = (ex, ey, eyaw)``, the gyro's scale relative to the wheels' heading,
+``r = (1 + s) / (1 + eyaw) - 1`` (``s`` the gyro's own scale error), and the wheels' heading
+coupling ``k = (kx, ky)``: wheels of unequal radius count a turn while the robot translates,
+so the true rate is ``wz = u_z (1 - eyaw) + kx u_x + ky u_y`` (first order).
 
 Per wheel sample over ``dt`` (the encoders' increments ``dq``):
 
 - **Predict**: ``u`` is a random walk driven by the acceleration the drive allows
   (``accel_std``); the pose moves along the exact arc of the true velocity ``u (1 - e)``
-  (:func:`~mecanum_kinematics.pose.arc_displacement`); the bias walks; ``e`` is constant.
+  (:func:`~mecanum_kinematics.pose.arc_displacement`); the bias walks; ``e``, ``k`` are
+  constant.
 - **Update, wheels**: the body velocity of the increments through the kinematics,
   ``C J+ dq / dt = u + n``, with ``n`` the encoders' quantisation mapped through the
   kinematic pseudo-inverse ``J+`` plus a slip term growing with the surface speed and the
   acceleration (:meth:`~mecanum_kinematics.noise.OdometryNoise.velocity_covariance`).
 - **Update, gyro**: the heading change the IMU measured over the same interval (the integral of
-  its rate, or the change of its own orientation), ``dyaw / dt = (1 + r) u_z + b + n_g``. The
-  firmware reports |rate| <= 3 LSB as 0: such a reading is censored (the rate plus noise lies
-  somewhere in the deadband), taken as its exact likelihood on a grid and moment-matched, while
-  the robot stands (see :meth:`FusionFilter._correct`).
+  its rate, or the change of its own orientation), ``dyaw / dt = (1 + r) u_z + k . u_xy + b
+  + n_g``. The firmware reports |rate| <= 3 LSB as 0: such a reading is censored (the rate plus
+  noise lies somewhere in the deadband), taken as its exact likelihood on a grid and
+  moment-matched, while the robot stands (see :meth:`FusionFilter._correct`).
 
 Why ``u`` and ``r`` rather than ``v``, ``s``: the common scale of the wheels and the gyro is
 not observable (both may read 1 % high), only the ratio of the two is. Measured as
@@ -38,7 +41,9 @@ At rest no encoder moves: the wheels say ``v = 0`` tightly (a standstill measure
 heading does not drift whatever the gyro does, and the gyro's readings show its bias (through
 the deadband, as the share of zeros and the tails of the noise), which is learnt. Turning, only
 the ratio of the gyro's and the wheels' scales (``r``) is observable, so the heading's scale
-uncertainty is their weighted combination. The unobservable ``ex``, ``ey`` stay at their prior
+uncertainty is their weighted combination; translating, the coupling ``k`` is (the gyro sees the
+turn the wheels miscount; on the realistic robots it is most of the wheels' heading error at a
+fixed heading, docs/odometry.md). The unobservable ``ex``, ``ey`` stay at their prior
 (the robot-as-built tolerance), so the position covariance grows with the distance as the real
 error does. Without the IMU the filter runs on the wheels alone and its heading covariance grows
 accordingly.
@@ -64,14 +69,15 @@ from mecanum_kinematics.wheel_odometry import OdometryCalibration
 
 FloatArray = NDArray[np.float64]
 
-STATE_SIZE = 11
+STATE_SIZE = 13
 _POSE = slice(0, 3)
 _VEL = slice(3, 6)
 _BIAS = 6
 _SCALE = slice(7, 10)
 _GYRO_SCALE = 10
+_COUPLING = slice(11, 13)
 _EYAW = 9  # the wheels' heading scale error, within _SCALE
-_VEL_TO_SCALE = slice(3, 10)  # u, b, e: what the true velocity depends on
+_TRUE_VELOCITY_STATES = np.r_[3:10, 11:13]  # u, b, e, k: what the true velocity depends on
 STANDSTILL_S = 0.25
 """No encoder tick for this long means the robot stands, s."""
 
@@ -119,6 +125,7 @@ class FusionFilter:
         # s - e_yaw: its prior is the sum of the two and it is correlated with e_yaw.
         self.P[_GYRO_SCALE, _GYRO_SCALE] = self.noise.imu.scale_std**2 + scale_cov[2, 2]
         self.P[_GYRO_SCALE, _EYAW] = self.P[_EYAW, _GYRO_SCALE] = -scale_cov[2, 2]
+        self.P[_COUPLING, _COUPLING] = self.noise.wheels.coupling_covariance()
         self.reset()
 
     # -- the interface GyroWheelOdometry drives -------------------------------------------
@@ -155,7 +162,7 @@ class FusionFilter:
     @property
     def twist(self) -> FloatArray:
         """Estimated body velocity ``(vx, vy, wz)``, m/s and rad/s."""
-        return np.asarray(self.x[_VEL] * (1.0 - self.x[_SCALE]), dtype=np.float64)
+        return self._true_velocity()
 
     @property
     def gyro_bias_rad_s(self) -> float:
@@ -171,13 +178,29 @@ class FusionFilter:
     def twist_covariance(self) -> FloatArray:
         """Covariance of ``(vx, vy, wz)``, shape (3, 3)."""
         j = self._true_velocity_jacobian()
-        return np.asarray(j @ self.P[_VEL_TO_SCALE, _VEL_TO_SCALE] @ j.T, dtype=np.float64)
+        p = self.P[np.ix_(_TRUE_VELOCITY_STATES, _TRUE_VELOCITY_STATES)]
+        return np.asarray(j @ p @ j.T, dtype=np.float64)
+
+    def _true_velocity(self) -> FloatArray:
+        """``u (1 - e)``, and the heading's coupling ``kx ux + ky uy`` (first order)."""
+        u = self.x[_VEL]
+        v = u * (1.0 - self.x[_SCALE])
+        v[2] += float(self.x[_COUPLING] @ u[:2])
+        return np.asarray(v, dtype=np.float64)
+
+    def _velocity_gain(self) -> FloatArray:
+        """d(true velocity) / du, shape (3, 3)."""
+        d = np.diag(1.0 - self.x[_SCALE])
+        d[2, :2] = self.x[_COUPLING]
+        return d
 
     def _true_velocity_jacobian(self) -> FloatArray:
-        """d(true velocity) / d(u, b, e): the true velocity is ``u (1 - e)``, shape (3, 7)."""
-        j = np.zeros((3, 7))
-        j[:, 0:3] = np.diag(1.0 - self.x[_SCALE])
-        j[:, 4:7] = -np.diag(self.x[_VEL])
+        """d(true velocity) / d(u, b, e, k), shape (3, 9)."""
+        u = self.x[_VEL]
+        j = np.zeros((3, 9))
+        j[:, 0:3] = self._velocity_gain()
+        j[:, 4:7] = -np.diag(u)
+        j[2, 7:9] = u[:2]
         return j
 
     def sample(
@@ -237,8 +260,9 @@ class FusionFilter:
     def _predict(self, dt: float) -> None:
         x = self.x
         yaw = float(x[2])
-        u, e = x[_VEL], x[_SCALE]
-        v = u * (1.0 - e)  # the true velocity, first order in the scale errors
+        u = x[_VEL]
+        v = self._true_velocity()
+        gain = self._velocity_gain()
         delta = v * dt
         c, s = math.cos(yaw), math.sin(yaw)
         step = arc_displacement(delta, yaw)
@@ -252,8 +276,9 @@ class FusionFilter:
         f = np.eye(STATE_SIZE)
         f[0, 2] = -step[1]
         f[1, 2] = step[0]
-        f[_POSE, _VEL] = g @ np.diag(1.0 - e) * dt
+        f[_POSE, _VEL] = g @ gain * dt
         f[_POSE, _SCALE] = -g @ np.diag(u) * dt
+        f[_POSE, _COUPLING] = np.outer(g[:, 2], u[:2]) * dt
         n = self.noise
         accel_var = np.array(
             [n.wheels.accel_std_m_s2, n.wheels.accel_std_m_s2, n.wheels.angular_accel_std_rad_s2]
@@ -261,7 +286,7 @@ class FusionFilter:
         qv = np.diag(np.square(accel_var * dt))
         # The velocity noise w enters the velocity and, through this step, the pose.
         lw = np.zeros((STATE_SIZE, 3))
-        lw[_POSE, :] = g @ np.diag(1.0 - e) * dt
+        lw[_POSE, :] = g @ gain * dt
         lw[_VEL, :] = np.eye(3)
         self.P = f @ self.P @ f.T + lw @ qv @ lw.T
         self.P[_BIAS, _BIAS] += n.imu.bias_walk_rad_s_sqrt_s**2 * dt
@@ -291,10 +316,14 @@ class FusionFilter:
             return
         x = self.x
         h_g = np.zeros((1, STATE_SIZE))
+        # The gyro sees the true rate, (1 + s) v_z = (1 + r) u_z + k . u_xy (first order).
+        coupling = x[_COUPLING]
+        h_g[0, 3:5] = coupling
         h_g[0, 5] = 1.0 + x[_GYRO_SCALE]
         h_g[0, _BIAS] = 1.0
         h_g[0, _GYRO_SCALE] = x[5]
-        predicted = float((1.0 + x[_GYRO_SCALE]) * x[5] + x[_BIAS])
+        h_g[0, _COUPLING] = x[3:5]
+        predicted = float((1.0 + x[_GYRO_SCALE]) * x[5] + x[_BIAS] + coupling @ x[3:5])
         r_g = self.noise.imu.mean_rate_var(dt)
         imu = self.noise.imu
         if imu.deadband_rad_s > 0.0 and abs(gyro_rate) <= imu.deadband_rad_s:
@@ -305,7 +334,9 @@ class FusionFilter:
             # rate_alias_std_rad_s, more than the deadband), so successive zeros are not
             # independent looks at the bias, and taking each as one made the heading
             # overconfident (end-of-run NEES of the heading 2.8x its honest share on realistic
-            # robots, docs/odometry.md). A standing robot does not wobble.
+            # robots, docs/odometry.md). A standing robot does not wobble. (Taken as censored
+            # with the wobble in its noise instead, they cost accuracy: replayed on seeds 0-4,
+            # mean end heading error 0.525 deg against 0.242 skipped.)
             if self._still_s < STANDSTILL_S:
                 return
             prior_var = float((h_g @ self.P @ h_g.T)[0, 0])

@@ -39,6 +39,8 @@ class OdometryNoise:
         slip_per_accel_s: Extra std of the slip velocity per m/s^2 of acceleration, per axis, s.
         slip_correlation_s: Persistence of a slip, per axis, s.
         scale_std: Std of the per-axis scale errors (x, y, yaw) of the robot as built.
+        heading_coupling_std_rad_m: Std of the heading error the wheels count per metre of
+            forward and of sideways travel (wheels of unequal radius), rad/m.
         accel_std_m_s2: Std of the linear acceleration (for the filter's velocity), m/s^2.
         angular_accel_std_rad_s2: Std of the angular acceleration, rad/s^2.
         standstill_std: Std of ``(vx, vy, wz)`` of a robot whose encoders all stand still,
@@ -50,6 +52,7 @@ class OdometryNoise:
     slip_per_accel_s: tuple[float, float, float] = _E.slip_per_accel_s
     slip_correlation_s: tuple[float, float, float] = _E.slip_correlation_s
     scale_std: tuple[float, float, float] = _E.scale_std
+    heading_coupling_std_rad_m: tuple[float, float] = _E.heading_coupling_std_rad_m
     accel_std_m_s2: float = _E.accel_std_m_s2
     angular_accel_std_rad_s2: float = _E.angular_accel_std_rad_s2
     standstill_std: tuple[float, float, float] = _E.standstill_std
@@ -63,6 +66,7 @@ class OdometryNoise:
             slip_per_accel_s=config.slip_per_accel_s,
             slip_correlation_s=config.slip_correlation_s,
             scale_std=config.scale_std,
+            heading_coupling_std_rad_m=config.heading_coupling_std_rad_m,
             accel_std_m_s2=config.accel_std_m_s2,
             angular_accel_std_rad_s2=config.angular_accel_std_rad_s2,
             standstill_std=config.standstill_std,
@@ -71,6 +75,16 @@ class OdometryNoise:
     def scale_covariance(self) -> FloatArray:
         """Prior covariance of the per-axis scale errors, shape (3, 3)."""
         return np.diag(np.square(np.asarray(self.scale_std, dtype=np.float64)))
+
+    def coupling_covariance(self) -> FloatArray:
+        """Prior covariance of the heading coupling ``(kx, ky)``, shape (2, 2), (rad/m)^2.
+
+        Wheels of unequal radius count a turn while the robot translates: the wheels' heading
+        increment is the true one minus ``kx dx + ky dy`` (the body's forward and sideways
+        increments). It is constant for one robot, so the heading error it makes follows the
+        displacement and comes back with it over a closed path, unlike the slip.
+        """
+        return np.diag(np.square(np.asarray(self.heading_coupling_std_rad_m, dtype=np.float64)))
 
     def velocity_covariance(
         self,

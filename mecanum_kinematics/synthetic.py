@@ -1,8 +1,9 @@
 """A synthetic robot for checking estimators: true motion and noisy encoders and gyro. Pure.
 
-Not MuJoCo: a kinematic robot whose wheels differ from the belief by per-axis scale errors, with
-slip as a correlated random velocity error, quantised encoders and a biased, scaled, noisy,
-quantised gyro with the firmware's deadband, all drawn from the noise model the filter assumes
+Not MuJoCo: a kinematic robot whose wheels differ from the belief by per-axis scale errors and a
+heading coupling (a turn counted per metre of travel), with slip as a correlated random velocity
+error, quantised encoders and a biased, scaled, noisy, quantised gyro with the firmware's
+deadband, all drawn from the noise model the filter assumes
 (:mod:`mecanum_kinematics.noise`), so a consistent filter must give NEES ~ 3 on it. It checks the
 filter's algebra (tests, ``bench/estimation.py --synthetic``); the MuJoCo realistic profile is
 the end-to-end check of the noise model itself.
@@ -37,6 +38,7 @@ class SyntheticRun:
         gyro_rad_s: Reported z rate, the mean over ``[t_k, t_k+1]``, shape (N,), rad/s.
         truth: True pose, shape (N, 3).
         bias_rad_s: The gyro's bias of this robot, rad/s.
+        coupling_rad_m: The wheels' heading coupling ``(kx, ky)`` of this robot, rad/m.
     """
 
     stamps_s: FloatArray
@@ -44,6 +46,7 @@ class SyntheticRun:
     gyro_rad_s: FloatArray
     truth: FloatArray
     bias_rad_s: float
+    coupling_rad_m: tuple[float, float]
 
 
 def synthetic_run(
@@ -60,7 +63,8 @@ def synthetic_run(
     Args:
         twist_of_t: The commanded body twist at each time.
         duration_s: Length of the run, s.
-        seed: Draws the robot (scale errors, gyro bias and scale) and its noise.
+        seed: Draws the robot (scale errors, heading coupling, gyro bias and scale) and its
+            noise.
         rate_hz: Sample rate of the encoders and the gyro, Hz.
         noise: The noise model (default: the packaged robot's).
         substeps: Integration steps of the true motion per sample.
@@ -70,6 +74,8 @@ def synthetic_run(
     scale_err = rng.normal(0.0, np.asarray(n.wheels.scale_std))
     bias = rng.normal(0.0, n.imu.bias_std_rad_s)
     gyro_scale = 1.0 + rng.normal(0.0, n.imu.scale_std)
+    # Its own stream, so the other draws of a seed stay what they were before it was modelled.
+    coupling = np.random.default_rng([seed, 1]).normal(0.0, n.wheels.heading_coupling_std_rad_m)
     dt = 1.0 / rate_hz
     h = dt / substeps
     steps = round(duration_s * rate_hz) + 1
@@ -103,8 +109,10 @@ def synthetic_run(
             kick = np.sqrt(1 - decay * decay) * sigma * rng.normal(size=3) * [1, 1, 1 / lever]
             slip = decay * slip + kick
             v_true = v_cmd + slip
-            # The wheels report the true motion with the robot's scale errors, minus the slip.
+            # The wheels report the true motion with the robot's scale errors, minus the slip;
+            # their heading misses the coupling's turn per metre travelled.
             wheel_body += v_cmd * (1.0 + scale_err) * h
+            wheel_body[2] -= float(coupling @ v_cmd[:2]) * h
             pose = pose + arc_displacement(v_true * h, float(pose[2]))
             pose[2] = float(wrap_angle(pose[2]))
             gyro_sum += v_true[2]
@@ -120,5 +128,10 @@ def synthetic_run(
         g = round(g / q_g) * q_g if q_g > 0 else g
         gyro.append(0.0 if abs(g) <= n.imu.deadband_rad_s else g)  # the firmware's deadband
     return SyntheticRun(
-        np.asarray(stamps), np.asarray(wheels), np.asarray(gyro), np.asarray(truth), float(bias)
+        np.asarray(stamps),
+        np.asarray(wheels),
+        np.asarray(gyro),
+        np.asarray(truth),
+        float(bias),
+        (float(coupling[0]), float(coupling[1])),
     )

@@ -67,13 +67,15 @@ class OdometryCalibration:
 class WheelOdometry:
     """Integrates wheel encoder positions into a planar pose.
 
-    One sample at a time in plain floats, except the 8x8 covariance: numpy's per-call overhead
+    One sample at a time in plain floats, except the 10x10 covariance: numpy's per-call overhead
     on 3- and 4-element vectors would cost more than the arithmetic (it runs at the wheel rate).
 
     The covariance is that of ``(x, y, yaw)`` and of the errors that stay with a robot: the
-    wheels' per-axis scale errors ``(ex, ey, eyaw)`` and, for a heading from the gyro, the gyro's
-    bias ``b`` (left by the start-up calibration; it walks) and scale error ``s``. A gyro heading
-    drifts by ``b t + s dyaw``: its variance grows with the square of the time, not the time.
+    wheels' per-axis scale errors ``(ex, ey, eyaw)``, for a heading from the gyro the gyro's
+    bias ``b`` (left by the start-up calibration; it walks) and scale error ``s``, and for the
+    wheels' own heading its coupling ``(kx, ky)`` to the travel (the turn unequal wheels count
+    per metre, :meth:`OdometryNoise.coupling_covariance`). A gyro heading drifts by
+    ``b t + s dyaw``: its variance grows with the square of the time, not the time.
 
     Args:
         geometry: Wheel radius and spacing.
@@ -110,11 +112,12 @@ class WheelOdometry:
         self._pose = (float(start.x), float(start.y), wrap_angle_of(float(start.yaw)))
         # Covariance of (x, y, yaw) and the robot's per-axis scale errors, which are constant:
         # their share of the position error grows with the distance, as it does on a real robot.
-        self._cov = np.zeros((8, 8))
+        self._cov = np.zeros((10, 10))
         self._cov[3:6, 3:6] = self.noise.scale_covariance()
         self._cov[6, 6] = self.imu_noise.bias_std_rad_s**2
         self._cov[7, 7] = self.imu_noise.scale_std**2
-        self._transition = np.eye(8)  # filled in by each step (_propagate_covariance)
+        self._cov[8:10, 8:10] = self.noise.coupling_covariance()
+        self._transition = np.eye(10)  # filled in by each step (_propagate_covariance)
         self._twist = (0.0, 0.0, 0.0)
         self._twist_seen = False
         self._twist_cov = np.diag(np.full(3, 1e-6))  # at rest, before any interval
@@ -267,6 +270,7 @@ class WheelOdometry:
         qx, qy, qyaw = rate_x * dt2, rate_y * dt2, rate_yaw * dt2
         scaled_yaw = dyaw
         gyro_dt = gyro_dyaw = 0.0
+        coupled_dx, coupled_dy = dx, dy  # the wheels' heading turns by kx dx + ky dy too
         if gyro_heading:
             # The gyro does not see wheel slip: its white noise integrates into a random walk,
             # and its bias and scale error (states 6, 7) drift the heading by b dt + s dyaw.
@@ -283,9 +287,10 @@ class WheelOdometry:
             held = abs(dyaw) <= imu.dither_rate_rad_s * dt_s
             gyro_dt = dt_s * imu.deadband_bias_gain if held else dt_s
             gyro_dyaw = dyaw
-        # State (x, y, yaw, ex, ey, eyaw, b, s): pose, the constant per-axis scale errors e,
-        # which enter the body increment as diag(increment) @ e (g is the rotation by the
-        # heading), and the gyro's bias and scale error.
+            coupled_dx = coupled_dy = 0.0
+        # State (x, y, yaw, ex, ey, eyaw, b, s, kx, ky): pose, the constant per-axis scale
+        # errors e, which enter the body increment as diag(increment) @ e (g is the rotation by
+        # the heading), the gyro's bias and scale error, and the wheels' heading coupling.
         a = self._transition  # identity but for the entries set here
         a[0, 2] = -s * dx - c * dy
         a[1, 2] = c * dx - s * dy
@@ -293,6 +298,7 @@ class WheelOdometry:
         a[1, 3], a[1, 4] = s * dx, c * dy
         a[2, 5] = scaled_yaw
         a[2, 6], a[2, 7] = gyro_dt, gyro_dyaw
+        a[2, 8], a[2, 9] = coupled_dx, coupled_dy
         cov = a @ self._cov @ a.T
         if gyro_heading:
             cov[6, 6] += self.imu_noise.bias_walk_rad_s_sqrt_s**2 * dt_s
@@ -310,6 +316,9 @@ class WheelOdometry:
         if gyro_heading:
             wz = dyaw / dt_s
             rate_yaw = self.imu_noise.mean_rate_var(dt_s) + cov[6, 6] + wz * wz * cov[7, 7]
+        else:  # the coupling's share of wz: (ux, uy) @ cov_k @ (ux, uy)
+            (k00, k01), (_, k11) = cov[8:10, 8:10].tolist()
+            rate_yaw += ux * ux * k00 + 2.0 * ux * uy * k01 + uy * uy * k11
         (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = cov[3:6, 3:6].tolist()
         self._twist_cov = np.array(
             [

@@ -167,22 +167,31 @@ realism:
 estimation:
   # XL430 Present Position (register 132): 4096 ticks per revolution.
   encoder_ticks_per_rev: 4096
-  # Fitted by bench/fit_estimation_noise.py (2026-12-22) on realistic robots seeds 100-103, three
+  # Fitted by bench/fit_estimation_noise.py (2026-12-25) on realistic robots seeds 100-103, three
   # thesis trajectories each on wheel feedback, from the wheel increments against the true ones
   # (docs/odometry.md); bench/estimation.py validates them on other seeds (0, 1, ...).
-  # Roller slip left once a robot's own scale errors are taken out, per axis (x, y, yaw; the
-  # yaw's as a velocity at the lever lx + ly): std k of the wheel surface speed plus a per m/s^2,
-  # persisting tau. Fitted (maximum likelihood) on whole runs, the horizon the end-of-run NEES
-  # checks; the correlation times come from windows of 0.5-8 s. Over such short windows the slip
-  # is larger (x: k 0.011 with a 0.0095 s; y: 0.006, 0.0115 s; yaw: 0.0039 over 2 s): it
-  # depends on the direction of travel and largely cancels over a closed path, which a
-  # random-walk slip cannot express; the heading's cancels almost wholly (whole runs: 0.0007,
-  # 30x less variance). The heading keeps the windows' 0.0039: with the whole-run figure the
-  # fused filter trusted the wheels' heading through its mid-run wander (up to 2 deg) and its
-  # NEES along the run averaged 21 (docs/odometry.md).
-  slip_fraction: [0.0134, 0.0147, 0.0039]
+  # Roller slip left once a robot's own scale errors and heading coupling (below) are taken out,
+  # per axis (x, y, yaw; the yaw's as a velocity at the lever lx + ly): std k of the wheel
+  # surface speed plus a per m/s^2, persisting tau. Fitted (maximum likelihood) on whole runs,
+  # the horizon the end-of-run NEES checks; the correlation times come from windows of 0.5-8 s.
+  # Over such short windows x and y slip more (x: k 0.011 with a 0.0095 s; y: 0.006, 0.0115 s):
+  # it depends on the direction of travel and largely cancels over a closed path, which a
+  # random-walk slip cannot express. The heading's slip is the same on both horizons (windows
+  # 0.0028, whole runs 0.0029) with the coupling taken out, and short-lived (0.1 s) by the fit;
+  # its correlation time is 2 s all the same: in a yaw transient the wheels' heading rate lags
+  # the chassis' by 20-40 ms, and a filter told 0.1 s follows it and makes the heading loop of
+  # a tracker on it oscillate at ~3 Hz (fused feedback, lemniscate seeds 1-3: 42-75 mm mean
+  # error against 9-12 mm with 2 s; docs/odometry.md).
+  slip_fraction: [0.0134, 0.0147, 0.0029]
   slip_per_accel_s: [0.0, 0.0, 0.0]   # whole runs: no acceleration share left to see
   slip_correlation_s: [0.5, 0.5, 2.0]
+  # Wheels of unequal radius count a turn while the robot translates: per metre of forward and of
+  # sideways travel the wheels' heading misses kx, ky rad, a constant of the robot. The +-1 %
+  # radii (uniform) give a std of 0.0131 rad/m on each (Monte Carlo over the draws); the four fitted
+  # robots read 0.016 and 0.018 (RMS of -0.011..+0.025 rad/m). It is the heading error of
+  # fixed-heading runs that follows the path and comes back with it; the fused filter learns it
+  # from the gyro. Prior: the tolerances' figure.
+  heading_coupling_std_rad_m: [0.0131, 0.0132]
   # Per-axis scale errors of a realistic robot against the calibrated kinematics (the odometry
   # section above, from the nominal robot): the RMS over the four fitted robots, x 0.62 %, y 1.65 %
   # (the +-1 % wheel radii alone give 0.29 %; the rest is the roller slip of a robot whose mass,

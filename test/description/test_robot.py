@@ -11,6 +11,7 @@ from mecanum_description import DEFAULT_ROBOT
 from mecanum_description.errors import MecanumError
 from mecanum_description.robot import (
     DEFAULT_ROBOT_CONFIG,
+    EstimationConfig,
     RobotConfigError,
     load_robot_config,
 )
@@ -70,6 +71,7 @@ def test_every_number_in_the_default_yaml_has_a_reason_comment() -> None:
         ("estimation", "slip_fraction", [0.01, 0.01], "must be one number or 3 numbers"),
         ("estimation", "slip_correlation_s", [0.5, 0.5, 0.0], r"3 numbers \(x, y, yaw\)"),
         ("estimation", "slip_per_accel_s", -0.01, "is outside"),
+        ("estimation", "heading_coupling_std_rad_m", [0.01], r"must be 2 numbers \(x, y\)"),
     ],
 )
 def test_a_bad_field_gives_one_error_naming_the_field_and_the_file(
@@ -103,10 +105,13 @@ def test_slip_figures_are_per_axis_or_one_for_all(tmp_path: Path) -> None:
     data["estimation"]["slip_fraction"] = 0.01
     data["estimation"]["slip_correlation_s"] = [0.5, 0.4, 2.0]
     del data["estimation"]["gyro_rate_alias_std_rad_s"]  # optional: an older robot file
+    del data["estimation"]["heading_coupling_std_rad_m"]  # the same
     e = load_robot_config(_write(tmp_path, data)).estimation
     assert e.slip_fraction == (0.01, 0.01, 0.01)
     assert e.slip_correlation_s == (0.5, 0.4, 2.0)
     assert e.gyro_rate_alias_std_rad_s == 0.0
+    assert e.heading_coupling_std_rad_m == (0.0, 0.0)
+    assert packaged.heading_coupling_std_rad_m == EstimationConfig().heading_coupling_std_rad_m
 
 
 def test_missing_section_and_unreadable_files(tmp_path: Path) -> None:

@@ -138,6 +138,28 @@ def test_turning_teaches_the_ratio_of_gyro_and_wheel_scales_never_their_common_s
     assert fused.P[9, 9] == pytest.approx(floor, rel=0.01)
 
 
+def test_translating_teaches_the_wheels_heading_coupling() -> None:
+    # Wheels of unequal radius count a turn per metre travelled (a constant of the robot); the
+    # gyro sees the true rate, so a drive at a fixed heading shows the coupling to the filter.
+    def circling(t: float) -> tuple[float, float, float]:
+        return (
+            (0.0, 0.0, 0.0) if t < 5.0 else (0.2 * math.cos(0.3 * t), 0.2 * math.sin(0.3 * t), 0.0)
+        )
+
+    packaged = EstimationNoise()
+    # Wheels whose heading barely slips, so that the coupling is all the gyro has to explain.
+    k = packaged.wheels.slip_fraction
+    noise = replace(packaged, wheels=replace(packaged.wheels, slip_fraction=(k[0], k[1], 0.0007)))
+    prior = np.sqrt(np.diag(noise.wheels.coupling_covariance()))
+    for seed in range(3):
+        run = synthetic_run(circling, 60.0, seed=seed, noise=noise)
+        fused, _, _, _ = replay(run, noise)
+        std = np.sqrt(np.diag(fused.P[11:13, 11:13]))
+        assert np.all(std < prior / 4.0), std
+        error = fused.x[11:13] - np.asarray(run.coupling_rad_m)
+        assert np.all(np.abs(error) < 3.0 * std), (error, std, run.coupling_rad_m)
+
+
 def test_a_servo_reboot_does_not_corrupt_the_pose() -> None:
     run = synthetic_run(lambda _t: (0.1, 0.0, 0.0), 4.0, seed=3)
     plain, jumped = FusionFilter(G), FusionFilter(G)

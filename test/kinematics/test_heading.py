@@ -80,7 +80,7 @@ def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
     yaw_var_gyro = with_gyro.pose_covariance[2, 2]
     # The wheels: the yaw scale error times the 5 rad turned, plus 250 samples of slip at
     # the yaw's slip fraction of the surface speed (0.2 + L * 1.0 m/s), correlated over its
-    # correlation time. The gyro: its bias
+    # correlation time, plus the heading coupling over the 1 m driven forward. The gyro: its bias
     # over the 5 s (it grows with the square of the time), its scale error times the 5 rad
     # turned, its white noise and the rate wobble each of its 250 samples aliases (and a bias
     # walk too small to count here).
@@ -89,7 +89,9 @@ def test_gyro_heading_has_the_smaller_heading_variance_when_turning() -> None:
     k_yaw, tau_yaw = n.slip_fraction[2], n.slip_correlation_s[2]
     slip_rate_var = 2.0 * (k_yaw * (0.2 + lever)) ** 2 * tau_yaw * RATE_HZ
     slip_var = 250 * slip_rate_var / lever**2 / RATE_HZ**2
-    assert yaw_var_wheels == pytest.approx((n.scale_std[2] * 5.0) ** 2 + slip_var, rel=2e-3)
+    coupling_var = (n.heading_coupling_std_rad_m[0] * 1.0) ** 2
+    expected_wheels = (n.scale_std[2] * 5.0) ** 2 + slip_var + coupling_var
+    assert yaw_var_wheels == pytest.approx(expected_wheels, rel=2e-3)
     imu = with_gyro.imu_noise
     expected_gyro = (
         (imu.bias_std_rad_s * 5.0) ** 2
