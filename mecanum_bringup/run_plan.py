@@ -277,6 +277,8 @@ def sim_node_parameters(
         **_odometry_params(odometry_calibration),
         "odom_source": "fused" if options.odom is OdomSource.FUSED else "wheels",
     }
+    if options.config_path is not None:  # the belief's noise model (not the plant's)
+        drive["config_file"] = str(options.config_path)
     tracker: dict[str, ParamValue] = {
         **geometry_params,
         "max_wheel_speed": max_wheel_speed_rad_s,
@@ -382,6 +384,8 @@ def hw_node_parameters(
         "command_rate": options.rate_hz,
         **_odometry_params(odometry_calibration),
     }
+    if options.config_path is not None:
+        drive["config_file"] = str(options.config_path)
     tracker: dict[str, ParamValue] = {
         **geometry_params,
         "trajectory": options.trajectory,

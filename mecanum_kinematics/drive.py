@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mecanum_description import DEFAULT_ROBOT
+from mecanum_description.robot import load_robot_config
 from mecanum_kinematics.estimator import OdometryEstimator
 from mecanum_kinematics.fusion import FusedOdometry
 from mecanum_kinematics.geometry import MecanumGeometry
@@ -184,8 +185,13 @@ class DriveConfig(NodeParams):
     odom_source: str = param(
         OdomSource.WHEELS.value,
         "what /odom is: wheel odometry, or the wheel + IMU Kalman filter (imu_topic, imu_heading, "
-        "imu_timeout; noise from robot.yaml's estimation: section)",
+        "imu_timeout; noise from config_file's estimation: section)",
         choices=tuple(o.value for o in OdomSource),
+    )
+    config_file: str = param(
+        "",
+        "robot YAML whose estimation: section is /odom's noise model, for its covariance and the "
+        "fusion filter (empty: mecanum_description's config/robot.yaml)",
     )
     max_abs_component: float = 1e3
     """A command component above this (in SI units) is refused as absurd (not a parameter)."""
@@ -242,13 +248,16 @@ def build_odometry(config: DriveConfig) -> OdometryEstimator:
 
     Raises:
         GeometryError: The geometry values do not describe a robot.
+        RobotConfigError: ``config_file`` cannot be read or is not a valid robot YAML.
     """
     orientation = config.imu_heading_mode is ImuHeading.ORIENTATION
+    robot = load_robot_config(config.config_file) if config.config_file else DEFAULT_ROBOT
+    noise = EstimationNoise.from_config(robot.estimation)
     if config.odom_source_mode is OdomSource.FUSED:
         fused = FusedOdometry(
             config.geometry,
             imu_timeout_s=config.imu_timeout_s,
-            noise=EstimationNoise.from_config(DEFAULT_ROBOT.estimation),
+            noise=noise,
             calibration=config.odometry_calibration,
             max_wheel_speed=config.max_wheel_speed_rad_s,
             use_orientation=orientation,
@@ -258,7 +267,9 @@ def build_odometry(config: DriveConfig) -> OdometryEstimator:
     wheels = WheelOdometry(
         config.geometry,
         max_wheel_speed=config.max_wheel_speed_rad_s,
+        noise=noise.wheels,
         calibration=config.odometry_calibration,
+        imu_noise=noise.imu,
     )
     odometry: OdometryEstimator = wheels
     if config.use_imu_heading:

@@ -171,6 +171,7 @@ def test_realistic_run_builds_the_sim_from_the_plant_and_the_controllers_from_th
     sim = params["mecanum_sim"]
     assert (sim["realism"], sim["seed"], sim["config_file"]) == ("realistic", 7, "plant.yaml")
     assert params["mecanum_drive"]["wheel_radius"] == 0.05  # the belief's geometry
+    assert params["mecanum_drive"]["config_file"] == "belief.yaml"  # and its noise model
     assert options.label.endswith("-realistic-seed7")
     ideal = sim_node_parameters(SimRunOptions(), G, max_wheel_speed_rad_s=6.0, sim_specs=specs)
     assert "realism" not in ideal["mecanum_sim"]  # the node's default: ideal

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -149,7 +150,7 @@ def test_the_parameter_table_keeps_every_name_and_default() -> None:
         "initial_y", "initial_yaw", "odom_frame_id", "base_frame_id", "frame_prefix",
         "wheel_joint_names",
         "odom_scale_x", "odom_scale_y", "odom_scale_yaw", "use_imu_heading", "imu_topic",
-        "imu_heading", "imu_timeout", "odom_source",
+        "imu_heading", "imu_timeout", "odom_source", "config_file",
     ]  # fmt: skip
     defaults = {s.name: s.default for s in DRIVE_PARAMS}
     assert (defaults["wheel_radius"], defaults["lx"], defaults["ly"]) == (0.04, 0.10, 0.12)
@@ -183,6 +184,33 @@ def test_the_parameters_select_the_odometry() -> None:
     fused = build_odometry(DriveConfig.from_values({"odom_source": "fused", "initial_y": 2.0}))
     assert isinstance(fused, FusedOdometry) and isinstance(fused.gyro, GyroIntegrator)
     assert fused.filter.pose == Pose2D(0.0, 2.0, 0.0)
+
+
+def test_the_odometry_noise_comes_from_the_robot_file(tmp_path: Path) -> None:
+    from mecanum_description.robot import DEFAULT_ROBOT_CONFIG, RobotConfigError  # noqa: PLC0415
+
+    text = DEFAULT_ROBOT_CONFIG.read_text(encoding="utf-8")
+    packaged = "heading_coupling_std_rad_m: [0.0131, 0.0132]"
+    assert packaged in text
+    own = tmp_path / "robot.yaml"
+    own.write_text(text.replace(packaged, "heading_coupling_std_rad_m: [0.002, 0.003]"), "utf-8")
+    for source in ("wheels", "fused"):
+        odometry = build_odometry(
+            DriveConfig.from_values({"odom_source": source, "config_file": str(own)})
+        )
+        default = build_odometry(DriveConfig.from_values({"odom_source": source}))
+        got = []
+        for built in (odometry, default):
+            if isinstance(built, FusedOdometry):
+                got.append(built.filter.noise.wheels.heading_coupling_std_rad_m)
+            else:
+                assert isinstance(built, WheelOdometry)
+                got.append(built.noise.heading_coupling_std_rad_m)
+        assert got == [(0.002, 0.003), (0.0131, 0.0132)], source
+    broken = tmp_path / "broken.yaml"
+    broken.write_text(text.replace(packaged, "heading_coupling_std_rad_m: [0.01]"), "utf-8")
+    with pytest.raises(RobotConfigError, match=r"broken\.yaml"):
+        build_odometry(DriveConfig.from_values({"config_file": str(broken)}))
 
 
 def test_a_twist_of_the_wrong_length_is_refused() -> None:
