@@ -288,6 +288,14 @@ def fit_coupling(parts: Sequence[Increments]) -> FloatArray:
     return np.asarray(k, dtype=np.float64)
 
 
+def heading_drift(part: Increments, label: str, coupling: FloatArray) -> tuple[str, float, float]:
+    """The RMS along a run of the wheels' cumulative heading error, without and with
+    ``coupling`` taken out: ``(label, before, after)``, rad."""
+    err = np.cumsum(part.true[:, 2] - part.odo[:, 2])
+    rest = err - np.cumsum(part.odo[:, :2] @ coupling)
+    return label, float(np.sqrt(np.mean(err**2))), float(np.sqrt(np.mean(rest**2)))
+
+
 def residuals(
     parts: Sequence[Increments], scales: Sequence[FloatArray], couplings: Sequence[FloatArray]
 ) -> list[FloatArray]:
@@ -565,11 +573,6 @@ def fit(recordings: Sequence[Recording]) -> Fit:
     )
     errors = np.asarray(per_robot)
     sx, sy = np.sqrt(np.mean(errors**2, axis=0)).tolist()
-    drift = []
-    for p, r in zip(parts, recordings, strict=True):
-        err = np.cumsum(p.true[:, 2] - p.odo[:, 2])
-        rest = err - np.cumsum(p.odo[:, :2] @ k_by_seed[r.seed])
-        drift.append((r.label, float(np.sqrt(np.mean(err**2))), float(np.sqrt(np.mean(rest**2)))))
     ks = np.asarray(coupling)
     kx, ky = np.sqrt(np.mean(ks**2, axis=0)).tolist()
     return Fit(
@@ -579,7 +582,10 @@ def fit(recordings: Sequence[Recording]) -> Fit:
         ks,
         (kx, ky),
         tolerance_coupling_std_rad_m(),
-        drift,
+        [
+            heading_drift(p, r.label, k_by_seed[r.seed])
+            for p, r in zip(parts, recordings, strict=True)
+        ],
         (short[0], short[1], short[2]),
         (long[0], long[1], long[2]),
         rate_alias_std_rad_s(recordings),

@@ -170,6 +170,16 @@ class FusionFilter:
         return float(self.x[_BIAS])
 
     @property
+    def heading_coupling_rad_m(self) -> FloatArray:
+        """Estimated heading coupling ``(kx, ky)`` of the wheels, rad/m."""
+        return np.asarray(self.x[_COUPLING], dtype=np.float64)
+
+    @property
+    def heading_coupling_covariance(self) -> FloatArray:
+        """Covariance of :attr:`heading_coupling_rad_m`, shape (2, 2), (rad/m)^2."""
+        return np.asarray(self.P[_COUPLING, _COUPLING], dtype=np.float64)
+
+    @property
     def pose_covariance(self) -> FloatArray:
         """Covariance of ``(x, y, yaw)``, shape (3, 3)."""
         return np.array(self.P[_POSE, _POSE])

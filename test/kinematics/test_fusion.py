@@ -154,9 +154,9 @@ def test_translating_teaches_the_wheels_heading_coupling() -> None:
     for seed in range(3):
         run = synthetic_run(circling, 60.0, seed=seed, noise=noise)
         fused, _, _, _ = replay(run, noise)
-        std = np.sqrt(np.diag(fused.P[11:13, 11:13]))
+        std = np.sqrt(np.diag(fused.heading_coupling_covariance))
         assert np.all(std < prior / 4.0), std
-        error = fused.x[11:13] - np.asarray(run.coupling_rad_m)
+        error = fused.heading_coupling_rad_m - np.asarray(run.coupling_rad_m)
         assert np.all(np.abs(error) < 3.0 * std), (error, std, run.coupling_rad_m)
 
 
